@@ -1,1 +1,283 @@
-//! (in progress)
+//! K robots stepped in parallel.
+//!
+//! Each robot owns its whole closed loop ([`Robot`]) with its state contiguous in memory, and the
+//! robots are independent between calls, so one [`Batch::step`] call runs every robot through all
+//! `n_steps` on one worker thread (one chunk of robots per task): no synchronisation inside the
+//! loop, and cache-resident state. Results are bit-identical for any thread count and batch size:
+//! robot `i`'s random stream depends only on `(seed, i)`, and no reduction crosses robots.
+//!
+//! The worker pool is the batch's own (not rayon's global pool), with `num_threads` threads.
+//! A process forked after the pool was built (SB3's `SubprocVecEnv`, Ray) has no worker threads;
+//! the batch notices the changed process id and builds a fresh pool in the child.
+
+use crate::config::Config;
+use crate::error::{Error, Result};
+use crate::path::Path;
+use crate::robot::{ParamChange, Robot};
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// Robots per rayon task: small enough to balance 2-16 threads, large enough to amortise.
+const CHUNK: usize = 8;
+
+/// A batch of robots sharing one configuration (per-robot parameters may then differ).
+pub struct Batch {
+    cfg: Arc<Config>,
+    robots: Vec<Robot>,
+    seed: u64,
+    num_threads: usize,
+    pool: Option<rayon::ThreadPool>,
+    pool_pid: u32,
+}
+
+impl Batch {
+    /// `k` robots (`k >= 1`) of configuration `cfg`, noise streams `(seed, i)`,
+    /// `num_threads` workers (`None`: all cores).
+    pub fn new(cfg: Config, k: usize, seed: u64, num_threads: Option<usize>) -> Result<Batch> {
+        cfg.validate()?;
+        if k == 0 || k > 1 << 20 {
+            return Err(Error::Invalid(format!(
+                "num_envs must be in [1, {}], got {k}",
+                1 << 20
+            )));
+        }
+        let num_threads = match num_threads {
+            Some(0) | None => std::thread::available_parallelism().map_or(1, usize::from),
+            Some(t) if t > 1024 => {
+                return Err(Error::Invalid(format!(
+                    "num_threads must be in [1, 1024], got {t}"
+                )))
+            }
+            Some(t) => t,
+        };
+        let path = Arc::new(Path::new(&cfg.path)?);
+        let cfg = Arc::new(cfg);
+        let robots = (0..k)
+            .map(|i| Robot::new(cfg.clone(), path.clone(), seed, i as u64))
+            .collect::<Result<Vec<_>>>()?;
+        Ok(Batch {
+            cfg,
+            robots,
+            seed,
+            num_threads,
+            pool: None,
+            pool_pid: 0,
+        })
+    }
+
+    /// Number of robots.
+    pub fn len(&self) -> usize {
+        self.robots.len()
+    }
+
+    /// Whether the batch is empty (never: `k >= 1`).
+    pub fn is_empty(&self) -> bool {
+        self.robots.is_empty()
+    }
+
+    /// Worker threads used by [`Batch::step`].
+    pub fn num_threads(&self) -> usize {
+        self.num_threads
+    }
+
+    /// The seed of the current streams.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The shared configuration.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+
+    /// The robots.
+    pub fn robots(&self) -> &[Robot] {
+        &self.robots
+    }
+
+    /// Mutable access to the robots (rendering helpers need scratch space).
+    pub fn robots_mut(&mut self) -> &mut [Robot] {
+        &mut self.robots
+    }
+
+    fn pool(&mut self) -> &rayon::ThreadPool {
+        let pid = std::process::id();
+        if self.pool.is_none() || self.pool_pid != pid {
+            // a forked child inherits the struct but not the worker threads: rebuild
+            if let Some(old) = self.pool.take() {
+                if self.pool_pid != pid {
+                    std::mem::forget(old); // its threads do not exist in this process
+                }
+            }
+            self.pool = Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(self.num_threads)
+                    .build()
+                    .expect("thread pool"),
+            );
+            self.pool_pid = pid;
+        }
+        self.pool.as_ref().expect("pool built")
+    }
+
+    /// Advance every robot by `n_steps` steps of `dt` (diverged robots stay where they are).
+    pub fn step(&mut self, n_steps: usize) {
+        if self.num_threads <= 1 || self.robots.len() <= CHUNK {
+            for r in &mut self.robots {
+                r.step_n(n_steps);
+            }
+            return;
+        }
+        let mut robots = std::mem::take(&mut self.robots);
+        self.pool().install(|| {
+            robots
+                .par_chunks_mut(CHUNK)
+                .for_each(|chunk| chunk.iter_mut().for_each(|r| r.step_n(n_steps)));
+        });
+        self.robots = robots;
+    }
+
+    /// Reset the robots where `mask` is true (all when `None`). With `seed`, those robots'
+    /// streams restart at `(seed, i)`; without, their streams continue.
+    pub fn reset(&mut self, mask: Option<&[bool]>, seed: Option<u64>) -> Result<()> {
+        if let Some(m) = mask {
+            if m.len() != self.robots.len() {
+                return Err(Error::Invalid(format!(
+                    "reset mask must have length {} (num_envs), got {}",
+                    self.robots.len(),
+                    m.len()
+                )));
+            }
+        }
+        if let Some(s) = seed {
+            if mask.is_none() {
+                self.seed = s;
+            }
+        }
+        for (i, r) in self.robots.iter_mut().enumerate() {
+            if mask.is_none_or(|m| m[i]) {
+                r.reset(seed, i as u64);
+            }
+        }
+        Ok(())
+    }
+
+    /// Set `section.key` per robot: `values` has length `len()` or 1 (broadcast). Every value
+    /// is validated before any is applied, so a bad value changes nothing.
+    pub fn set_param(&mut self, name: &str, values: &[f64]) -> Result<()> {
+        let k = self.robots.len();
+        if values.len() != k && values.len() != 1 {
+            return Err(Error::Invalid(format!(
+                "set_params('{name}'): expected {k} values (num_envs) or 1, got {}",
+                values.len()
+            )));
+        }
+        let changes = self
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, r)| {
+                let v = if values.len() == 1 {
+                    values[0]
+                } else {
+                    values[i]
+                };
+                r.prepare_param(name, v).map_err(|e| match e {
+                    Error::Config { field, message } if values.len() > 1 => Error::Config {
+                        field,
+                        message: format!("{message} (robot {i})"),
+                    },
+                    other => other,
+                })
+            })
+            .collect::<Result<Vec<ParamChange>>>()?;
+        for (r, c) in self.robots.iter_mut().zip(changes) {
+            r.apply_param(c);
+        }
+        Ok(())
+    }
+
+    /// The current value of `section.key` for every robot.
+    pub fn get_param(&self, name: &str) -> Result<Vec<f64>> {
+        self.robots.iter().map(|r| r.get_param(name)).collect()
+    }
+
+    /// Start a new metrics window for every robot.
+    pub fn clear_metrics(&mut self) {
+        for r in &mut self.robots {
+            r.clear_metrics();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn short_cfg() -> Config {
+        Config {
+            dt: 2e-3,
+            ..Config::default()
+        }
+    }
+
+    fn snapshot(b: &Batch) -> Vec<Vec<f64>> {
+        b.robots().iter().map(|r| r.state().to_vec()).collect()
+    }
+
+    #[test]
+    fn bit_identical_across_thread_counts_and_batch_sizes() {
+        // external disturbance: the kind with per-robot Gaussian noise
+        let mut cfg = short_cfg();
+        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        let mut b1 = Batch::new(cfg.clone(), 20, 7, Some(1)).unwrap();
+        let mut b2 = Batch::new(cfg.clone(), 20, 7, Some(2)).unwrap();
+        let mut small = Batch::new(cfg, 3, 7, Some(2)).unwrap();
+        b1.step(300);
+        b2.step(300);
+        small.step(300);
+        let (s1, s2, s3) = (snapshot(&b1), snapshot(&b2), snapshot(&small));
+        assert_eq!(s1, s2);
+        assert_eq!(&s1[..3], &s3[..]);
+        // the noise streams differ between robots, so the states do too
+        assert_ne!(s1[0], s1[1]);
+    }
+
+    #[test]
+    fn reset_with_seed_reproduces_and_mask_is_respected() {
+        let mut cfg = short_cfg();
+        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        let mut b = Batch::new(cfg, 4, 1, Some(2)).unwrap();
+        b.step(200);
+        let first = snapshot(&b);
+        b.reset(None, Some(1)).unwrap();
+        b.step(200);
+        assert_eq!(snapshot(&b), first);
+        b.reset(Some(&[true, false, false, false]), None).unwrap();
+        let after = snapshot(&b);
+        assert_ne!(after[0], first[0]);
+        assert_eq!(after[1], first[1]);
+        assert!(b.reset(Some(&[true]), None).is_err());
+    }
+
+    #[test]
+    fn set_param_validates_everything_before_applying() {
+        let mut b = Batch::new(short_cfg(), 3, 0, Some(1)).unwrap();
+        b.set_param("gait.alpha", &[0.05, 0.04, 0.03]).unwrap();
+        assert_eq!(b.get_param("gait.alpha").unwrap(), vec![0.05, 0.04, 0.03]);
+        let e = b.set_param("gait.alpha", &[0.05, 9.0, 0.03]).unwrap_err();
+        assert!(e.to_string().contains("gait.alpha"), "{e}");
+        assert_eq!(b.get_param("gait.alpha").unwrap(), vec![0.05, 0.04, 0.03]);
+        assert!(b.set_param("gait.alpha", &[0.1, 0.2]).is_err());
+        assert!(b.set_param("robot.m", &[2.0]).is_err());
+        assert!(b.set_param("gait.nope", &[2.0]).is_err());
+        b.set_param("suppression.enabled", &[0.0]).unwrap();
+        assert_eq!(b.get_param("suppression.enabled").unwrap(), vec![0.0; 3]);
+    }
+
+    #[test]
+    fn bad_sizes_are_rejected() {
+        assert!(Batch::new(short_cfg(), 0, 0, None).is_err());
+        assert!(Batch::new(short_cfg(), 1, 0, Some(5000)).is_err());
+    }
+}

@@ -7,6 +7,10 @@ pub enum Error {
     /// `field` is the dotted path of the key, e.g. `"controller.q_2"`.
     #[error("{field}: {message}")]
     Config { field: String, message: String },
+    /// A configuration value has the wrong type (a string where a number belongs, ...).
+    /// The binding raises `TypeError` for it.
+    #[error("{field}: {message}")]
+    Type { field: String, message: String },
     /// A runtime argument (parameter name, array length, robot index) is invalid.
     #[error("{0}")]
     Invalid(String),

@@ -267,16 +267,25 @@ impl FtGains {
 
     /// Time for (15) to reach 0 from `|z0|`: `T(z0) = integral_0^|z0| dr / F(r)`, exact for this
     /// scalar monotone system. Computed by composite Simpson quadrature in `u = ln r` with the
-    /// analytic tail `r^(1-qk) / (xi(0) l_1^k (1-qk))` below `r = 1e-12` (where the `l_1 r^q`
-    /// term dominates).
+    /// analytic tail `r^(1-ek) / (l^k (1-ek))` below `r = 1e-12`, where `e` is the smaller inner
+    /// exponent and `l` its gain (that term dominates there).
     pub fn settling_time(&self, z0: f64) -> f64 {
         let r0 = z0.abs();
         if r0 == 0.0 {
             return 0.0;
         }
         let r_min: f64 = 1e-12_f64.min(r0);
-        let qk = self.q * self.k;
-        let tail = r_min.powf(1.0 - qk) / (self.l_1.powf(self.k) * (1.0 - qk));
+        // below r_min the term with the smaller exponent dominates: F ~ xi(0) (l r^e)^k, xi(0) = 1
+        let lam = self.lam_in();
+        let (e, l) = if (self.q - lam).abs() < 1e-12 {
+            (self.q, self.l_1 + self.l_2)
+        } else if self.q < lam {
+            (self.q, self.l_1)
+        } else {
+            (lam, self.l_2)
+        };
+        let ek = e * self.k;
+        let tail = r_min.powf(1.0 - ek) / (l.powf(self.k) * (1.0 - ek));
         if r0 <= r_min {
             return tail;
         }
@@ -342,6 +351,72 @@ pub fn lemma3_exponents(y: f64, q_1: f64, q_2: f64) -> (f64, f64) {
 pub fn lemma3_apply(y: f64, p_1: f64, p_2: f64, q_1: f64, q_2: f64) -> f64 {
     let (k1, k2) = lemma3_exponents(y, q_1, q_2);
     p_1 * sig(y, k1) + p_2 * sig(y, k2)
+}
+
+/// Measured settling times of Lemma 4's system (15): for each `z0` in `z0s` (any order, any sign),
+/// the pair `(z0, T(z0))` with `T(z0) = integral_0^|z0| dr / F(r)` (the exact settling time of the
+/// scalar system), in the order given.
+///
+/// One cumulative pass: the `|z0|` are sorted and the integral is accumulated segment by segment
+/// (composite Simpson in `u = ln r`, about 64 intervals per unit of `u`, split at `r = 1`). Below
+/// `r = 1e-12` the tail is integrated numerically too (the integrand behaves like `r^(1 - m k)`
+/// with `m = min(q, lam_in)`; 48 intervals per e-fold of it, down to where it has fallen by
+/// `e^-40`), so the result is right whichever inner term dominates near 0. It agrees with
+/// [`FtGains::settling_time`] when `lam_in > q` (tested); for `lam_in <= q` that function's analytic
+/// tail (which keeps only the `l_1 r^q` term) overstates `T` slightly, this one does not.
+/// Cost is about that of one quadrature over the whole range, so grids of parameter sets stay
+/// cheap. Reproduction scripts call this to tabulate `T(z0)` against the bounds (16), (7), (9)
+/// and [`FtGains::t_max_provable`].
+pub fn lemma4_settling_report(g: &FtGains, z0s: &[f64]) -> Vec<(f64, f64)> {
+    const R_MIN: f64 = 1e-12;
+    let simpson = |a: f64, b: f64, per_unit: f64| {
+        if b <= a {
+            return 0.0;
+        }
+        let mut n = ((b - a) * per_unit).ceil() as usize;
+        n = n.max(8);
+        n += n % 2;
+        let h = (b - a) / n as f64;
+        let f = |u: f64| {
+            let r = u.exp();
+            r / g.value(r)
+        };
+        let mut s = f(a) + f(b);
+        for i in 1..n {
+            let w = if i % 2 == 1 { 4.0 } else { 2.0 };
+            s += w * f(a + h * i as f64);
+        }
+        s * h / 3.0
+    };
+    // tail: integral_0^r of dr / F(r) for r <= R_MIN
+    let mk = g.q.min(g.lam_in()) * g.k;
+    let tail = |r: f64| {
+        let u1 = r.ln();
+        let u0 = u1 - 40.0 / (1.0 - mk);
+        // Simpson's relative error ~ (h (1 - mk))^4 / 180: 48 intervals per e-fold, ~1e-9
+        simpson(u0, u1, 48.0 * (1.0 - mk))
+    };
+    let mut order: Vec<usize> = (0..z0s.len()).collect();
+    order.sort_by(|&i, &j| z0s[i].abs().total_cmp(&z0s[j].abs()));
+    let mut out = vec![(0.0, 0.0); z0s.len()];
+    let mut r_prev = R_MIN;
+    let mut t_prev = tail(R_MIN);
+    for &i in &order {
+        let r = z0s[i].abs();
+        let t = if r == 0.0 {
+            0.0
+        } else if r <= R_MIN {
+            tail(r)
+        } else {
+            let (u0, u1) = (r_prev.ln(), r.ln());
+            // split at u = 0 (r = 1) where the profile changes form
+            t_prev += simpson(u0, u1.min(0.0), 64.0) + simpson(u0.max(0.0), u1, 64.0);
+            r_prev = r;
+            t_prev
+        };
+        out[i] = (z0s[i], t);
+    }
+    out
 }
 
 #[cfg(test)]
@@ -417,5 +492,254 @@ mod tests {
         let t = g.settling_time(1.0);
         let want = 1.0 / (g.l_1.powf(g.k) * (1.0 - g.q * g.k));
         assert!((t - want).abs() < 1e-6 * want, "{t} vs {want}");
+    }
+
+    // ---- Lemma 4 settling-time measurements (h3) ----
+
+    /// The (p, q, k) triples of the grid: all satisfy q k < 1 < p k and 5q - 2/k > 0.
+    /// The first is the RECONSTRUCTION §4 example.
+    const PQK: [(f64, f64, f64); 4] = [
+        (1.2, 0.6, 1.2),
+        (1.5, 0.5, 1.0),
+        (2.0, 0.8, 1.0),
+        (0.8, 0.3, 2.0),
+    ];
+
+    /// 40 log-spaced initial conditions from 1e-6 to 1e6.
+    fn z0_grid() -> Vec<f64> {
+        (0..40)
+            .map(|i| 10f64.powf(-6.0 + 12.0 * f64::from(i) / 39.0))
+            .collect()
+    }
+
+    /// a in {1, 1.5, 3}; b, c, l_1, l_2 in {0.5, 1, 2}; (p, q, k) from [`PQK`]; one lam_in rule.
+    fn grid(rule: LamInRule) -> Vec<FtGains> {
+        let mut out = Vec::new();
+        for a in [1.0, 1.5, 3.0] {
+            for b in [0.5, 1.0, 2.0] {
+                for c in [0.5, 1.0, 2.0] {
+                    for l_1 in [0.5, 1.0, 2.0] {
+                        for l_2 in [0.5, 1.0, 2.0] {
+                            for (p, q, k) in PQK {
+                                out.push(FtGains {
+                                    lam_in_rule: rule,
+                                    ..FtGains::new(a, b, c, l_1, l_2, p, q, k)
+                                });
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn worst_settling(g: &FtGains) -> f64 {
+        lemma4_settling_report(g, &z0_grid())
+            .iter()
+            .map(|&(_, t)| t)
+            .fold(0.0, f64::max)
+    }
+
+    #[test]
+    fn lemma4_worst_settling_below_provable_bound_on_grid() {
+        let z0s = z0_grid();
+        for rule in [LamInRule::FiveQMinusTwoOverK, LamInRule::Q] {
+            for g in grid(rule) {
+                g.validate("g").unwrap();
+                let rep = lemma4_settling_report(&g, &z0s);
+                // T(z0) is increasing in |z0| (integral of a positive function)
+                for w in rep.windows(2) {
+                    assert!(w[1].1 > w[0].1, "{g:?}: not increasing {w:?}");
+                }
+                let worst = rep.iter().map(|&(_, t)| t).fold(0.0, f64::max);
+                let bound = g.t_max_provable();
+                assert!(
+                    worst.is_finite() && worst > 0.0 && worst < bound,
+                    "{g:?}: worst settling {worst} >= provable bound {bound}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn settling_report_matches_settling_time() {
+        // where lam_in > q (l_1 r^q dominates near 0, the regime of settling_time's tail; its
+        // relative error there is about (l_2/l_1) k 1e-12^(lam_in - q))
+        let z0s = [-3.0, 1e-13, 1e-6, 0.37, 1.0, 2.5, 1e3, 1e6, 0.0];
+        for (p, q, k, tol) in [
+            (1.2, 0.6, 1.2, 1e-7),
+            (2.0, 0.8, 1.0, 1e-7),
+            (0.8, 0.3, 2.0, 1e-5),
+        ] {
+            for (a, c) in [(1.0, 0.5), (3.0, 2.0)] {
+                let g = FtGains::new(a, 0.5, c, 2.0, 0.5, p, q, k);
+                let rep = lemma4_settling_report(&g, &z0s);
+                for (i, &(z0, t)) in rep.iter().enumerate() {
+                    assert_eq!(z0, z0s[i]);
+                    if z0.abs() < 1e-12 && tol > 1e-7 {
+                        continue; // pure tail: settling_time's analytic form is the approximation
+                    }
+                    let want = g.settling_time(z0);
+                    assert!(
+                        (t - want).abs() <= tol * want.max(1e-300),
+                        "{g:?} z0={z0}: report {t} vs settling_time {want}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// Time for RK4 on `z' = -apply(z)` to bring `|z|` below `z_end`; the step is
+    /// `min(dt_max, h |z| / |z'|)` so that every step moves `ln |z|` by at most about `h`.
+    fn rk4_time_to(g: &FtGains, z0: f64, z_end: f64) -> f64 {
+        let f = |z: f64| -g.apply(z);
+        let (mut z, mut t) = (z0, 0.0);
+        let (h, dt_max): (f64, f64) = (2e-3, 1e-3);
+        let mut steps = 0usize;
+        while z.abs() >= z_end {
+            let fz = f(z);
+            let dt = dt_max.min(h * z.abs() / fz.abs());
+            let k1 = fz;
+            let k2 = f(z + 0.5 * dt * k1);
+            let k3 = f(z + 0.5 * dt * k2);
+            let k4 = f(z + dt * k3);
+            let z_new = z + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+            if z_new.abs() < z_end {
+                // linear interpolation of ln|z| for the crossing time inside the step
+                let frac = (z.abs().ln() - z_end.ln()) / (z.abs().ln() - z_new.abs().ln());
+                return t + frac * dt;
+            }
+            z = z_new;
+            t += dt;
+            steps += 1;
+            assert!(steps < 2_000_000, "RK4 did not converge");
+        }
+        t
+    }
+
+    #[test]
+    fn settling_time_matches_direct_rk4_integration() {
+        let z_end = 1e-9;
+        let sets = [
+            FtGains::default(),
+            FtGains {
+                lam_in_rule: LamInRule::Q,
+                ..FtGains::default()
+            },
+            FtGains::new(3.0, 0.5, 2.0, 0.5, 2.0, 2.0, 0.8, 1.0),
+            FtGains::new(1.0, 2.0, 0.5, 1.0, 0.5, 0.8, 0.3, 2.0),
+        ];
+        for g in sets {
+            for z0 in [-0.5, 3.0, 1e4] {
+                let t_rk4 = rk4_time_to(&g, z0, z_end);
+                let t_quad = g.settling_time(z0) - g.settling_time(z_end);
+                assert!(
+                    (t_rk4 - t_quad).abs() < 0.02 * t_quad,
+                    "{g:?} z0={z0}: RK4 {t_rk4} vs quadrature {t_quad}"
+                );
+            }
+        }
+    }
+
+    /// MEASUREMENT, not an assertion of the paper's claim: how often the worst measured settling
+    /// time over z0 in [1e-6, 1e6] exceeds the paper's bound (16) and the bounds (7), (9) of
+    /// Lemmas 2-3 evaluated with the same parameters (mapping: Lemma 2 with p_1 = l_1, p_2 = l_2,
+    /// q_1 = q, q_2 = p, k; Lemma 3 with p_1 = l_1, p_2 = l_2, q_1 = p k, q_2 = q k). Run with
+    /// `cargo test measure_lemma4 -- --nocapture`. Asserts only the structural facts the printout
+    /// relies on.
+    #[test]
+    fn measure_lemma4_against_bounds_16_7_9() {
+        for rule in [LamInRule::FiveQMinusTwoOverK, LamInRule::Q] {
+            let sets = grid(rule);
+            let (mut n16, mut n7, mut n9) = (0usize, 0usize, 0usize);
+            let (mut r16, mut r7, mut r9) = (0.0f64, 0.0f64, 0.0f64);
+            let mut r_prov = 0.0f64;
+            let mut n16_by_pqk = [0usize; 4];
+            let mut n16_by_a = [0usize; 3];
+            let (mut b16_lt_7, mut b16_lt_9) = (0usize, 0usize);
+            for (idx, g) in sets.iter().enumerate() {
+                let w = worst_settling(g);
+                let t16 = g.t_max_16();
+                let t7 = t_max_lemma2(g.l_1, g.l_2, g.q, g.p, g.k);
+                let t9 = t_max_lemma3(g.l_1, g.l_2, g.p * g.k, g.q * g.k);
+                if w > t16 {
+                    n16 += 1;
+                    n16_by_pqk[idx % 4] += 1;
+                    n16_by_a[idx / (sets.len() / 3)] += 1;
+                }
+                b16_lt_7 += usize::from(t16 < t7);
+                b16_lt_9 += usize::from(t16 < t9);
+                n7 += usize::from(w > t7);
+                n9 += usize::from(w > t9);
+                r16 = r16.max(w / t16);
+                r7 = r7.max(w / t7);
+                r9 = r9.max(w / t9);
+                r_prov = r_prov.max(w / g.t_max_provable());
+            }
+            let n = sets.len();
+            println!(
+                "lam_in rule {rule:?}: {n} sets; worst T > (16) in {n16} ({:.1}%), > (7) in {n7} ({:.1}%), \
+                 > (9) in {n9} ({:.1}%); max ratio T/(16) = {r16:.3}, T/(7) = {r7:.3}, T/(9) = {r9:.3}, \
+                 T/provable = {r_prov:.3}; (16) exceeded by (p,q,k) {n16_by_pqk:?} of {} each, \
+                 by a in [1, 1.5, 3] {n16_by_a:?} of {} each; formula (16) < (7) in {b16_lt_7}, \
+                 (16) < (9) in {b16_lt_9}",
+                100.0 * n16 as f64 / n as f64,
+                100.0 * n7 as f64 / n as f64,
+                100.0 * n9 as f64 / n as f64,
+                n / 4,
+                n / 3,
+            );
+            assert!(r_prov < 1.0);
+        }
+        let g = FtGains::default();
+        let w = worst_settling(&g);
+        println!(
+            "example a=1.5,b=c=1,l1=2,l2=1,p=1.2,q=0.6,k=1.2, lam_in=5q-2/k: worst T = {w:.4} s, \
+             (16) = {:.4}, (7) = {:.4}, (9) = {:.4}, provable = {:.4}",
+            g.t_max_16(),
+            t_max_lemma2(g.l_1, g.l_2, g.q, g.p, g.k),
+            t_max_lemma3(g.l_1, g.l_2, g.p * g.k, g.q * g.k),
+            g.t_max_provable()
+        );
+        let gq = FtGains {
+            lam_in_rule: LamInRule::Q,
+            ..g
+        };
+        println!(
+            "same with lam_in = q: worst T = {:.4} s",
+            worst_settling(&gq)
+        );
+        // RECONSTRUCTION §4 reports 1.69 s for the example under 5q - 2/k: same quadrature.
+        assert!((w - 1.69).abs() < 0.01, "{w}");
+    }
+
+    /// Analytic counterexample to (16): with `a = 1` (`xi = 1`), `k = 1` and `lam_in = q` the
+    /// profile is `(l_1 + l_2) r^q` inside the unit ball, so `T(1) = 1/((l_1 + l_2)(1 - q))`
+    /// exactly, while the inner term of (16) is `(1 - s ln(1 + 1/s)) / (l_1 (1 - q))` with
+    /// `s = l_2/l_1`, which is smaller because `s ln(1 + 1/s) > s/(1 + s)`. The outer terms agree
+    /// (both `1/((l_1 + l_2)(p - 1))`), so the measured settling time exceeds (16).
+    #[test]
+    fn bound_16_fails_whenever_xi_is_one_and_k_is_one() {
+        for l_1 in [0.5, 1.0, 2.0] {
+            for l_2 in [0.5, 1.0, 2.0] {
+                for (p, q) in [(1.5, 0.5), (2.0, 0.8), (3.0, 0.2)] {
+                    let g = FtGains {
+                        lam_in_rule: LamInRule::Q,
+                        ..FtGains::new(1.0, 1.0, 1.0, l_1, l_2, p, q, 1.0)
+                    };
+                    let rep = lemma4_settling_report(&g, &[1e-13, 0.3, 1.0, 1e6]);
+                    // exact inside the unit ball: T(z0) = z0^(1-q) / ((l_1 + l_2)(1 - q))
+                    for &(z0, t) in &rep[..3] {
+                        let want = z0.powf(1.0 - q) / ((l_1 + l_2) * (1.0 - q));
+                        assert!((t - want).abs() < 1e-8 * want, "z0={z0}: {t} vs {want}");
+                    }
+                    let s = l_2 / l_1;
+                    let inner_16 = (1.0 - s * (1.0 + 1.0 / s).ln()) / (l_1 * (1.0 - q));
+                    assert!(rep[2].1 > inner_16);
+                    assert!(rep[3].1 > g.t_max_16(), "{g:?}");
+                }
+            }
+        }
     }
 }

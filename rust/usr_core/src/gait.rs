@@ -1,1 +1,425 @@
-//! (in progress)
+//! The lateral-undulation gait (Eq. 2) and the head suppression function (Eq. 27), combined into
+//! the desired joint angles of Eq. 28.
+//!
+//! Numbering: joint vectors use the MODEL's numbering (0-based index `j` here, joint `j` joins
+//! links `j` and `j + 1`, the head is the last link). The gait phase of joint `j` is `j beta`
+//! (Eq. 2's `(j - 1) beta` with 1-based `j`): a crest at `psi + j beta = const` moves to smaller
+//! `j` as `psi` grows, i.e. from the head toward the tail, which makes the model swim head-first.
+//! The suppression function counts joints from the head (paper index `i = 1..N-1`, `i = 1` the
+//! head joint), so model joint `j` (0-based) gets the weight `Omega(n - j)`, `n = N - 1`.
+
+use crate::error::{check_range, config_err, Result};
+use serde::{Deserialize, Serialize};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_3, TAU};
+
+/// Check that `value` is finite and lies in `(lo, hi]`.
+fn check_open_closed(field: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
+    if value.is_finite() && value > lo && value <= hi {
+        Ok(())
+    } else {
+        Err(config_err(
+            field,
+            format!("must be a finite number in ({lo}, {hi}], got {value}"),
+        ))
+    }
+}
+
+/// Parameters of the sinusoidal gait of Eq. 2 (config section `gait`), defaults from Table 4.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GaitParams {
+    /// Amplitude `alpha` (rad). Table 4: 0.06. Allowed [0, 0.5].
+    pub alpha: f64,
+    /// Angular frequency `omega` (rad/s). Table 4: pi/2. Allowed (0, 20].
+    pub omega: f64,
+    /// Phase shift between neighbouring joints `beta` (rad). Table 4: pi/3. Allowed [0, 2 pi].
+    pub beta: f64,
+}
+
+impl Default for GaitParams {
+    fn default() -> Self {
+        Self {
+            alpha: 0.06,
+            omega: FRAC_PI_2,
+            beta: FRAC_PI_3,
+        }
+    }
+}
+
+impl GaitParams {
+    /// Check every field against its allowed range.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        check_range(&format!("{prefix}.alpha"), self.alpha, 0.0, 0.5)?;
+        check_open_closed(&format!("{prefix}.omega"), self.omega, 0.0, 20.0)?;
+        check_range(&format!("{prefix}.beta"), self.beta, 0.0, TAU)?;
+        Ok(())
+    }
+}
+
+/// Parameters of the head suppression function of Eq. 27 (config section `suppression`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SuppressionParams {
+    /// Apply Eq. 27 (`true`) or use weight 1 on every joint (plain Eq. 2 gait). Default `true`.
+    pub enabled: bool,
+    /// Sharpness `varsigma` (dimensionless, per joint). Default 2.0, the paper's Webots value.
+    /// Allowed (0, 50].
+    pub varsigma: f64,
+    /// Position `kappa` of the transition, in joints counted from the head (dimensionless).
+    /// Default 2.0, the paper's Webots value. Allowed [0, 64].
+    pub kappa: f64,
+    /// **(reconstruction)** Whether the heading offset `phi_0` is inside the weighted bracket of
+    /// Eq. 28 (`true`, the paper's text: `Omega (alpha sin(.) + phi_0)`) or added after the
+    /// weight (`false`: `Omega alpha sin(.) + phi_0`, the head joints still steer). Default `true`.
+    pub suppress_offset: bool,
+}
+
+impl Default for SuppressionParams {
+    fn default() -> Self {
+        Self {
+            enabled: true,
+            varsigma: 2.0,
+            kappa: 2.0,
+            suppress_offset: true,
+        }
+    }
+}
+
+impl SuppressionParams {
+    /// Check every field against its allowed range.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        check_open_closed(&format!("{prefix}.varsigma"), self.varsigma, 0.0, 50.0)?;
+        check_range(&format!("{prefix}.kappa"), self.kappa, 0.0, 64.0)?;
+        Ok(())
+    }
+}
+
+/// Eq. 27: `Omega(i) = 1 - exp(-exp(varsigma (i - kappa)))`, `i` counted from the head
+/// (`i = 1` is the head joint, `i = N - 1` the tail joint). About 0 for `i` well below `kappa`,
+/// `1 - 1/e` at `i = kappa`, about 1 above it. Dimensionless, in (0, 1].
+#[inline]
+pub fn suppression(i_from_head: f64, varsigma: f64, kappa: f64) -> f64 {
+    1.0 - (-(varsigma * (i_from_head - kappa)).exp()).exp()
+}
+
+/// The desired joint angles of Eq. 28 for one robot: gait parameters plus precomputed
+/// per-joint suppression weights.
+#[derive(Clone, Debug)]
+pub struct Gait {
+    params: GaitParams,
+    sup: SuppressionParams,
+    /// `Omega(n - j)` for model joint `j` (0-based), or 1 when suppression is disabled.
+    weights: Vec<f64>,
+}
+
+impl Gait {
+    /// Gait for `n_joints = N - 1` joints.
+    pub fn new(n_joints: usize, gait: &GaitParams, sup: &SuppressionParams) -> Self {
+        let mut g = Self {
+            params: gait.clone(),
+            sup: sup.clone(),
+            weights: vec![1.0; n_joints],
+        };
+        g.set_params(gait, sup);
+        g
+    }
+
+    /// Replace the parameters and recompute the weights (no allocation).
+    pub fn set_params(&mut self, gait: &GaitParams, sup: &SuppressionParams) {
+        self.params.clone_from(gait);
+        self.sup.clone_from(sup);
+        let n = self.weights.len();
+        for (j, w) in self.weights.iter_mut().enumerate() {
+            *w = if sup.enabled {
+                suppression((n - j) as f64, sup.varsigma, sup.kappa)
+            } else {
+                1.0
+            };
+        }
+    }
+
+    /// Current parameters.
+    pub fn params(&self) -> (&GaitParams, &SuppressionParams) {
+        (&self.params, &self.sup)
+    }
+
+    /// Suppression weight `Omega(N - j)` of model joint `j` (0-based index `jj` => paper index
+    /// `i = n - jj`), 1.0 when disabled. Dimensionless.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// Eq. 28 with the integrated gait phase `psi` (rad; the robot integrates `psi' = omega`, so
+    /// `omega` may change without a jump in the reference):
+    ///
+    /// `phi_d,j = W_j (alpha sin(psi + j beta) + phi_0)` (0-based `j`; with
+    /// `suppress_offset = false`: `W_j alpha sin(psi + j beta) + phi_0`),
+    /// `phi_d,j' = W_j alpha omega cos(psi + j beta)`,
+    /// `phi_d,j'' = -W_j alpha omega^2 sin(psi + j beta)`.
+    ///
+    /// `phi_0` (rad, the heading offset of Eq. 26) is treated as constant over the step: its
+    /// derivatives are taken as zero, and so is `omega'`. All outputs have length n, in rad,
+    /// rad/s and rad/s^2.
+    pub fn reference(
+        &self,
+        psi: f64,
+        phi_0: f64,
+        pd: &mut [f64],
+        pd_dot: &mut [f64],
+        pd_ddot: &mut [f64],
+    ) {
+        let n = self.weights.len();
+        debug_assert_eq!(pd.len(), n);
+        debug_assert_eq!(pd_dot.len(), n);
+        debug_assert_eq!(pd_ddot.len(), n);
+        let GaitParams { alpha, omega, beta } = self.params;
+        for j in 0..n {
+            let w = self.weights[j];
+            let (s, c) = (psi + j as f64 * beta).sin_cos();
+            pd[j] = if self.sup.suppress_offset {
+                w * (alpha * s + phi_0)
+            } else {
+                w * alpha * s + phi_0
+            };
+            pd_dot[j] = w * alpha * omega * c;
+            pd_ddot[j] = -w * alpha * omega * omega * s;
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn refs(g: &Gait, psi: f64, phi_0: f64) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let n = g.weights().len();
+        let (mut a, mut b, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        g.reference(psi, phi_0, &mut a, &mut b, &mut c);
+        (a, b, c)
+    }
+
+    #[test]
+    fn suppression_shape() {
+        // well before kappa ~ 0, well after ~ 1, exactly 1 - 1/e at kappa
+        assert!(suppression(1.0, 5.0, 4.0) < 1e-6);
+        assert!(suppression(8.0, 5.0, 4.0) > 1.0 - 1e-6);
+        assert!((suppression(4.0, 5.0, 4.0) - (1.0 - (-1.0f64).exp())).abs() < 1e-15);
+        // monotone in i
+        let mut prev = 0.0;
+        for k in 0..100u32 {
+            let v = suppression(f64::from(k) * 0.1, 2.0, 2.0);
+            assert!(v >= prev && v <= 1.0);
+            prev = v;
+        }
+        // paper's Webots values: the first two joints counted from the head are suppressed
+        assert!(suppression(1.0, 2.0, 2.0) < 0.15);
+        assert!(suppression(2.0, 2.0, 2.0) < 0.7);
+        assert!(suppression(3.0, 2.0, 2.0) > 0.99);
+    }
+
+    #[test]
+    fn head_joint_has_smallest_weight() {
+        let g = Gait::new(9, &GaitParams::default(), &SuppressionParams::default());
+        let w = g.weights();
+        let head = w[8];
+        assert!(w.iter().all(|&x| x >= head));
+        assert!(w.windows(2).all(|p| p[0] >= p[1]), "{w:?}");
+        assert!((head - suppression(1.0, 2.0, 2.0)).abs() < 1e-15);
+        assert!((w[0] - suppression(9.0, 2.0, 2.0)).abs() < 1e-15);
+        // the head joint's reference amplitude is the smallest
+        let amp: Vec<f64> = (0..200u32)
+            .map(|k| refs(&g, f64::from(k) * 0.05, 0.0).0)
+            .fold(vec![0.0f64; 9], |acc, p| {
+                acc.iter().zip(&p).map(|(a, b)| a.max(b.abs())).collect()
+            });
+        assert!(amp[8] < 0.2 * amp[0], "{amp:?}");
+    }
+
+    #[test]
+    fn head_amplitude_falls_with_varsigma() {
+        let gp = GaitParams::default();
+        let mut last = f64::INFINITY;
+        for vs in [0.5, 1.0, 2.0, 4.0, 8.0] {
+            let sup = SuppressionParams {
+                varsigma: vs,
+                kappa: 3.0,
+                ..SuppressionParams::default()
+            };
+            let g = Gait::new(9, &gp, &sup);
+            let head = g.weights()[8] * gp.alpha;
+            assert!(head < last, "varsigma {vs}: {head} !< {last}");
+            last = head;
+        }
+    }
+
+    #[test]
+    fn suppressed_count_grows_with_kappa() {
+        let gp = GaitParams::default();
+        let count = |kappa: f64| {
+            let sup = SuppressionParams {
+                kappa,
+                ..SuppressionParams::default()
+            };
+            Gait::new(9, &gp, &sup)
+                .weights()
+                .iter()
+                .filter(|&&w| w < 0.5)
+                .count()
+        };
+        let counts: Vec<usize> = [0.0, 1.5, 2.5, 3.5, 5.5, 9.5]
+            .iter()
+            .map(|&k| count(k))
+            .collect();
+        assert_eq!(counts, vec![0, 1, 2, 3, 5, 9]);
+    }
+
+    #[test]
+    fn disabled_weights_are_one() {
+        let sup = SuppressionParams {
+            enabled: false,
+            ..SuppressionParams::default()
+        };
+        let mut g = Gait::new(9, &GaitParams::default(), &sup);
+        assert!(g.weights().iter().all(|&w| w == 1.0));
+        let (pd, _, _) = refs(&g, 0.7, 0.01);
+        for (j, &p) in pd.iter().enumerate() {
+            let want = 0.06 * (0.7 + j as f64 * FRAC_PI_3).sin() + 0.01;
+            assert!((p - want).abs() < 1e-15);
+        }
+        // set_params switches it back on without reallocating
+        let ptr = g.weights().as_ptr();
+        g.set_params(&GaitParams::default(), &SuppressionParams::default());
+        assert_eq!(ptr, g.weights().as_ptr());
+        assert!(g.weights()[8] < 0.2);
+    }
+
+    #[test]
+    fn offset_inside_or_outside_weight() {
+        let inside = Gait::new(9, &GaitParams::default(), &SuppressionParams::default());
+        let outside = Gait::new(
+            9,
+            &GaitParams::default(),
+            &SuppressionParams {
+                suppress_offset: false,
+                ..SuppressionParams::default()
+            },
+        );
+        let phi_0 = 0.05;
+        let (a, _, _) = refs(&inside, 0.0, phi_0);
+        let (b, _, _) = refs(&outside, 0.0, phi_0);
+        let w = inside.weights();
+        // psi = 0: joint 0 has sin(0) = 0
+        assert!((a[0] - w[0] * phi_0).abs() < 1e-15);
+        assert!((b[0] - phi_0).abs() < 1e-15);
+        assert!((a[8] - w[8] * (0.06 * (8.0 * FRAC_PI_3).sin() + phi_0)).abs() < 1e-15);
+        assert!((b[8] - (w[8] * 0.06 * (8.0 * FRAC_PI_3).sin() + phi_0)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn phase_of_joint_j_is_j_beta_and_wave_runs_head_to_tail() {
+        let sup = SuppressionParams {
+            enabled: false,
+            ..SuppressionParams::default()
+        };
+        let gp = GaitParams::default();
+        let g = Gait::new(9, &gp, &sup);
+        // zero crossing (upward) of joint j happens at psi = -j beta (mod 2 pi):
+        for j in 0..9 {
+            let psi = -(j as f64) * gp.beta;
+            let (pd, pdd, _) = refs(&g, psi, 0.0);
+            assert!(pd[j].abs() < 1e-14);
+            assert!(pdd[j] > 0.0);
+        }
+        // the head-side joint j+1 reaches each phase beta/omega seconds before joint j, so a
+        // crest travels from the head (high j) to the tail (j = 0).
+        let dt = gp.beta / gp.omega;
+        let t = 0.3;
+        let (now, _, _) = refs(&g, gp.omega * t, 0.0);
+        let (later, _, _) = refs(&g, gp.omega * (t + dt), 0.0);
+        for j in 0..8 {
+            assert!((later[j] - now[j + 1]).abs() < 1e-14);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn derivatives_match_finite_differences(
+            psi0 in -10.0f64..10.0, phi_0 in -0.1f64..0.1,
+            alpha in 0.0f64..0.5, omega in 0.1f64..5.0, beta in 0.0f64..TAU,
+            varsigma in 0.1f64..5.0, kappa in 0.0f64..9.0, inside in any::<bool>(),
+        ) {
+            let gp = GaitParams { alpha, omega, beta };
+            let sup = SuppressionParams { varsigma, kappa, suppress_offset: inside, ..SuppressionParams::default() };
+            let g = Gait::new(9, &gp, &sup);
+            // psi = omega t, differentiate in t
+            let t = psi0 / omega;
+            let h = 1e-4;
+            let (p0, d0, dd0) = refs(&g, omega * t, phi_0);
+            let (pp, dp, _) = refs(&g, omega * (t + h), phi_0);
+            let (pm, dm, _) = refs(&g, omega * (t - h), phi_0);
+            for j in 0..9 {
+                let fd1 = (pp[j] - pm[j]) / (2.0 * h);
+                let fd2 = (pp[j] - 2.0 * p0[j] + pm[j]) / (h * h);
+                let fd2b = (dp[j] - dm[j]) / (2.0 * h);
+                prop_assert!((fd1 - d0[j]).abs() < 1e-6, "d {} vs {}", fd1, d0[j]);
+                prop_assert!((fd2b - dd0[j]).abs() < 1e-6, "dd {} vs {}", fd2b, dd0[j]);
+                prop_assert!((fd2 - dd0[j]).abs() < 1e-3, "dd2 {} vs {}", fd2, dd0[j]);
+            }
+        }
+    }
+
+    #[test]
+    fn validate_ranges() {
+        assert!(GaitParams::default().validate("gait").is_ok());
+        assert!(SuppressionParams::default().validate("suppression").is_ok());
+        let e = GaitParams {
+            alpha: 0.6,
+            ..GaitParams::default()
+        }
+        .validate("gait")
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("gait.alpha:") && e.contains("[0, 0.5]"),
+            "{e}"
+        );
+        let e = GaitParams {
+            omega: 0.0,
+            ..GaitParams::default()
+        }
+        .validate("gait")
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("gait.omega:") && e.contains("(0, 20]"), "{e}");
+        assert!(GaitParams {
+            omega: 21.0,
+            ..GaitParams::default()
+        }
+        .validate("gait")
+        .is_err());
+        assert!(GaitParams {
+            beta: 7.0,
+            ..GaitParams::default()
+        }
+        .validate("gait")
+        .is_err());
+        let e = SuppressionParams {
+            varsigma: 0.0,
+            ..SuppressionParams::default()
+        }
+        .validate("suppression")
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("suppression.varsigma:"), "{e}");
+        assert!(SuppressionParams {
+            kappa: -1.0,
+            ..SuppressionParams::default()
+        }
+        .validate("s")
+        .is_err());
+        assert!(serde_json::from_str::<GaitParams>(r#"{"alpha": 0.1, "x": 1}"#).is_err());
+        let g: GaitParams = serde_json::from_str(r#"{"alpha": 0.1}"#).unwrap();
+        assert_eq!(g.beta, FRAC_PI_3);
+    }
+}

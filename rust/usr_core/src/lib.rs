@@ -20,6 +20,7 @@
 //! - [`metrics`]: per-robot accumulated metrics
 //! - [`robot`]: one robot's full control step composed from the above
 //! - [`batch`]: K robots stepped in parallel with per-robot random streams
+//! - [`record`]: time series of one robot (`simulate`)
 
 pub mod batch;
 pub mod config;
@@ -34,6 +35,7 @@ pub mod metrics;
 pub mod model;
 pub mod observer;
 pub mod path;
+pub mod record;
 pub mod robot;
 pub mod trigger;
 

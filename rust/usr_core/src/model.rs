@@ -1,1 +1,1101 @@
-//! (in progress)
+//! Eq. 1: the control-oriented model of an underwater snake robot (Kelasidi et al. 2014, the
+//! land model of Liljeback et al. with fluid coefficients), its link geometry, its region of
+//! validity and a divergence check.
+//!
+//! Numbering (Liljeback/Kelasidi): joint `j` joins links `j` and `j + 1`,
+//! `phi_j = theta_j - theta_(j+1)`, the last link (index `N - 1` in code) is the head.
+//!
+//! State layout, `n = N - 1` (see [`StateIndex`]):
+//! `[phi (n), theta, px, py, v_phi (n), v_theta, v_t, v_n]`, length `2 N + 4`.
+//!
+//! ```text
+//! phi'     = v_phi
+//! theta'   = v_theta
+//! px'      = v_t cos(theta) - v_n sin(theta) + U_x
+//! py'      = v_t sin(theta) + v_n cos(theta) + U_y
+//! v_phi'   = -(c_n/m) v_phi + (c_p/m) v_t (A D^T) phi + (1/m) (D D^T) u + d
+//! v_theta' = -lambda_1 v_theta + (lambda_2/(N-1)) v_t e^T phi
+//! v_t'     = -(c_t/m) v_t + (2 c_p/(N m)) v_n e^T phi - (c_p/(N m)) phi^T (A Dbar) v_phi
+//! v_n'     = -(c_n/m) v_n + (2 c_p/(N m)) v_t e^T phi
+//! ```
+//!
+//! **(reconstruction)** the current `(U_x, U_y)` enters the kinematics only (`v_t`, `v_n` are
+//! relative to the water), as the paper's Eq. 1 writes it. All products use the tridiagonal
+//! structure of [`crate::linalg`]; no dense matrix is formed outside the tests.
+
+use crate::disturbance::LinearDisturbance;
+use crate::error::{check_range, config_err, Result};
+use crate::linalg::{adt_mul, adt_quad, ddt_mul, DdtSolver};
+use serde::{Deserialize, Serialize};
+use std::ops::Range;
+
+/// Physical parameters of the robot (config section `robot`), defaults from Table 4.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RobotParams {
+    /// Number of links `N` (dimensionless). Table 4: 10. Allowed 2..=64.
+    pub n_links: usize,
+    /// Half the link length `l` (m). Table 4: 0.14. Allowed [0.001, 10].
+    pub l: f64,
+    /// Mass of one link `m` (kg). Table 4: 1. Allowed [0.001, 1000].
+    pub m: f64,
+    /// Tangential fluid drag coefficient `c_t` (kg/s). Table 4: 0.5. Allowed [1e-6, 1000].
+    pub c_t: f64,
+    /// Normal fluid drag coefficient `c_n` (kg/s). Table 4: 3. Allowed (c_t, 1000]: `c_n > c_t`
+    /// is what makes lateral undulation propel the robot (`c_p > 0`).
+    pub c_n: f64,
+    /// Rotational damping `lambda_1` (1/s). Table 4: 0.5. Allowed [0, 1000].
+    pub lambda_1: f64,
+    /// Rotational coupling `lambda_2` (1/(m s)). Table 4: 20. Allowed [0, 1000].
+    pub lambda_2: f64,
+}
+
+impl Default for RobotParams {
+    fn default() -> Self {
+        Self {
+            n_links: 10,
+            l: 0.14,
+            m: 1.0,
+            c_t: 0.5,
+            c_n: 3.0,
+            lambda_1: 0.5,
+            lambda_2: 20.0,
+        }
+    }
+}
+
+impl RobotParams {
+    /// Number of joints `N - 1`.
+    pub fn n_joints(&self) -> usize {
+        self.n_links - 1
+    }
+
+    /// Propulsion coefficient `c_p = (c_n - c_t) / (2 l)` (kg/(m s)).
+    pub fn c_p(&self) -> f64 {
+        (self.c_n - self.c_t) / (2.0 * self.l)
+    }
+
+    /// Largest `|e^T phi|` (rad) for which the `(v_t, v_n)` subsystem of Eq. 1 is stable:
+    /// its matrix `[[-c_t/m, g], [g, -c_n/m]]`, `g = (2 c_p/(N m)) e^T phi`, has a positive
+    /// eigenvalue iff `g^2 > c_t c_n / m^2`, i.e. `|e^T phi| > N sqrt(c_t c_n) / (2 c_p)`.
+    /// 0.686 rad for Table 4.
+    pub fn validity_limit(&self) -> f64 {
+        self.n_links as f64 * (self.c_t * self.c_n).sqrt() / (2.0 * self.c_p())
+    }
+
+    /// The same bound for a common offset `phi_0` on every joint (`e^T phi = (N-1) phi_0`), the
+    /// form Liljeback et al. state it in: `N/(2(N-1)) sqrt(c_t c_n)/c_p` (rad). 0.076 for Table 4.
+    pub fn phi0_max_liljeback(&self) -> f64 {
+        self.validity_limit() / self.n_joints() as f64
+    }
+
+    /// Check every field against its allowed range.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let f = |name: &str| format!("{prefix}.{name}");
+        if !(2..=64).contains(&self.n_links) {
+            return Err(config_err(
+                f("n_links"),
+                format!("must be an integer in [2, 64], got {}", self.n_links),
+            ));
+        }
+        check_range(&f("l"), self.l, 0.001, 10.0)?;
+        check_range(&f("m"), self.m, 0.001, 1000.0)?;
+        check_range(&f("c_t"), self.c_t, 1e-6, 1000.0)?;
+        check_range(&f("c_n"), self.c_n, 1e-6, 1000.0)?;
+        if self.c_n <= self.c_t {
+            return Err(config_err(
+                f("c_n"),
+                format!(
+                    "must be > c_t = {} (allowed (c_t, 1000]), got {}",
+                    self.c_t, self.c_n
+                ),
+            ));
+        }
+        check_range(&f("lambda_1"), self.lambda_1, 0.0, 1000.0)?;
+        check_range(&f("lambda_2"), self.lambda_2, 0.0, 1000.0)?;
+        Ok(())
+    }
+}
+
+/// Constant ocean current (config section `current`), default none.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct CurrentParams {
+    /// Current velocity along the inertial x axis `U_x` (m/s). Default 0.
+    pub u_x: f64,
+    /// Current velocity along the inertial y axis `U_y` (m/s). Default 0.
+    pub u_y: f64,
+}
+
+impl CurrentParams {
+    /// Components in [-2, 2] m/s and speed `|U| <= 2` m/s.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        check_range(&format!("{prefix}.u_x"), self.u_x, -2.0, 2.0)?;
+        check_range(&format!("{prefix}.u_y"), self.u_y, -2.0, 2.0)?;
+        let speed = self.u_x.hypot(self.u_y);
+        if speed > 2.0 {
+            return Err(config_err(
+                format!("{prefix}.u_x"),
+                format!("current speed |(u_x, u_y)| must be in [0, 2] m/s, got {speed}"),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Limits beyond which a state is flagged as diverged (config section `divergence`). They are
+/// far outside anything a working controller produces; they exist to stop a run before it
+/// produces inf or NaN.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct DivergenceParams {
+    /// Largest water-relative speed `|(v_t, v_n)|` (m/s). Default 5. Allowed (0, 1e6].
+    pub max_speed: f64,
+    /// Largest `|phi_j|` (rad). Default pi/2. Allowed (0, 1e3].
+    pub max_joint_angle: f64,
+    /// Largest `|v_phi_j|` and `|v_theta|` (rad/s). Default 100. Allowed (0, 1e9].
+    pub max_joint_rate: f64,
+    /// Largest `|px|`, `|py|` (m). Default 1e4. Allowed (0, 1e12].
+    pub max_position: f64,
+}
+
+impl Default for DivergenceParams {
+    fn default() -> Self {
+        Self {
+            max_speed: 5.0,
+            max_joint_angle: std::f64::consts::FRAC_PI_2,
+            max_joint_rate: 100.0,
+            max_position: 1e4,
+        }
+    }
+}
+
+impl DivergenceParams {
+    /// Check every field against its allowed range.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let f = |name: &str| format!("{prefix}.{name}");
+        check_pos_range(&f("max_speed"), self.max_speed, 1e6)?;
+        check_pos_range(&f("max_joint_angle"), self.max_joint_angle, 1e3)?;
+        check_pos_range(&f("max_joint_rate"), self.max_joint_rate, 1e9)?;
+        check_pos_range(&f("max_position"), self.max_position, 1e12)?;
+        Ok(())
+    }
+}
+
+fn check_pos_range(field: &str, value: f64, hi: f64) -> Result<()> {
+    if value.is_finite() && value > 0.0 && value <= hi {
+        Ok(())
+    } else {
+        Err(config_err(
+            field,
+            format!("must be a finite number in (0, {hi}], got {value}"),
+        ))
+    }
+}
+
+/// Positions in the flat state vector, `n = N - 1`:
+/// `[phi (0..n), theta, px, py, v_phi (n+3..2n+3), v_theta, v_t, v_n]`, length `2 N + 4`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct StateIndex {
+    /// Number of joints `n = N - 1`.
+    pub n: usize,
+}
+
+impl StateIndex {
+    /// Joint angles `phi` (rad).
+    pub fn phi(&self) -> Range<usize> {
+        0..self.n
+    }
+    /// Mean link angle `theta` (rad).
+    pub fn theta(&self) -> usize {
+        self.n
+    }
+    /// Centre of mass x (m).
+    pub fn px(&self) -> usize {
+        self.n + 1
+    }
+    /// Centre of mass y (m).
+    pub fn py(&self) -> usize {
+        self.n + 2
+    }
+    /// Joint rates `v_phi` (rad/s).
+    pub fn v_phi(&self) -> Range<usize> {
+        self.n + 3..2 * self.n + 3
+    }
+    /// Heading rate `v_theta` (rad/s).
+    pub fn v_theta(&self) -> usize {
+        2 * self.n + 3
+    }
+    /// Tangential velocity relative to the water `v_t` (m/s).
+    pub fn v_t(&self) -> usize {
+        2 * self.n + 4
+    }
+    /// Normal velocity relative to the water `v_n` (m/s).
+    pub fn v_n(&self) -> usize {
+        2 * self.n + 5
+    }
+    /// State length `2 n + 6 = 2 N + 4`.
+    pub fn len(&self) -> usize {
+        2 * self.n + 6
+    }
+    /// Always false (a state has at least 8 entries); present for clippy's `len_without_is_empty`.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+}
+
+/// Buffers used inside one right-hand-side evaluation.
+#[derive(Clone, Debug)]
+struct RhsScratch {
+    /// joint-length temporaries
+    a: Vec<f64>,
+    b: Vec<f64>,
+    /// link-length temporaries
+    links: Vec<f64>,
+    links2: Vec<f64>,
+}
+
+/// All buffers [`Model::rhs`], [`Model::rk4_step`] and the geometry functions need, allocated
+/// once per robot.
+#[derive(Clone, Debug)]
+pub struct ModelScratch {
+    rhs: RhsScratch,
+    k1: Vec<f64>,
+    k2: Vec<f64>,
+    k3: Vec<f64>,
+    k4: Vec<f64>,
+    xtmp: Vec<f64>,
+    dtmp: Vec<f64>,
+}
+
+impl ModelScratch {
+    /// Buffers for a robot of `n_links` links.
+    pub fn new(n_links: usize) -> Self {
+        assert!(n_links >= 2, "a snake robot has at least 2 links");
+        let n = n_links - 1;
+        let len = 2 * n_links + 4;
+        Self {
+            rhs: RhsScratch {
+                a: vec![0.0; n],
+                b: vec![0.0; n],
+                links: vec![0.0; n_links],
+                links2: vec![0.0; n_links],
+            },
+            k1: vec![0.0; len],
+            k2: vec![0.0; len],
+            k3: vec![0.0; len],
+            k4: vec![0.0; len],
+            xtmp: vec![0.0; len],
+            dtmp: vec![0.0; n],
+        }
+    }
+}
+
+/// Eq. 1 for one robot: parameters plus the precomputed `D D^T` solver.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// Physical parameters. Do not change `n_links` directly; use [`Model::set_params`].
+    pub params: RobotParams,
+    /// Ocean current.
+    pub current: CurrentParams,
+    solver: DdtSolver,
+}
+
+impl Model {
+    /// Model for `params` (assumed validated) and `current`.
+    pub fn new(params: RobotParams, current: CurrentParams) -> Self {
+        assert!(params.n_links >= 2, "a snake robot has at least 2 links");
+        let solver = DdtSolver::new(params.n_joints());
+        Self {
+            params,
+            current,
+            solver,
+        }
+    }
+
+    /// Replace the parameters (rebuilds the solver if `n_links` changed; allocates then).
+    pub fn set_params(&mut self, params: RobotParams) {
+        if params.n_links != self.params.n_links {
+            self.solver = DdtSolver::new(params.n_joints());
+        }
+        self.params = params;
+    }
+
+    /// Layout of the state vector.
+    pub fn index(&self) -> StateIndex {
+        StateIndex {
+            n: self.params.n_joints(),
+        }
+    }
+
+    /// The `D D^T` solver (size `n`), for controllers that invert the input map.
+    pub fn solver(&self) -> &DdtSolver {
+        &self.solver
+    }
+
+    /// Write a state at rest in its joints (`phi = v_phi = 0`, `v_theta = 0`) with centre of mass
+    /// `(px, py)` (m), heading `theta` (rad) and inertial centre-of-mass velocity `(vx, vy)` (m/s,
+    /// Table 3's `px'`, `py'`). `(v_t, v_n)` is the water-relative part `(vx - U_x, vy - U_y)`
+    /// rotated into the body frame.
+    pub fn initial_state(&self, x: &mut [f64], px: f64, py: f64, vx: f64, vy: f64, theta: f64) {
+        let ix = self.index();
+        assert_eq!(x.len(), ix.len());
+        x.fill(0.0);
+        x[ix.theta()] = theta;
+        x[ix.px()] = px;
+        x[ix.py()] = py;
+        let (s, c) = theta.sin_cos();
+        let (rx, ry) = (vx - self.current.u_x, vy - self.current.u_y);
+        x[ix.v_t()] = c * rx + s * ry;
+        x[ix.v_n()] = -s * rx + c * ry;
+    }
+
+    /// Undisturbed, unforced joint acceleration of Eq. 1 (rad/s^2):
+    /// `out = -(c_n/m) v_phi + (c_p/m) v_t (A D^T) phi`.
+    pub fn joint_drift(&self, x: &[f64], out: &mut [f64]) {
+        let ix = self.index();
+        let p = &self.params;
+        let phi = &x[ix.phi()];
+        let vphi = &x[ix.v_phi()];
+        let vt = x[ix.v_t()];
+        adt_mul(phi, out);
+        let (cn_m, cp_m) = (p.c_n / p.m, p.c_p() / p.m);
+        for j in 0..ix.n {
+            out[j] = -cn_m * vphi[j] + cp_m * vt * out[j];
+        }
+    }
+
+    /// Torques that produce the joint acceleration `accel` through the input term of Eq. 1:
+    /// `u = m (D D^T)^-1 accel` (N·m).
+    pub fn torque_for_accel(&self, accel: &[f64], u: &mut [f64]) {
+        self.solver.solve(accel, u);
+        for ui in u.iter_mut() {
+            *ui *= self.params.m;
+        }
+    }
+
+    /// Eq. 1 right-hand side. `u`: joint torques (N·m, length n); `w` and `lin`: the
+    /// disturbance of [`crate::disturbance`]. The `k_a` term is solved algebraically:
+    /// `v_phi' = (f + w + k_v v_phi + k_x phi) / (1 - k_a)`, `f` the undisturbed acceleration.
+    /// Writes `dx` (length `2 N + 4`) and the realised disturbance
+    /// `d = w + k_v v_phi + k_x phi + k_a v_phi'` (length n, rad/s^2).
+    pub fn rhs(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        lin: LinearDisturbance,
+        dx: &mut [f64],
+        d: &mut [f64],
+        s: &mut ModelScratch,
+    ) {
+        self.rhs_inner(x, u, w, lin, dx, d, &mut s.rhs);
+    }
+
+    fn rhs_inner(
+        &self,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        lin: LinearDisturbance,
+        dx: &mut [f64],
+        d: &mut [f64],
+        s: &mut RhsScratch,
+    ) {
+        let ix = self.index();
+        let n = ix.n;
+        debug_assert_eq!(x.len(), ix.len());
+        debug_assert_eq!(dx.len(), ix.len());
+        debug_assert_eq!(u.len(), n);
+        debug_assert_eq!(w.len(), n);
+        debug_assert_eq!(d.len(), n);
+        debug_assert_eq!(self.solver.len(), n);
+        let p = &self.params;
+        let nl = p.n_links as f64;
+        let cp = p.c_p();
+        let phi = &x[ix.phi()];
+        let vphi = &x[ix.v_phi()];
+        let theta = x[ix.theta()];
+        let vth = x[ix.v_theta()];
+        let vt = x[ix.v_t()];
+        let vn = x[ix.v_n()];
+
+        // kinematics
+        dx[ix.phi()].copy_from_slice(vphi);
+        dx[ix.theta()] = vth;
+        let (sn, cs) = theta.sin_cos();
+        dx[ix.px()] = vt * cs - vn * sn + self.current.u_x;
+        dx[ix.py()] = vt * sn + vn * cs + self.current.u_y;
+
+        // joint accelerations
+        adt_mul(phi, &mut s.a); // (A D^T) phi
+        ddt_mul(u, &mut s.b); // (D D^T) u
+        let (cn_m, cp_m, inv_m) = (p.c_n / p.m, cp / p.m, 1.0 / p.m);
+        let inv_1ka = 1.0 / (1.0 - lin.k_a);
+        let acc = &mut dx[ix.v_phi()];
+        for j in 0..n {
+            let f = -cn_m * vphi[j] + cp_m * vt * s.a[j] + inv_m * s.b[j];
+            let lin_part = w[j] + lin.k_v * vphi[j] + lin.k_x * phi[j];
+            let a = (f + lin_part) * inv_1ka;
+            acc[j] = a;
+            d[j] = lin_part + lin.k_a * a;
+        }
+
+        // body velocities
+        let esum: f64 = phi.iter().sum();
+        self.solver.solve(vphi, &mut s.b); // (D D^T)^-1 v_phi
+        let quad = adt_quad(phi, &s.b); // phi^T (A D^T)(D D^T)^-1 v_phi = phi^T A Dbar v_phi
+        let g = 2.0 * cp / (nl * p.m);
+        dx[ix.v_theta()] = -p.lambda_1 * vth + p.lambda_2 / (n as f64) * vt * esum;
+        dx[ix.v_t()] = -(p.c_t / p.m) * vt + g * vn * esum - cp / (nl * p.m) * quad;
+        dx[ix.v_n()] = -cn_m * vn + g * vt * esum;
+    }
+
+    /// One classical RK4 step of length `dt` (s) with `u`, `w`, `lin` held constant over the
+    /// step (zero-order hold). Writes the disturbance at the step start into `d`.
+    pub fn rk4_step(
+        &self,
+        x: &mut [f64],
+        u: &[f64],
+        w: &[f64],
+        lin: LinearDisturbance,
+        dt: f64,
+        d: &mut [f64],
+        s: &mut ModelScratch,
+    ) {
+        let len = x.len();
+        debug_assert_eq!(len, self.index().len());
+        let ModelScratch {
+            rhs,
+            k1,
+            k2,
+            k3,
+            k4,
+            xtmp,
+            dtmp,
+        } = s;
+        self.rhs_inner(x, u, w, lin, k1, d, rhs);
+        for i in 0..len {
+            xtmp[i] = x[i] + 0.5 * dt * k1[i];
+        }
+        self.rhs_inner(xtmp, u, w, lin, k2, dtmp, rhs);
+        for i in 0..len {
+            xtmp[i] = x[i] + 0.5 * dt * k2[i];
+        }
+        self.rhs_inner(xtmp, u, w, lin, k3, dtmp, rhs);
+        for i in 0..len {
+            xtmp[i] = x[i] + dt * k3[i];
+        }
+        self.rhs_inner(xtmp, u, w, lin, k4, dtmp, rhs);
+        let h6 = dt / 6.0;
+        for i in 0..len {
+            x[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+    }
+
+    /// Absolute link angles `theta_links = theta + Dbar phi` (rad, length N); their mean is
+    /// `theta` and `theta_links[j] - theta_links[j+1] = phi_j`. Index `N - 1` is the head.
+    pub fn link_angles(&self, x: &[f64], out: &mut [f64], s: &mut ModelScratch) {
+        let ix = self.index();
+        debug_assert_eq!(out.len(), self.params.n_links);
+        self.solver.dbar_mul(&x[ix.phi()], &mut s.rhs.a, out);
+        let theta = x[ix.theta()];
+        for o in out.iter_mut() {
+            *o += theta;
+        }
+    }
+
+    /// Angle of the head link (index `N - 1`), the camera's heading (rad).
+    pub fn head_angle(&self, x: &[f64], s: &mut ModelScratch) -> f64 {
+        let mut links = std::mem::take(&mut s.rhs.links2);
+        self.link_angles(x, &mut links, s);
+        let h = links[self.params.n_links - 1];
+        s.rhs.links2 = links;
+        h
+    }
+
+    /// Link centre positions (m, length N each): `X = -l K^T cos(theta_links) + px`,
+    /// `Y = -l K^T sin(theta_links) + py`, `K = A^T (D D^T)^-1 D`, evaluated as
+    /// `K^T c = Dbar (A c)`. Consecutive centres satisfy
+    /// `X_(j+1) - X_j = l (cos theta_j + cos theta_(j+1))` (likewise Y), so the head (index
+    /// `N - 1`) is the front end along the heading.
+    pub fn link_positions(&self, x: &[f64], xs: &mut [f64], ys: &mut [f64], s: &mut ModelScratch) {
+        let ix = self.index();
+        let nl = self.params.n_links;
+        let n = ix.n;
+        debug_assert_eq!(xs.len(), nl);
+        debug_assert_eq!(ys.len(), nl);
+        let mut ang = std::mem::take(&mut s.rhs.links2);
+        self.link_angles(x, &mut ang, s);
+        let l = self.params.l;
+        let r = &mut s.rhs;
+        for (coord, out, centre) in [(0, &mut *xs, x[ix.px()]), (1, &mut *ys, x[ix.py()])] {
+            for (lk, &a) in r.links.iter_mut().zip(ang.iter()) {
+                *lk = if coord == 0 { a.cos() } else { a.sin() };
+            }
+            // (A c)_j = c_j + c_(j+1)
+            for j in 0..n {
+                r.b[j] = r.links[j] + r.links[j + 1];
+            }
+            self.solver.dbar_mul(&r.b, &mut r.a, out);
+            for o in out.iter_mut() {
+                *o = centre - l * *o;
+            }
+        }
+        s.rhs.links2 = ang;
+    }
+
+    /// `|e^T phi| / validity_limit` (dimensionless); above 1 the state is outside the model's
+    /// region of validity (the `(v_t, v_n)` subsystem is unstable there, RECONSTRUCTION §1).
+    pub fn validity_ratio(&self, x: &[f64]) -> f64 {
+        let esum: f64 = x[self.index().phi()].iter().sum();
+        esum.abs() / self.params.validity_limit()
+    }
+
+    /// `None` if the state is fine, else a short static reason: a non-finite entry, or speed,
+    /// joint angle, joint (or heading) rate or position beyond `lim`.
+    pub fn check_divergence(&self, x: &[f64], lim: &DivergenceParams) -> Option<&'static str> {
+        let ix = self.index();
+        if x.iter().any(|v| !v.is_finite()) {
+            return Some("non-finite state");
+        }
+        if x[ix.v_t()].hypot(x[ix.v_n()]) > lim.max_speed {
+            return Some("speed beyond divergence.max_speed");
+        }
+        if x[ix.phi()].iter().any(|p| p.abs() > lim.max_joint_angle) {
+            return Some("joint angle beyond divergence.max_joint_angle");
+        }
+        if x[ix.v_phi()].iter().any(|v| v.abs() > lim.max_joint_rate)
+            || x[ix.v_theta()].abs() > lim.max_joint_rate
+        {
+            return Some("joint rate beyond divergence.max_joint_rate");
+        }
+        if x[ix.px()].abs() > lim.max_position || x[ix.py()].abs() > lim.max_position {
+            return Some("position beyond divergence.max_position");
+        }
+        None
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{DMatrix, DVector};
+    use proptest::prelude::*;
+    use std::f64::consts::{FRAC_PI_2, FRAC_PI_3};
+
+    /// A second, plain dense implementation of Eq. 1 (A, D, Dbar formed explicitly).
+    fn rhs_dense(
+        p: &RobotParams,
+        cur: &CurrentParams,
+        x: &[f64],
+        u: &[f64],
+        w: &[f64],
+        lin: LinearDisturbance,
+    ) -> (Vec<f64>, Vec<f64>) {
+        let nl = p.n_links;
+        let n = nl - 1;
+        let mut a = DMatrix::zeros(n, nl);
+        let mut dm = DMatrix::zeros(n, nl);
+        for i in 0..n {
+            a[(i, i)] = 1.0;
+            a[(i, i + 1)] = 1.0;
+            dm[(i, i)] = 1.0;
+            dm[(i, i + 1)] = -1.0;
+        }
+        let ddt = &dm * dm.transpose();
+        let dbar = dm.transpose() * ddt.clone().try_inverse().unwrap();
+        let e = DVector::from_element(n, 1.0);
+        let phi = DVector::from_column_slice(&x[0..n]);
+        let theta = x[n];
+        let vphi = DVector::from_column_slice(&x[n + 3..2 * n + 3]);
+        let (vth, vt, vn) = (x[2 * n + 3], x[2 * n + 4], x[2 * n + 5]);
+        let uu = DVector::from_column_slice(u);
+        let ww = DVector::from_column_slice(w);
+        let cp = (p.c_n - p.c_t) / (2.0 * p.l);
+        let m = p.m;
+        let nf = nl as f64;
+        let f = -(p.c_n / m) * &vphi
+            + (cp / m) * vt * (&a * dm.transpose() * &phi)
+            + (1.0 / m) * (&ddt * &uu);
+        // d = w + k_v vphi + k_x phi + k_a acc, acc = f + d
+        let acc = (&f + &ww + lin.k_v * &vphi + lin.k_x * &phi) / (1.0 - lin.k_a);
+        let d = &acc - &f;
+        let ephi = e.dot(&phi);
+        let mut dx = vec![0.0; 2 * nl + 4];
+        dx[0..n].copy_from_slice(vphi.as_slice());
+        dx[n] = vth;
+        dx[n + 1] = vt * theta.cos() - vn * theta.sin() + cur.u_x;
+        dx[n + 2] = vt * theta.sin() + vn * theta.cos() + cur.u_y;
+        dx[n + 3..2 * n + 3].copy_from_slice(acc.as_slice());
+        dx[2 * n + 3] = -p.lambda_1 * vth + p.lambda_2 / (nf - 1.0) * vt * ephi;
+        let quad = (phi.transpose() * &a * &dbar * &vphi)[(0, 0)];
+        dx[2 * n + 4] =
+            -(p.c_t / m) * vt + (2.0 * cp / (nf * m)) * vn * ephi - cp / (nf * m) * quad;
+        dx[2 * n + 5] = -(p.c_n / m) * vn + (2.0 * cp / (nf * m)) * vt * ephi;
+        (dx, d.as_slice().to_vec())
+    }
+
+    fn table4() -> Model {
+        Model::new(RobotParams::default(), CurrentParams::default())
+    }
+
+    fn pseudo(k: usize, seed: u64) -> f64 {
+        ((k as f64 + 1.0) * 12.9898 + seed as f64 * 78.233).sin() * 0.5
+    }
+
+    #[test]
+    fn validity_limits_for_table4() {
+        let p = RobotParams::default();
+        assert!((p.c_p() - 2.5 / 0.28).abs() < 1e-12);
+        assert!(
+            (p.validity_limit() - 0.686).abs() < 5e-4,
+            "{}",
+            p.validity_limit()
+        );
+        assert!(
+            (p.phi0_max_liljeback() - 0.076).abs() < 5e-4,
+            "{}",
+            p.phi0_max_liljeback()
+        );
+        // at the limit the (v_t, v_n) matrix is singular: det = c_t c_n/m^2 - g^2 = 0
+        let g = 2.0 * p.c_p() / (10.0 * p.m) * p.validity_limit();
+        assert!((p.c_t * p.c_n / (p.m * p.m) - g * g).abs() < 1e-12);
+    }
+
+    #[test]
+    fn validity_ratio_and_instability_beyond_limit() {
+        let m = table4();
+        let ix = m.index();
+        let mut s = ModelScratch::new(10);
+        let (u, w, mut d) = (vec![0.0; 9], vec![0.0; 9], vec![0.0; 9]);
+        let lin = LinearDisturbance::default();
+        // hold phi at a common offset just inside / just outside the limit and watch (v_t, v_n)
+        for (phi0, grows) in [(0.9 * 0.686 / 9.0, false), (1.2 * 0.686 / 9.0, true)] {
+            let mut x = vec![0.0; ix.len()];
+            for j in ix.phi() {
+                x[j] = phi0;
+            }
+            assert!((m.validity_ratio(&x) > 1.0) == grows);
+            x[ix.v_t()] = 0.01;
+            x[ix.v_n()] = 0.01;
+            // freeze phi (and v_phi = 0) after every step, so only the body velocities evolve
+            for _ in 0..2000 {
+                m.rk4_step(&mut x, &u, &w, lin, 0.01, &mut d, &mut s);
+                for j in ix.phi() {
+                    x[j] = phi0;
+                }
+                x[ix.v_phi().start..ix.v_phi().end].fill(0.0);
+            }
+            let speed = x[ix.v_t()].hypot(x[ix.v_n()]);
+            assert_eq!(speed > 0.0141, grows, "phi0 {phi0}: speed {speed}");
+        }
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn rhs_matches_dense(n_links in 2usize..14, seed in 0u64..10_000,
+                             k_v in -3.0f64..3.0, k_x in -3.0f64..3.0, k_a in -0.9f64..0.9,
+                             ux in -1.0f64..1.0, uy in -1.0f64..1.0) {
+            let p = RobotParams { n_links, ..RobotParams::default() };
+            let cur = CurrentParams { u_x: ux, u_y: uy };
+            let m = Model::new(p.clone(), cur.clone());
+            let ix = m.index();
+            let n = ix.n;
+            let x: Vec<f64> = (0..ix.len()).map(|k| pseudo(k, seed)).collect();
+            let u: Vec<f64> = (0..n).map(|k| pseudo(k + 100, seed)).collect();
+            let w: Vec<f64> = (0..n).map(|k| pseudo(k + 200, seed)).collect();
+            let lin = LinearDisturbance { k_v, k_x, k_a };
+            let mut dx = vec![0.0; ix.len()];
+            let mut d = vec![0.0; n];
+            let mut s = ModelScratch::new(n_links);
+            m.rhs(&x, &u, &w, lin, &mut dx, &mut d, &mut s);
+            let (dx_ref, d_ref) = rhs_dense(&p, &cur, &x, &u, &w, lin);
+            for i in 0..ix.len() {
+                prop_assert!((dx[i] - dx_ref[i]).abs() < 1e-10 * (1.0 + dx_ref[i].abs()), "dx[{}] {} vs {}", i, dx[i], dx_ref[i]);
+            }
+            for j in 0..n {
+                prop_assert!((d[j] - d_ref[j]).abs() < 1e-10 * (1.0 + d_ref[j].abs()));
+            }
+        }
+
+        #[test]
+        fn link_geometry(n_links in 2usize..14, seed in 0u64..10_000) {
+            let m = Model::new(RobotParams { n_links, ..RobotParams::default() }, CurrentParams::default());
+            let ix = m.index();
+            let n = ix.n;
+            let x: Vec<f64> = (0..ix.len()).map(|k| 2.0 * pseudo(k, seed)).collect();
+            let mut s = ModelScratch::new(n_links);
+            let mut ang = vec![0.0; n_links];
+            m.link_angles(&x, &mut ang, &mut s);
+            let mean = ang.iter().sum::<f64>() / n_links as f64;
+            prop_assert!((mean - x[ix.theta()]).abs() < 1e-12);
+            for j in 0..n {
+                prop_assert!((ang[j] - ang[j + 1] - x[j]).abs() < 1e-12);
+            }
+            prop_assert_eq!(m.head_angle(&x, &mut s), ang[n]);
+            let (mut xs, mut ys) = (vec![0.0; n_links], vec![0.0; n_links]);
+            m.link_positions(&x, &mut xs, &mut ys, &mut s);
+            let mx = xs.iter().sum::<f64>() / n_links as f64;
+            let my = ys.iter().sum::<f64>() / n_links as f64;
+            prop_assert!((mx - x[ix.px()]).abs() < 1e-12 && (my - x[ix.py()]).abs() < 1e-12);
+            let l = m.params.l;
+            for j in 0..n {
+                // consecutive centres are joined by half of link j and half of link j+1
+                let dxj = xs[j + 1] - xs[j];
+                let dyj = ys[j + 1] - ys[j];
+                prop_assert!((dxj - l * (ang[j].cos() + ang[j + 1].cos())).abs() < 1e-12);
+                prop_assert!((dyj - l * (ang[j].sin() + ang[j + 1].sin())).abs() < 1e-12);
+                let dist = dxj.hypot(dyj);
+                prop_assert!((dist - 2.0 * l * (x[j] / 2.0).cos().abs()).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn straight_links_are_2l_apart() {
+        let m = table4();
+        let ix = m.index();
+        let mut x = vec![0.0; ix.len()];
+        x[ix.theta()] = 0.4;
+        x[ix.px()] = 1.0;
+        x[ix.py()] = -2.0;
+        let mut s = ModelScratch::new(10);
+        let (mut xs, mut ys) = (vec![0.0; 10], vec![0.0; 10]);
+        m.link_positions(&x, &mut xs, &mut ys, &mut s);
+        for j in 0..9 {
+            let dist = (xs[j + 1] - xs[j]).hypot(ys[j + 1] - ys[j]);
+            assert!((dist - 0.28).abs() < 1e-12);
+            // the head end is forward along theta
+            assert!((xs[j + 1] - xs[j]) * 0.4f64.cos() + (ys[j + 1] - ys[j]) * 0.4f64.sin() > 0.0);
+        }
+    }
+
+    #[test]
+    fn rest_state_stays_exactly_at_rest() {
+        let m = table4();
+        let ix = m.index();
+        let mut x = vec![0.0; ix.len()];
+        x[ix.theta()] = 0.7;
+        x[ix.px()] = -0.5;
+        x[ix.py()] = 0.3;
+        let x0 = x.clone();
+        let (u, w, mut d) = (vec![0.0; 9], vec![0.0; 9], vec![1.0; 9]);
+        let mut s = ModelScratch::new(10);
+        for _ in 0..5000 {
+            m.rk4_step(
+                &mut x,
+                &u,
+                &w,
+                LinearDisturbance::default(),
+                0.01,
+                &mut d,
+                &mut s,
+            );
+        }
+        assert_eq!(x, x0);
+        assert!(d.iter().all(|&v| v == 0.0));
+    }
+
+    fn smooth_run(dt: f64, t_end: f64) -> Vec<f64> {
+        let m = Model::new(
+            RobotParams::default(),
+            CurrentParams {
+                u_x: 0.1,
+                u_y: -0.05,
+            },
+        );
+        let ix = m.index();
+        let mut x: Vec<f64> = (0..ix.len()).map(|k| 0.05 * pseudo(k, 3)).collect();
+        x[ix.v_t()] = 0.1;
+        let u: Vec<f64> = (0..9).map(|k| 0.2 * pseudo(k + 50, 3)).collect();
+        let w: Vec<f64> = (0..9).map(|k| 0.1 * pseudo(k + 80, 3)).collect();
+        let lin = LinearDisturbance {
+            k_v: 1.2,
+            k_x: 0.5,
+            k_a: 0.1,
+        };
+        let mut d = vec![0.0; 9];
+        let mut s = ModelScratch::new(10);
+        let steps = (t_end / dt).round() as usize;
+        for _ in 0..steps {
+            m.rk4_step(&mut x, &u, &w, lin, dt, &mut d, &mut s);
+        }
+        x
+    }
+
+    #[test]
+    fn rk4_is_fourth_order() {
+        let t_end = 2.0;
+        let a = smooth_run(0.05, t_end);
+        let b = smooth_run(0.025, t_end);
+        let c = smooth_run(0.0125, t_end);
+        let diff = |p: &[f64], q: &[f64]| {
+            p.iter()
+                .zip(q)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max)
+        };
+        let ratio = diff(&a, &b) / diff(&b, &c);
+        // classical RK4: halving dt divides the error by 2^4 = 16
+        assert!((14.0..18.5).contains(&ratio), "ratio {ratio}");
+    }
+
+    #[test]
+    fn disturbance_is_reported_at_step_start() {
+        let m = table4();
+        let ix = m.index();
+        let mut x: Vec<f64> = (0..ix.len()).map(|k| 0.05 * pseudo(k, 9)).collect();
+        let u = vec![0.1; 9];
+        let w = vec![0.3; 9];
+        let lin = LinearDisturbance {
+            k_v: 1.2,
+            k_x: 0.5,
+            k_a: 0.1,
+        };
+        let mut s = ModelScratch::new(10);
+        let (mut dx, mut d0, mut d) = (vec![0.0; ix.len()], vec![0.0; 9], vec![0.0; 9]);
+        m.rhs(&x, &u, &w, lin, &mut dx, &mut d0, &mut s);
+        m.rk4_step(&mut x, &u, &w, lin, 0.01, &mut d, &mut s);
+        assert_eq!(d, d0);
+        // and it satisfies d = w + k_v v + k_x phi + k_a v_phi'
+        let x0: Vec<f64> = (0..ix.len()).map(|k| 0.05 * pseudo(k, 9)).collect();
+        for j in 0..9 {
+            let want =
+                0.3 + 1.2 * x0[ix.v_phi().start + j] + 0.5 * x0[j] + 0.1 * dx[ix.v_phi().start + j];
+            assert!((d0[j] - want).abs() < 1e-14);
+        }
+    }
+
+    /// Computed-torque tracking of the plain Eq. 2 gait, Table 4 values.
+    fn swim(t_end: f64) -> (Model, Vec<f64>, f64, f64, f64) {
+        let m = table4();
+        let ix = m.index();
+        let n = ix.n;
+        let mut x = vec![0.0; ix.len()];
+        m.initial_state(&mut x, -0.5, 0.3, 0.0, 0.0, 0.0);
+        let (alpha, omega, beta) = (0.06, FRAC_PI_2, FRAC_PI_3);
+        let (kp, kd) = (100.0, 20.0);
+        let dt = 0.01;
+        let mut s = ModelScratch::new(10);
+        let (mut acc, mut u, w, mut d) = (vec![0.0; n], vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        let mut drift = vec![0.0; n];
+        let steps = (t_end / dt).round() as usize;
+        let (mut vt_sum, mut theta_sum, mut track_err) = (0.0, 0.0, 0.0f64);
+        for k in 0..steps {
+            let t = k as f64 * dt;
+            m.joint_drift(&x, &mut drift);
+            for j in 0..n {
+                let ph = omega * t + j as f64 * beta;
+                let (pd, pdd, pddd) = (
+                    alpha * ph.sin(),
+                    alpha * omega * ph.cos(),
+                    -alpha * omega * omega * ph.sin(),
+                );
+                let e = pd - x[j];
+                let ed = pdd - x[ix.v_phi().start + j];
+                if t > 10.0 {
+                    track_err = track_err.max(e.abs());
+                }
+                acc[j] = pddd + kp * e + kd * ed - drift[j];
+            }
+            m.torque_for_accel(&acc, &mut u);
+            m.rk4_step(
+                &mut x,
+                &u,
+                &w,
+                LinearDisturbance::default(),
+                dt,
+                &mut d,
+                &mut s,
+            );
+            if t >= t_end / 2.0 {
+                vt_sum += x[ix.v_t()];
+                theta_sum += x[ix.theta()];
+            }
+        }
+        let half = (steps - steps / 2) as f64;
+        (m, x, vt_sum / half, theta_sum / half, track_err)
+    }
+
+    #[test]
+    fn gait_swims_head_first() {
+        let (m, x, mean_vt, mean_theta, err) = swim(20.0);
+        let ix = m.index();
+        assert!(err < 1e-3, "tracking error {err}");
+        // 0.076 m/s with these values; the reversed wave (beta -> -beta) gives -0.076
+        assert!(mean_vt > 0.05, "mean v_t {mean_vt}");
+        // moved toward its (mean) heading
+        let (dxp, dyp) = (x[ix.px()] + 0.5, x[ix.py()] - 0.3);
+        let along = dxp * mean_theta.cos() + dyp * mean_theta.sin();
+        assert!(along > 1.0, "displacement along heading {along}");
+        assert!(along > 3.0 * (-dxp * mean_theta.sin() + dyp * mean_theta.cos()).abs());
+        // the head link is in front
+        let mut s = ModelScratch::new(10);
+        let (mut xs, mut ys) = (vec![0.0; 10], vec![0.0; 10]);
+        m.link_positions(&x, &mut xs, &mut ys, &mut s);
+        let th = x[ix.theta()];
+        let head = (xs[9] - x[ix.px()]) * th.cos() + (ys[9] - x[ix.py()]) * th.sin();
+        assert!(head > 1.0, "head offset along heading {head}");
+        assert!(m.validity_ratio(&x) < 1.0);
+        assert_eq!(m.check_divergence(&x, &DivergenceParams::default()), None);
+    }
+
+    #[test]
+    fn divergence_flags() {
+        let m = table4();
+        let ix = m.index();
+        let lim = DivergenceParams::default();
+        let x = vec![0.0; ix.len()];
+        assert_eq!(m.check_divergence(&x, &lim), None);
+        let cases: [(usize, f64, &str); 7] = [
+            (ix.px(), f64::NAN, "non-finite"),
+            (ix.v_t(), f64::INFINITY, "non-finite"),
+            (ix.v_n(), 6.0, "speed"),
+            (3, 1.6, "joint angle"),
+            (ix.v_phi().start + 2, -101.0, "joint rate"),
+            (ix.v_theta(), 101.0, "joint rate"),
+            (ix.py(), -2e4, "position"),
+        ];
+        for (i, v, want) in cases {
+            let mut y = x.clone();
+            y[i] = v;
+            let r = m.check_divergence(&y, &lim).expect("flagged");
+            assert!(r.contains(want), "{r} vs {want}");
+        }
+    }
+
+    #[test]
+    fn current_enters_kinematics() {
+        let m = Model::new(
+            RobotParams::default(),
+            CurrentParams {
+                u_x: 0.3,
+                u_y: -0.1,
+            },
+        );
+        let ix = m.index();
+        let mut x = vec![0.0; ix.len()];
+        x[ix.theta()] = 1.0;
+        let (u, w, mut d) = (vec![0.0; 9], vec![0.0; 9], vec![0.0; 9]);
+        let mut dx = vec![0.0; ix.len()];
+        let mut s = ModelScratch::new(10);
+        m.rhs(
+            &x,
+            &u,
+            &w,
+            LinearDisturbance::default(),
+            &mut dx,
+            &mut d,
+            &mut s,
+        );
+        assert_eq!(dx[ix.px()], 0.3);
+        assert_eq!(dx[ix.py()], -0.1);
+        assert!(dx[ix.v_phi()].iter().all(|&v| v == 0.0));
+        assert_eq!((dx[ix.v_t()], dx[ix.v_n()]), (0.0, 0.0));
+        // initial_state converts an inertial velocity into water-relative body velocities
+        m.initial_state(&mut x, 0.0, 0.0, 0.3, -0.1, 1.0);
+        assert!(x[ix.v_t()].abs() < 1e-15 && x[ix.v_n()].abs() < 1e-15);
+        m.initial_state(
+            &mut x,
+            0.0,
+            0.0,
+            0.3 + 1.0f64.cos(),
+            -0.1 + 1.0f64.sin(),
+            1.0,
+        );
+        assert!((x[ix.v_t()] - 1.0).abs() < 1e-15 && x[ix.v_n()].abs() < 1e-15);
+    }
+
+    #[test]
+    fn state_index_layout() {
+        let ix = StateIndex { n: 9 };
+        assert_eq!(ix.len(), 2 * 10 + 4);
+        assert_eq!(ix.phi(), 0..9);
+        assert_eq!((ix.theta(), ix.px(), ix.py()), (9, 10, 11));
+        assert_eq!(ix.v_phi(), 12..21);
+        assert_eq!((ix.v_theta(), ix.v_t(), ix.v_n()), (21, 22, 23));
+    }
+
+    #[test]
+    fn torque_for_accel_inverts_input_map() {
+        let m = table4();
+        let a: Vec<f64> = (0..9).map(|k| pseudo(k, 1)).collect();
+        let mut u = vec![0.0; 9];
+        m.torque_for_accel(&a, &mut u);
+        let mut back = vec![0.0; 9];
+        ddt_mul(&u, &mut back);
+        for j in 0..9 {
+            assert!((back[j] / m.params.m - a[j]).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn validate_params() {
+        assert!(RobotParams::default().validate("robot").is_ok());
+        assert!(CurrentParams::default().validate("current").is_ok());
+        assert!(DivergenceParams::default().validate("divergence").is_ok());
+        let e = RobotParams {
+            n_links: 1,
+            ..RobotParams::default()
+        }
+        .validate("robot")
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.starts_with("robot.n_links:") && e.contains("[2, 64]"),
+            "{e}"
+        );
+        assert!(RobotParams {
+            n_links: 65,
+            ..RobotParams::default()
+        }
+        .validate("r")
+        .is_err());
+        let e = RobotParams {
+            c_n: 0.4,
+            ..RobotParams::default()
+        }
+        .validate("robot")
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("robot.c_n:"), "{e}");
+        assert!(RobotParams {
+            l: 0.0,
+            ..RobotParams::default()
+        }
+        .validate("r")
+        .is_err());
+        assert!(RobotParams {
+            m: f64::NAN,
+            ..RobotParams::default()
+        }
+        .validate("r")
+        .is_err());
+        let e = CurrentParams { u_x: 1.8, u_y: 1.8 }
+            .validate("current")
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("current.u_x:"), "{e}");
+        assert!(CurrentParams {
+            u_x: 0.0,
+            u_y: -2.5
+        }
+        .validate("c")
+        .is_err());
+        let e = DivergenceParams {
+            max_speed: 0.0,
+            ..DivergenceParams::default()
+        }
+        .validate("divergence")
+        .unwrap_err()
+        .to_string();
+        assert!(e.starts_with("divergence.max_speed:"), "{e}");
+        let p: RobotParams = serde_json::from_str(r#"{"n_links": 6}"#).unwrap();
+        assert_eq!((p.n_links, p.l), (6, 0.14));
+        assert!(serde_json::from_str::<RobotParams>(r#"{"N": 6}"#).is_err());
+        let dp = DivergenceParams::default();
+        assert_eq!(dp.max_joint_angle, FRAC_PI_2);
+    }
+}

@@ -1,1 +1,1272 @@
-//! (in progress)
+//! Extended state observers for the joint dynamics (Eq. 17-21).
+//!
+//! With `z_1 = phi`, `z_2 = phi'` and the lumped disturbance `z_3 = d` the joint dynamics (17) are
+//! `z_1' = z_2`, `z_2' = -(c_n/m) z_2 + (c_p/m) v_t (A D^T) z_1 + (1/m)(D D^T) u + z_3`,
+//! `z_3' = l(t)` (unknown, `|l| <= L`), measured output `y = z_1` (joint encoders only).
+//!
+//! Three kinds ([`ObserverKind`]):
+//! - `fixed_time`: the paper's FTESO (19)-(20). Per joint, with `e_1 = zhat_1 - y`,
+//!   `zhat_1' = zhat_2 - psi_1(e_1)`,
+//!   `zhat_2' = zhat_3 - (c_n/m) zhat_2 + (c_p/m) v_t (A D^T) zhat_1 + (1/m)(D D^T) u - psi_2(e_1)`,
+//!   `zhat_3' = -eta sign(e_1) - psi_3(e_1)`, where
+//!   `psi_i(e) = xi_1(e) sig^(k_1)( l_(1,i) sig^(eps_(1,i))(e) + l_(2,i) sig^(lam_(1,i))(e) )` is
+//!   Lemma 4's right-hand side (15) with per-channel gains, i.e. exactly
+//!   [`FtGains::apply`] with `a = a_1, b = b_1, c = c_1, l_1 = l_1[i], l_2 = l_2[i], p = p[i],
+//!   q = q[i], k = k_1`.
+//! - `linear`: the conventional ESO (18) with bandwidth gains `3 w_o, 3 w_o^2, w_o^3` (the
+//!   reference controllers' observer and the paper's comparison).
+//! - `none`: pass-through; the caller copies the true state and disturbance in with
+//!   [`Observer::set_truth`] (ablations).
+//!
+//! [`analyse`] is the setup-time analysis of Appendix A.2 (A.7)-(A.18): the matrices `H_1`, `H_2`,
+//! their Lyapunov solutions and the settling-time estimate (21) (reconstruction, see its docs).
+//! Default gains and their justification: docs/model.md (observer section).
+
+use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
+use crate::fixed_time::{sign, FtGains, LamInRule};
+use crate::linalg::{adt_mul, ddt_mul};
+use nalgebra::{Matrix3, SMatrix, SVector};
+use serde::{Deserialize, Serialize};
+
+/// Which observer estimates `phi`, `phi'` and `d` (config key `observer.kind`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverKind {
+    /// The paper's fixed-time ESO (19)-(20) (default).
+    #[default]
+    FixedTime,
+    /// Linear ESO (18) with bandwidth gains `3 w_o, 3 w_o^2, w_o^3`.
+    Linear,
+    /// No observer: the estimates are the true values (set with [`Observer::set_truth`]).
+    None,
+}
+
+/// Design bandwidth (rad/s) behind the default fixed-time gains: `l_(1,i) = l_(2,i) =
+/// (3 w, 3 w^2, w^3)` with `w = 30`, the same as the default linear ESO bandwidth `omega_o`.
+pub const DEFAULT_DESIGN_BANDWIDTH: f64 = 30.0;
+
+/// Parameters of the observer (config section `observer`).
+///
+/// Units: the estimation error `e_1` is in rad; channel `i` of `psi` has units of
+/// `rad/s^i` (`psi_1` rad/s, `psi_2` rad/s^2, `psi_3` rad/s^3), so `l_(j,i)` carry
+/// `rad^(1 - exponent)/s^i`; with the default `k_1 = 1` and `e_1` near 1 rad they act like the
+/// linear gains `3 w, 3 w^2, w^3` (1/s, 1/s^2, 1/s^3).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ObserverParams {
+    /// Which observer runs. Default `fixed_time`.
+    pub kind: ObserverKind,
+    /// `a_1 >= 1` (dimensionless): asymptotic value of `xi_1` (20). Default 1.5.
+    pub a_1: f64,
+    /// `b_1 > 0` (1/rad^c_1): decay rate of `xi_1` (20). Default 1.
+    pub b_1: f64,
+    /// `c_1 > 0` (dimensionless): exponent of `|e_1|` in `xi_1` for `|e_1| >= 1` (20). Default 1.
+    pub c_1: f64,
+    /// `k_1 > 0` (dimensionless): outer exponent of `psi_i` (20). Default 1 (then the gains enter
+    /// `psi_i` linearly, as in the matrices `H_1`, `H_2` of (A.7), (A.11)).
+    pub k_1: f64,
+    /// `l_(1,i) > 0`, i = 1, 2, 3: gains of the `sig^eps` terms (the matrix `H_1`, (A.7)).
+    /// Default `(3 w, 3 w^2, w^3)` with `w = 30 rad/s`: `[90, 2700, 27000]`.
+    pub l_1: [f64; 3],
+    /// `l_(2,i) > 0`: gains of the `sig^lam` terms (the matrix `H_2`, (A.11)). Default as `l_1`.
+    pub l_2: [f64; 3],
+    /// `p_(1,i) > 0` with `p_(1,i) k_1 > 1` (dimensionless): exponents for `|e_1| >= 1`.
+    /// Default `[1.1, 1.2, 1.3]` (homogeneous weights `i beta - (i - 1)`, `beta = 1.1`).
+    pub p: [f64; 3],
+    /// `q_(1,i) > 0` with `q_(1,i) k_1 < 1` (dimensionless): exponents for `|e_1| < 1`.
+    /// Default `[0.95, 0.9, 0.85]` (homogeneous weights `i alpha - (i - 1)`, `alpha = 0.95`).
+    pub q: [f64; 3],
+    /// Reading of the inner exponent `lam_(1,i)` (reconstruction, see [`LamInRule`]).
+    /// Default `5q-2/k`, giving `lam = [2.75, 2.5, 2.25]` with the default `q`, `k_1`.
+    pub lam_in_rule: LamInRule,
+    /// `lam_(1,i)` (dimensionless), used only when `lam_in_rule = "explicit"`. Default `[1, 1, 1]`.
+    pub lam_in: [f64; 3],
+    /// `eta >= 0` (rad/s^3): gain of the `-eta sign(e_1)` term in `zhat_3'` (19). It is a switching
+    /// term: it makes `zhat_3` chatter (about 1.5e-2 rad/s^2 at `eta = 1`, 2e-5 at 0.1 with the
+    /// default gains, dt = 1 ms), so it is kept small; (21) needs `eta > l_bound`. Default 0.1.
+    pub eta: f64,
+    /// `w_o > 0` (rad/s): bandwidth of the linear ESO (gains `3 w_o, 3 w_o^2, w_o^3`). Default 30.
+    pub omega_o: f64,
+    /// `chi > 0` (rad/s^2): radius of the region that `e_3` reaches in the last phase of (21)
+    /// (A.17). Default 0.01.
+    pub chi: f64,
+    /// `L >= 0` (rad/s^3): assumed bound on `|l(t)| = |d'(t)|` in (18), used only by the bound
+    /// (21). Default 0.05: the deterministic part of Table 2's external disturbance has
+    /// `|d'| <= 0.0028`; the state disturbance `2 phi'` (`|d'| = 2 |phi''| ~ 0.3` for the gait of
+    /// Table 4) exceeds it, and with `L >= eta` the bound (21) is infinite.
+    pub l_bound: f64,
+    /// `Gamma / lambda_min(Q_2)` in `(0, 1)` (dimensionless): the share of the decay rate of `V_2`
+    /// left after the disturbance term (the paper requires `Gamma < lambda_min(Q_2)`). Default 0.5.
+    pub gamma_factor: f64,
+}
+
+impl Default for ObserverParams {
+    /// The paper gives no observer gains (Table 4 only starts the estimates at 0); these are
+    /// chosen so that every constraint of (20) and (A.7)/(A.11) holds and RK4 at dt = 1 ms is
+    /// stable and accurate (docs/model.md, observer section).
+    fn default() -> Self {
+        let w = DEFAULT_DESIGN_BANDWIDTH;
+        let bw = [3.0 * w, 3.0 * w * w, w * w * w];
+        Self {
+            kind: ObserverKind::FixedTime,
+            a_1: 1.5,
+            b_1: 1.0,
+            c_1: 1.0,
+            k_1: 1.0,
+            l_1: bw,
+            l_2: bw,
+            p: [1.1, 1.2, 1.3],
+            q: [0.95, 0.9, 0.85],
+            lam_in_rule: LamInRule::FiveQMinusTwoOverK,
+            lam_in: [1.0; 3],
+            eta: 0.1,
+            omega_o: w,
+            chi: 0.01,
+            l_bound: 0.05,
+            gamma_factor: 0.5,
+        }
+    }
+}
+
+fn field(prefix: &str, name: &str) -> String {
+    if prefix.is_empty() {
+        name.to_string()
+    } else {
+        format!("{prefix}.{name}")
+    }
+}
+
+impl ObserverParams {
+    /// The Lemma 4 gains (15) of channel `i` (0-based: 0, 1, 2 for `psi_1`, `psi_2`, `psi_3`).
+    pub fn channel(&self, i: usize) -> FtGains {
+        FtGains {
+            a: self.a_1,
+            b: self.b_1,
+            c: self.c_1,
+            l_1: self.l_1[i],
+            l_2: self.l_2[i],
+            p: self.p[i],
+            q: self.q[i],
+            k: self.k_1,
+            lam_in_rule: self.lam_in_rule,
+            lam_in: self.lam_in[i],
+        }
+    }
+
+    /// Check every constraint; errors name the offending key (`prefix.l_1[2]`, `prefix.a_1`, ...).
+    ///
+    /// - per channel, the fixed-time constraints of (20) via [`FtGains::validate`]
+    ///   (`a_1 >= 1`, `b_1, c_1, k_1, l_(j,i), p_i, q_i > 0`, `q_i k_1 < 1`, `p_i k_1 > 1`,
+    ///   `lam_(1,i) > 0`);
+    /// - `H_1`, `H_2` of (A.7), (A.11) Hurwitz for every `xi` in `[1, a_1]`: the characteristic
+    ///   polynomial of `H_j(xi)` is `s^3 + xi g_1 s^2 + xi g_2 s + xi g_3` with
+    ///   `g_i = l_(j,i)^k_1`; by Routh-Hurwitz (gains positive) it is Hurwitz iff
+    ///   `xi g_1 g_2 > g_3`, hardest at `xi = 1`: `l_(j,1) l_(j,2) > l_(j,3)`;
+    /// - `eta >= 0`, `omega_o > 0`, `chi > 0`, `l_bound >= 0`, `0 < gamma_factor < 1`.
+    ///
+    /// All fields are checked whatever `kind` is, so switching kinds never exposes an invalid set.
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        for i in 0..3 {
+            if let Err(Error::Config {
+                field: f,
+                message: m,
+            }) = self.channel(i).validate("")
+            {
+                let name = match f.as_str() {
+                    "a" => "a_1".to_string(),
+                    "b" => "b_1".to_string(),
+                    "c" => "c_1".to_string(),
+                    "k" => "k_1".to_string(),
+                    "lam_in" if self.lam_in_rule == LamInRule::Explicit => format!("lam_in[{i}]"),
+                    "lam_in" => format!("q[{i}]"),
+                    other => format!("{other}[{i}]"),
+                };
+                return Err(config_err(
+                    field(prefix, &name),
+                    format!("channel psi_{} (index {i}): {m}", i + 1),
+                ));
+            }
+        }
+        for (name, l) in [("l_1", &self.l_1), ("l_2", &self.l_2)] {
+            let g = l.map(|x| x.powf(self.k_1));
+            if g[0] * g[1] <= g[2] {
+                let h = if name == "l_1" {
+                    "H_1 (A.7)"
+                } else {
+                    "H_2 (A.11)"
+                };
+                return Err(config_err(
+                    field(prefix, name),
+                    format!(
+                        "{h} is not Hurwitz for xi = 1 (xi ranges over [1, a_1]): need \
+                         {name}[0]^k_1 * {name}[1]^k_1 > {name}[2]^k_1, got {} * {} <= {} \
+                         ({name} = {l:?}, k_1 = {})",
+                        g[0], g[1], g[2], self.k_1
+                    ),
+                ));
+            }
+        }
+        check_nonneg(&field(prefix, "eta"), self.eta)?;
+        check_positive(&field(prefix, "omega_o"), self.omega_o)?;
+        check_positive(&field(prefix, "chi"), self.chi)?;
+        check_nonneg(&field(prefix, "l_bound"), self.l_bound)?;
+        if !(self.gamma_factor.is_finite() && self.gamma_factor > 0.0 && self.gamma_factor < 1.0) {
+            return Err(config_err(
+                field(prefix, "gamma_factor"),
+                format!(
+                    "must be a finite number in the open interval (0, 1), got {}",
+                    self.gamma_factor
+                ),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// Constants of the joint dynamics the observer uses (17):
+/// `z_2' = -(c_n/m) z_2 + (c_p/m) v_t (A D^T) z_1 + (1/m)(D D^T) u + d`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct JointModel {
+    /// `c_n / m` (1/s).
+    pub c_n_over_m: f64,
+    /// `c_p / m` (1/(m s)), `c_p = (c_n - c_t) / (2 l)`.
+    pub c_p_over_m: f64,
+    /// `1 / m` (1/kg; torques in N·m act as rad/s^2 per unit of the model's inertia).
+    pub inv_m: f64,
+}
+
+impl JointModel {
+    /// From the link mass `m` (kg), half link length `l` (m) and drag coefficients `c_t`, `c_n`.
+    pub fn from_physical(m: f64, l: f64, c_t: f64, c_n: f64) -> Self {
+        let c_p = (c_n - c_t) / (2.0 * l);
+        Self {
+            c_n_over_m: c_n / m,
+            c_p_over_m: c_p / m,
+            inv_m: 1.0 / m,
+        }
+    }
+}
+
+/// Precomputed per-channel constants of `psi_i` (20) (same values as [`FtGains`]).
+#[derive(Clone, Copy, Debug)]
+struct Channel {
+    l_1: f64,
+    l_2: f64,
+    /// `(l_1 + l_2)^k`
+    outer_gain: f64,
+    /// `p k`
+    pk: f64,
+    q: f64,
+    lam: f64,
+}
+
+/// The observer for one robot's `n` joints. Allocates at construction only.
+#[derive(Clone, Debug)]
+pub struct Observer {
+    kind: ObserverKind,
+    n: usize,
+    model: JointModel,
+    /// Shared `xi_1` shape (channel 0's gains; `a_1, b_1, c_1` are common to all channels).
+    xi: FtGains,
+    k_1: f64,
+    channels: [Channel; 3],
+    eta: f64,
+    /// Linear gains `(3 w_o, 3 w_o^2, w_o^3)`.
+    lin: [f64; 3],
+    /// Stacked estimates `[zhat_1 | zhat_2 | zhat_3]`, each of length `n`.
+    x: Vec<f64>,
+    /// RK4 stage derivatives and the stage state (each `3 n`).
+    k: [Vec<f64>; 4],
+    stage: Vec<f64>,
+    /// `(1/m)(D D^T) u`, held over a step.
+    bu: Vec<f64>,
+    /// Scratch for `(A D^T) zhat_1`.
+    adt: Vec<f64>,
+}
+
+/// Inputs held over one step.
+struct Held<'a> {
+    y: &'a [f64],
+    bu: &'a [f64],
+    v_t: f64,
+    correct: bool,
+}
+
+impl Observer {
+    /// An observer for `n` joints with the given parameters (validated) and model constants.
+    pub fn new(n: usize, params: &ObserverParams, model: JointModel) -> Result<Observer> {
+        params.validate("observer")?;
+        if n == 0 {
+            return Err(Error::Invalid("observer needs at least one joint".into()));
+        }
+        let channels = [0, 1, 2].map(|i| {
+            let g = params.channel(i);
+            Channel {
+                l_1: g.l_1,
+                l_2: g.l_2,
+                outer_gain: (g.l_1 + g.l_2).powf(g.k),
+                pk: g.p * g.k,
+                q: g.q,
+                lam: g.lam_in(),
+            }
+        });
+        let w = params.omega_o;
+        Ok(Observer {
+            kind: params.kind,
+            n,
+            model,
+            xi: params.channel(0),
+            k_1: params.k_1,
+            channels,
+            eta: params.eta,
+            lin: [3.0 * w, 3.0 * w * w, w * w * w],
+            x: vec![0.0; 3 * n],
+            k: [
+                vec![0.0; 3 * n],
+                vec![0.0; 3 * n],
+                vec![0.0; 3 * n],
+                vec![0.0; 3 * n],
+            ],
+            stage: vec![0.0; 3 * n],
+            bu: vec![0.0; n],
+            adt: vec![0.0; n],
+        })
+    }
+
+    /// Which observer this is.
+    pub fn kind(&self) -> ObserverKind {
+        self.kind
+    }
+
+    /// Number of joints.
+    pub fn n(&self) -> usize {
+        self.n
+    }
+
+    /// Set the estimates to `phi` (rad), `v_phi` (rad/s), `d` (rad/s^2). Table 4 starts all
+    /// estimates at 0 (the caller passes zeros); for kind `none` these are the truth.
+    pub fn reset(&mut self, phi: &[f64], v_phi: &[f64], d: &[f64]) {
+        self.set_state(phi, v_phi, d);
+    }
+
+    /// For kind `none`: copy the true `phi`, `v_phi`, `d` in as the estimates (any kind accepts it).
+    pub fn set_truth(&mut self, phi: &[f64], v_phi: &[f64], d: &[f64]) {
+        self.set_state(phi, v_phi, d);
+    }
+
+    /// Overwrite the estimates (state save/restore).
+    pub fn set_state(&mut self, z1: &[f64], z2: &[f64], z3: &[f64]) {
+        let n = self.n;
+        assert!(z1.len() == n && z2.len() == n && z3.len() == n);
+        self.x[..n].copy_from_slice(z1);
+        self.x[n..2 * n].copy_from_slice(z2);
+        self.x[2 * n..].copy_from_slice(z3);
+    }
+
+    /// `zhat_1`, the joint-angle estimate (rad).
+    pub fn zhat_1(&self) -> &[f64] {
+        &self.x[..self.n]
+    }
+
+    /// `zhat_2`, the joint-velocity estimate (rad/s).
+    pub fn zhat_2(&self) -> &[f64] {
+        &self.x[self.n..2 * self.n]
+    }
+
+    /// `zhat_3`, the lumped-disturbance estimate (rad/s^2).
+    pub fn zhat_3(&self) -> &[f64] {
+        &self.x[2 * self.n..]
+    }
+
+    /// `(psi_1, psi_2, psi_3)(e)` of (20); equal to `FtGains::apply` of each channel (tested).
+    #[inline]
+    fn psi(&self, e: f64) -> [f64; 3] {
+        if e == 0.0 {
+            return [0.0; 3];
+        }
+        let r = e.abs();
+        let (xi, _) = self.xi.xi(r);
+        let k = self.k_1;
+        self.channels.map(|c| {
+            let mag = if r >= 1.0 {
+                xi * c.outer_gain * r.powf(c.pk)
+            } else {
+                xi * (c.l_1 * r.powf(c.q) + c.l_2 * r.powf(c.lam)).powf(k)
+            };
+            mag.copysign(e)
+        })
+    }
+
+    /// Right-hand side of (19) (or (18) for `linear`) at the stacked estimate `x`, into `out`.
+    fn rhs(&self, x: &[f64], h: &Held, out: &mut [f64], adt: &mut [f64]) {
+        let n = self.n;
+        let (z1, rest) = x.split_at(n);
+        let (z2, z3) = rest.split_at(n);
+        adt_mul(z1, adt);
+        let m = self.model;
+        let cp_vt = m.c_p_over_m * h.v_t;
+        for j in 0..n {
+            let model = -m.c_n_over_m * z2[j] + cp_vt * adt[j] + h.bu[j];
+            let (c1, c2, c3) = if h.correct {
+                let e = z1[j] - h.y[j];
+                match self.kind {
+                    ObserverKind::FixedTime => {
+                        let [p1, p2, p3] = self.psi(e);
+                        (p1, p2, p3 + self.eta * sign(e))
+                    }
+                    ObserverKind::Linear => (self.lin[0] * e, self.lin[1] * e, self.lin[2] * e),
+                    ObserverKind::None => (0.0, 0.0, 0.0),
+                }
+            } else {
+                (0.0, 0.0, 0.0)
+            };
+            out[j] = z2[j] - c1;
+            out[n + j] = z3[j] + model - c2;
+            out[2 * n + j] = -c3;
+        }
+    }
+
+    /// Advance the estimates over one step `dt` (s) by classical RK4 with `y` (the measured joint
+    /// angles as last transmitted by the sensor, rad), `u` (held joint torques, N·m) and `v_t`
+    /// (m/s) held over the step. `correct = false` integrates the prediction only (no `psi` terms,
+    /// no `eta sign` term: `zhat_1' = zhat_2`, `zhat_2' = zhat_3 + model`, `zhat_3' = 0`) — used
+    /// between events in one event-trigger option. For kind `none` this does nothing (the caller
+    /// sets the truth with [`Observer::set_truth`]). No allocation.
+    pub fn step(&mut self, y: &[f64], u: &[f64], v_t: f64, dt: f64, correct: bool) {
+        if self.kind == ObserverKind::None {
+            return;
+        }
+        let n = self.n;
+        assert!(y.len() == n && u.len() == n);
+        // Take the buffers out so that `rhs(&self, ..)` can borrow self immutably.
+        let mut k = std::mem::take(&mut self.k);
+        let mut stage = std::mem::take(&mut self.stage);
+        let mut adt = std::mem::take(&mut self.adt);
+        let mut bu = std::mem::take(&mut self.bu);
+        ddt_mul(u, &mut bu);
+        for b in &mut bu {
+            *b *= self.model.inv_m;
+        }
+        let held = Held {
+            y,
+            bu: &bu,
+            v_t,
+            correct,
+        };
+        let [k1, k2, k3, k4] = &mut k;
+        self.rhs(&self.x, &held, k1, &mut adt);
+        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
+            *s = x + 0.5 * dt * d;
+        }
+        self.rhs(&stage, &held, k2, &mut adt);
+        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k2.iter())) {
+            *s = x + 0.5 * dt * d;
+        }
+        self.rhs(&stage, &held, k3, &mut adt);
+        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k3.iter())) {
+            *s = x + dt * d;
+        }
+        self.rhs(&stage, &held, k4, &mut adt);
+        for i in 0..3 * n {
+            self.x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+        }
+        self.k = k;
+        self.stage = stage;
+        self.adt = adt;
+        self.bu = bu;
+    }
+}
+
+/// Setup-time analysis of the FTESO (Appendix A.2, (A.7)-(A.18)).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObserverAnalysis {
+    /// `H_1(xi)` (A.7) Hurwitz at both ends `xi = 1` and `xi = a_1`.
+    pub hurwitz_1: bool,
+    /// `H_2(xi)` (A.11) Hurwitz at both ends.
+    pub hurwitz_2: bool,
+    /// Largest real part of the eigenvalues of `H_1` over both ends (1/s).
+    pub eig_h1_max_real: f64,
+    /// Largest real part of the eigenvalues of `H_2` over both ends (1/s).
+    pub eig_h2_max_real: f64,
+    /// `(lambda_min, lambda_max)` of `M_1` solving `M_1 H_1 + H_1^T M_1 = -I` (A.9): the minimum
+    /// over both ends of `xi` of `lambda_min` and the maximum of `lambda_max` (s).
+    pub m1_eig: (f64, f64),
+    /// Same for `M_2` (A.13).
+    pub m2_eig: (f64, f64),
+    /// The settling-time estimate (21) (s), reconstruction: see [`analyse`]. Infinite when a
+    /// matrix is not Hurwitz or `eta <= l_bound`.
+    pub t_bound_21: f64,
+}
+
+/// `H_j(xi)` of (A.7) / (A.11): first column `-xi g_i`, ones on the super-diagonal.
+pub fn h_matrix(g: [f64; 3], xi: f64) -> Matrix3<f64> {
+    Matrix3::new(
+        -xi * g[0],
+        1.0,
+        0.0,
+        -xi * g[1],
+        0.0,
+        1.0,
+        -xi * g[2],
+        0.0,
+        0.0,
+    )
+}
+
+/// Solve the Lyapunov equation `M H + H^T M = -Q` for symmetric `M` through the 9 x 9 Kronecker
+/// system `(I (x) H^T + H^T (x) I) vec(M) = -vec(Q)` (column-major `vec`). `None` if singular.
+pub fn lyapunov(h: &Matrix3<f64>, q: &Matrix3<f64>) -> Option<Matrix3<f64>> {
+    let i3 = Matrix3::<f64>::identity();
+    let ht = h.transpose();
+    let a: SMatrix<f64, 9, 9> = i3.kronecker(&ht) + ht.kronecker(&i3);
+    let b = SVector::<f64, 9>::from_iterator(q.iter().map(|v| -v));
+    let v = a.lu().solve(&b)?;
+    let m = Matrix3::from_iterator(v.iter().copied());
+    Some(0.5 * (m + m.transpose()))
+}
+
+/// Largest real part of the eigenvalues of a 3 x 3 matrix.
+fn max_real_eig(h: &Matrix3<f64>) -> f64 {
+    h.complex_eigenvalues()
+        .iter()
+        .map(|z| z.re)
+        .fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// `(lambda_min, lambda_max)` of a symmetric 3 x 3 matrix.
+fn sym_eig_range(m: &Matrix3<f64>) -> (f64, f64) {
+    let e = m.symmetric_eigenvalues();
+    (e.min(), e.max())
+}
+
+/// Setup-time analysis (A.7)-(A.18) of the FTESO with `params`.
+///
+/// - `H_1(xi)`, `H_2(xi)` (A.7), (A.11) with gains `g_i = l_(1,i)^k_1`, resp. `l_(2,i)^k_1`
+///   (the paper writes `xi l_(j,i)`, equal at the default `k_1 = 1`), at `xi = 1` and `xi = a_1`;
+///   Hurwitz checked from the eigenvalues (for `xi` between the ends the Routh condition
+///   `xi g_1 g_2 > g_3` is monotone in `xi`, so the ends suffice).
+/// - `M_j` from `M_j H_j + H_j^T M_j = -Q_j` with `Q_j = I` ([`lyapunov`]).
+/// - **Reconstruction of (21)** (the printed formula lost its fraction bars and exponents). With
+///   `eps = max_i q_(1,i) k_1 < 1` (the inner degree closest to 1, the slowest) and
+///   `lam = min_i p_(1,i) k_1 > 1`, and the fractional analogue of (A.10), (A.14):
+///   `V_1' <= -lambda_min(Q_1) ||E||^(1+eps)` for `||E|| <= 1` and
+///   `V_2' <= -Gamma ||E||^(1+lam)` for `||E|| >= 1` (`Gamma = gamma_factor lambda_min(Q_2)`,
+///   the rate left after the `l(t)` term), the comparison lemma with
+///   `lambda_min(M) ||E||^2 <= V <= lambda_max(M) ||E||^2` gives
+///   phase 2 (from any `E` to `V_2 = lambda_min(M_2)`, hence `||E|| <= 1`):
+///   `T_b = 2 lambda_max(M_2)^((1+lam)/2) / (Gamma (lam - 1) lambda_min(M_2)^((lam-1)/2))`;
+///   phase 1 (from `V_1 <= lambda_max(M_1)` to 0): `T_a = 2 lambda_max(M_1) / (lambda_min(Q_1) (1 - eps))`;
+///   phase 3 (A.17): `T_2 = chi / (eta - L)`.
+///   `t_bound_21 = T_a + T_b + T_2` (worst `M` over both ends of `xi`). The premise treats the
+///   nonlinear error system as the paper does (as if `H_j` were constant); it is an estimate, not
+///   a proof — the measured settling of the simulated FTESO is reported in docs/model.md.
+pub fn analyse(params: &ObserverParams) -> Result<ObserverAnalysis> {
+    for i in 0..3 {
+        params
+            .channel(i)
+            .validate(&format!("observer.channel_{}", i + 1))?;
+    }
+    check_nonneg("observer.eta", params.eta)?;
+    check_positive("observer.chi", params.chi)?;
+    check_nonneg("observer.l_bound", params.l_bound)?;
+    if !(params.gamma_factor > 0.0 && params.gamma_factor < 1.0) {
+        return Err(config_err(
+            "observer.gamma_factor",
+            format!("must be in (0, 1), got {}", params.gamma_factor),
+        ));
+    }
+    let k = params.k_1;
+    let g1 = params.l_1.map(|x| x.powf(k));
+    let g2 = params.l_2.map(|x| x.powf(k));
+    let q = Matrix3::<f64>::identity();
+    let mut out = ObserverAnalysis {
+        hurwitz_1: true,
+        hurwitz_2: true,
+        eig_h1_max_real: f64::NEG_INFINITY,
+        eig_h2_max_real: f64::NEG_INFINITY,
+        m1_eig: (f64::INFINITY, f64::NEG_INFINITY),
+        m2_eig: (f64::INFINITY, f64::NEG_INFINITY),
+        t_bound_21: f64::INFINITY,
+    };
+    for xi in [1.0, params.a_1] {
+        for (g, hur, eig, m_eig) in [
+            (
+                g1,
+                &mut out.hurwitz_1,
+                &mut out.eig_h1_max_real,
+                &mut out.m1_eig,
+            ),
+            (
+                g2,
+                &mut out.hurwitz_2,
+                &mut out.eig_h2_max_real,
+                &mut out.m2_eig,
+            ),
+        ] {
+            let h = h_matrix(g, xi);
+            let re = max_real_eig(&h);
+            *eig = eig.max(re);
+            *hur &= re < 0.0;
+            match lyapunov(&h, &q) {
+                Some(m) => {
+                    let (lo, hi) = sym_eig_range(&m);
+                    *m_eig = (m_eig.0.min(lo), m_eig.1.max(hi));
+                }
+                None => *m_eig = (f64::NAN, f64::NAN),
+            }
+        }
+    }
+    let eps = params.q.iter().fold(0.0f64, |a, &v| a.max(v * k));
+    let lam = params.p.iter().fold(f64::INFINITY, |a, &v| a.min(v * k));
+    let (m1_min, m1_max) = out.m1_eig;
+    let (m2_min, m2_max) = out.m2_eig;
+    if out.hurwitz_1 && out.hurwitz_2 && m1_min > 0.0 && m2_min > 0.0 && params.eta > params.l_bound
+    {
+        let q_min = 1.0; // lambda_min(Q_1) = lambda_min(Q_2) = 1
+        let gamma = params.gamma_factor * q_min;
+        let t_a = 2.0 * m1_max / (q_min * (1.0 - eps));
+        let t_b = 2.0 * m2_max.powf(0.5 * (1.0 + lam))
+            / (gamma * (lam - 1.0) * m2_min.powf(0.5 * (lam - 1.0)));
+        let t_2 = params.chi / (params.eta - params.l_bound);
+        out.t_bound_21 = t_a + t_b + t_2;
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The test plant (17) with `v_t = 0.1`, `m = 1`, `c_n = 3`, `c_t = 0.5`, `l = 0.14`.
+    fn model() -> JointModel {
+        JointModel::from_physical(1.0, 0.14, 0.5, 3.0)
+    }
+    const V_T: f64 = 0.1;
+
+    /// Known joint torques (N·m).
+    fn input(t: f64, j: usize) -> f64 {
+        0.3 * (1.5 * t + j as f64).sin() + 0.1
+    }
+
+    /// Plant state `(z1, z2)` and its own RK4 with the disturbance `d(t, j)` evaluated at the
+    /// stage times and the torque held over the step (as the observer sees it).
+    struct Plant {
+        z1: Vec<f64>,
+        z2: Vec<f64>,
+    }
+
+    fn plant_rhs(z1: &[f64], z2: &[f64], u: &[f64], d: &[f64], o1: &mut [f64], o2: &mut [f64]) {
+        let m = model();
+        let n = z1.len();
+        let mut adt = vec![0.0; n];
+        let mut bu = vec![0.0; n];
+        adt_mul(z1, &mut adt);
+        ddt_mul(u, &mut bu);
+        for j in 0..n {
+            o1[j] = z2[j];
+            o2[j] = -m.c_n_over_m * z2[j] + m.c_p_over_m * V_T * adt[j] + m.inv_m * bu[j] + d[j];
+        }
+    }
+
+    impl Plant {
+        fn step(&mut self, t: f64, dt: f64, u: &[f64], dist: &dyn Fn(f64, usize) -> f64) {
+            let n = self.z1.len();
+            let dv = |tt: f64| (0..n).map(|j| dist(tt, j)).collect::<Vec<_>>();
+            let mut k1 = (vec![0.0; n], vec![0.0; n]);
+            let mut k2 = k1.clone();
+            let mut k3 = k1.clone();
+            let mut k4 = k1.clone();
+            plant_rhs(&self.z1, &self.z2, u, &dv(t), &mut k1.0, &mut k1.1);
+            let s = |a: &[f64], k: &[f64], h: f64| {
+                a.iter().zip(k).map(|(x, d)| x + h * d).collect::<Vec<_>>()
+            };
+            plant_rhs(
+                &s(&self.z1, &k1.0, 0.5 * dt),
+                &s(&self.z2, &k1.1, 0.5 * dt),
+                u,
+                &dv(t + 0.5 * dt),
+                &mut k2.0,
+                &mut k2.1,
+            );
+            plant_rhs(
+                &s(&self.z1, &k2.0, 0.5 * dt),
+                &s(&self.z2, &k2.1, 0.5 * dt),
+                u,
+                &dv(t + 0.5 * dt),
+                &mut k3.0,
+                &mut k3.1,
+            );
+            plant_rhs(
+                &s(&self.z1, &k3.0, dt),
+                &s(&self.z2, &k3.1, dt),
+                u,
+                &dv(t + dt),
+                &mut k4.0,
+                &mut k4.1,
+            );
+            for j in 0..n {
+                self.z1[j] += dt / 6.0 * (k1.0[j] + 2.0 * k2.0[j] + 2.0 * k3.0[j] + k4.0[j]);
+                self.z2[j] += dt / 6.0 * (k1.1[j] + 2.0 * k2.1[j] + 2.0 * k3.1[j] + k4.1[j]);
+            }
+        }
+    }
+
+    /// Per-run record: max errors (phi, phi', d) over `t >= t_settle`, and the first time after
+    /// which all three stay below `tol` (relative to the run length if never).
+    struct Run {
+        max_err: [f64; 3],
+        settle: f64,
+    }
+
+    /// Simulate `n` joints for `t_end` s at `dt = 1 ms` from plant state `phi0` (observer at 0).
+    fn run(
+        params: &ObserverParams,
+        n: usize,
+        phi0: f64,
+        dist: &dyn Fn(f64, usize) -> f64,
+        t_end: f64,
+        t_settle: f64,
+        tol: [f64; 3],
+    ) -> Run {
+        let dt = 1e-3;
+        let mut obs = Observer::new(n, params, model()).unwrap();
+        obs.reset(&vec![0.0; n], &vec![0.0; n], &vec![0.0; n]);
+        let mut plant = Plant {
+            z1: (0..n).map(|j| phi0 * (1.0 - 0.3 * j as f64)).collect(),
+            z2: vec![0.0; n],
+        };
+        let steps = (t_end / dt).round() as usize;
+        let mut u = vec![0.0; n];
+        let mut max_err = [0.0f64; 3];
+        let mut last_bad = 0.0;
+        for s in 0..steps {
+            let t = s as f64 * dt;
+            for (j, uj) in u.iter_mut().enumerate() {
+                *uj = input(t, j);
+            }
+            obs.step(&plant.z1.clone(), &u, V_T, dt, true);
+            plant.step(t, dt, &u, dist);
+            let t1 = t + dt;
+            let mut bad = false;
+            for j in 0..n {
+                let e = [
+                    (obs.zhat_1()[j] - plant.z1[j]).abs(),
+                    (obs.zhat_2()[j] - plant.z2[j]).abs(),
+                    (obs.zhat_3()[j] - dist(t1, j)).abs(),
+                ];
+                for c in 0..3 {
+                    assert!(e[c].is_finite(), "non-finite estimate at t = {t1}");
+                    if t1 >= t_settle {
+                        max_err[c] = max_err[c].max(e[c]);
+                    }
+                    bad |= e[c] > tol[c];
+                }
+            }
+            if bad {
+                last_bad = t1;
+            }
+        }
+        Run {
+            max_err,
+            settle: last_bad,
+        }
+    }
+
+    const TOL: [f64; 3] = [1e-3, 1e-2, 5e-2];
+
+    fn constant_d(_t: f64, j: usize) -> f64 {
+        0.4 - 0.2 * j as f64
+    }
+
+    fn sine_d(t: f64, _j: usize) -> f64 {
+        0.5 * (2.0 * t).sin()
+    }
+
+    fn linear() -> ObserverParams {
+        ObserverParams {
+            kind: ObserverKind::Linear,
+            ..ObserverParams::default()
+        }
+    }
+
+    fn assert_below(r: &Run, bound: [f64; 3], what: &str) {
+        for c in 0..3 {
+            assert!(
+                r.max_err[c] < bound[c],
+                "{what}: error of {} = {:e} >= {:e} (all: {:?})",
+                ["phi", "phi'", "d"][c],
+                r.max_err[c],
+                bound[c],
+                r.max_err
+            );
+        }
+    }
+
+    #[test]
+    fn ftseo_estimates_constant_disturbance() {
+        let p = ObserverParams::default();
+        for phi0 in [0.0, 0.5, 1.0] {
+            let r = run(&p, 3, phi0, &constant_d, 3.0, 1.5, TOL);
+            println!("FTESO constant d, phi0 = {phi0}: max errors after 1.5 s {:?}, settled (tol {TOL:?}) at {:.3} s", r.max_err, r.settle);
+            assert_below(&r, [1e-3, 3e-3, 2e-2], "FTESO constant d");
+            assert!(r.settle < 1.0, "settled only at {}", r.settle);
+        }
+    }
+
+    #[test]
+    fn ftseo_estimates_sinusoidal_disturbance() {
+        let p = ObserverParams::default();
+        for phi0 in [0.0, 1.0] {
+            let r = run(&p, 3, phi0, &sine_d, 3.0, 1.5, [1e-3, 1e-2, 0.1]);
+            println!("FTESO d = 0.5 sin 2t, phi0 = {phi0}: max errors after 1.5 s {:?}, settled at {:.3} s", r.max_err, r.settle);
+            assert_below(&r, [1e-3, 5e-3, 0.1], "FTESO sinusoidal d");
+            assert!(r.settle < 1.0, "settled only at {}", r.settle);
+        }
+    }
+
+    #[test]
+    fn linear_eso_estimates_constant_and_sinusoidal_disturbance() {
+        let p = linear();
+        for phi0 in [0.0, 1.0] {
+            let r = run(&p, 3, phi0, &constant_d, 3.0, 1.5, TOL);
+            println!(
+                "linear ESO constant d, phi0 = {phi0}: {:?}, settled at {:.3} s",
+                r.max_err, r.settle
+            );
+            assert_below(&r, [1e-3, 1e-3, 4e-3], "linear constant d");
+            let r = run(&p, 3, phi0, &sine_d, 3.0, 1.5, [1e-3, 1e-2, 0.15]);
+            println!(
+                "linear ESO d = 0.5 sin 2t, phi0 = {phi0}: {:?}, settled at {:.3} s",
+                r.max_err, r.settle
+            );
+            // the bandwidth-limited lag: |e_3| ~ 3 |d'| / w_o = 3 * 1 / 30 = 0.1
+            assert_below(&r, [1e-3, 8e-3, 0.13], "linear sinusoidal d");
+            assert!(
+                r.max_err[2] > 0.08,
+                "linear ESO lag smaller than theory: {:?}",
+                r.max_err
+            );
+        }
+    }
+
+    #[test]
+    fn ftseo_converges_faster_than_linear_eso_from_large_error() {
+        for phi0 in [1.0, 2.0] {
+            for d in [constant_d as fn(f64, usize) -> f64, sine_d] {
+                let tol = [1e-3, 1e-2, 0.12];
+                let ft = run(&ObserverParams::default(), 3, phi0, &d, 3.0, 2.0, tol);
+                let lin = run(&linear(), 3, phi0, &d, 3.0, 2.0, tol);
+                println!(
+                    "phi0 = {phi0}: settle FTESO {:.3} s, linear {:.3} s",
+                    ft.settle, lin.settle
+                );
+                assert!(
+                    ft.settle < 0.8 * lin.settle,
+                    "FTESO {} s vs linear {} s",
+                    ft.settle,
+                    lin.settle
+                );
+            }
+        }
+    }
+
+    /// Pure error dynamics (no model terms, constant measurement `y = e0`): time until
+    /// `|e_1| < 1e-6`, `|e_2| < 1e-4`, `|e_3| < 1e-2` for good (absolute tolerances).
+    fn error_settle(p: &ObserverParams, e0: f64) -> f64 {
+        let m = JointModel {
+            c_n_over_m: 0.0,
+            c_p_over_m: 0.0,
+            inv_m: 1.0,
+        };
+        let mut obs = Observer::new(1, p, m).unwrap();
+        let dt = 1e-3;
+        let mut last_bad = 0.0;
+        for s in 0..4000usize {
+            obs.step(&[e0], &[0.0], 0.0, dt, true);
+            let e = [obs.zhat_1()[0] - e0, obs.zhat_2()[0], obs.zhat_3()[0]];
+            assert!(e.iter().all(|v| v.is_finite()), "e0 = {e0}: blew up");
+            if e[0].abs() >= 1e-6 || e[1].abs() >= 1e-4 || e[2].abs() >= 1e-2 {
+                last_bad = (s + 1) as f64 * dt;
+            }
+        }
+        last_bad
+    }
+
+    #[test]
+    fn rk4_stable_and_fixed_time_like_for_large_errors() {
+        let ft = ObserverParams::default();
+        let lin = linear();
+        let mut t_ft = Vec::new();
+        let mut t_lin = Vec::new();
+        for e0 in [0.1, 1.0, 10.0, 1e3, 1e5, 1e7, 1e9] {
+            t_ft.push(error_settle(&ft, e0));
+            t_lin.push(error_settle(&lin, e0));
+        }
+        println!(
+            "settle from e0 in [0.1, 1, 10, 1e3, 1e5, 1e7, 1e9]: FTESO {t_ft:?}, linear {t_lin:?}"
+        );
+        // every run converged inside the 4 s window
+        assert!(
+            t_ft.iter().chain(&t_lin).all(|&t| t < 3.9),
+            "{t_ft:?} {t_lin:?}"
+        );
+        // fixed-time-like: from 1e5 to 1e9 the FTESO time grows much less than the linear one
+        // (whose time grows like ln(e0) / w_o)
+        let grow_ft = t_ft[6] - t_ft[4];
+        let grow_lin = t_lin[6] - t_lin[4];
+        assert!(
+            grow_lin > 0.25 && grow_ft < 0.6 * grow_lin,
+            "{t_ft:?} {t_lin:?}"
+        );
+        // and it is faster than the linear ESO from every initial error
+        for (f, l) in t_ft.iter().zip(&t_lin) {
+            assert!(f < l, "{t_ft:?} {t_lin:?}");
+        }
+    }
+
+    #[test]
+    fn prediction_only_equals_open_loop_model() {
+        let n = 4;
+        let z1: Vec<f64> = (0..n).map(|j| 0.1 * j as f64 - 0.2).collect();
+        let z2: Vec<f64> = (0..n).map(|j| 0.05 * (j as f64).cos()).collect();
+        let z3: Vec<f64> = (0..n).map(|j| 0.3 - 0.1 * j as f64).collect();
+        for p in [ObserverParams::default(), linear()] {
+            let mut obs = Observer::new(n, &p, model()).unwrap();
+            obs.set_state(&z1, &z2, &z3);
+            let mut plant = Plant {
+                z1: z1.clone(),
+                z2: z2.clone(),
+            };
+            let d = z3.clone();
+            let dist = move |_t: f64, j: usize| d[j];
+            let dt = 1e-3;
+            for s in 0..500usize {
+                let t = s as f64 * dt;
+                let u: Vec<f64> = (0..n).map(|j| input(t, j)).collect();
+                // a wildly wrong measurement must have no effect
+                obs.step(&[5.0; 4], &u, V_T, dt, false);
+                plant.step(t, dt, &u, &dist);
+            }
+            for (j, z3j) in z3.iter().enumerate() {
+                assert!((obs.zhat_1()[j] - plant.z1[j]).abs() < 1e-12);
+                assert!((obs.zhat_2()[j] - plant.z2[j]).abs() < 1e-12);
+                assert_eq!(obs.zhat_3()[j], *z3j);
+            }
+        }
+    }
+
+    #[test]
+    fn kind_none_passes_truth_through_and_state_round_trips() {
+        let p = ObserverParams {
+            kind: ObserverKind::None,
+            ..ObserverParams::default()
+        };
+        let mut obs = Observer::new(2, &p, model()).unwrap();
+        assert_eq!(obs.kind(), ObserverKind::None);
+        obs.set_truth(&[0.1, 0.2], &[0.3, 0.4], &[0.5, 0.6]);
+        obs.step(&[9.0, 9.0], &[1.0, 1.0], V_T, 1e-3, true);
+        assert_eq!(obs.zhat_1(), &[0.1, 0.2]);
+        assert_eq!(obs.zhat_2(), &[0.3, 0.4]);
+        assert_eq!(obs.zhat_3(), &[0.5, 0.6]);
+        let mut ft = Observer::new(2, &ObserverParams::default(), model()).unwrap();
+        ft.reset(&[0.0; 2], &[0.0; 2], &[0.0; 2]);
+        ft.step(&[0.3, -0.1], &[0.2, 0.0], V_T, 1e-3, true);
+        let saved = (
+            ft.zhat_1().to_vec(),
+            ft.zhat_2().to_vec(),
+            ft.zhat_3().to_vec(),
+        );
+        let mut a = ft.clone();
+        a.step(&[0.3, -0.1], &[0.2, 0.0], V_T, 1e-3, true);
+        ft.set_state(&saved.0, &saved.1, &saved.2);
+        ft.step(&[0.3, -0.1], &[0.2, 0.0], V_T, 1e-3, true);
+        assert_eq!(a.zhat_1(), ft.zhat_1());
+        assert_eq!(a.zhat_3(), ft.zhat_3());
+        assert!(Observer::new(0, &ObserverParams::default(), model()).is_err());
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn psi_equals_lemma4_apply(e in -50.0f64..50.0, rule in 0usize..2) {
+            let p = ObserverParams {
+                lam_in_rule: [LamInRule::FiveQMinusTwoOverK, LamInRule::Q][rule],
+                k_1: 1.02,
+                ..ObserverParams::default()
+            };
+            let obs = Observer::new(1, &p, model()).unwrap();
+            let psi = obs.psi(e);
+            for (i, v) in psi.iter().enumerate() {
+                let want = p.channel(i).apply(e);
+                proptest::prop_assert!((v - want).abs() <= 1e-12 * want.abs().max(1e-300), "{} vs {}", v, want);
+            }
+        }
+
+        #[test]
+        fn routh_check_in_validate_agrees_with_eigenvalues(
+            g in proptest::array::uniform3(0.1f64..50.0), a_1 in 1.0f64..4.0
+        ) {
+            let p = ObserverParams { l_1: g, a_1, ..ObserverParams::default() };
+            let valid = p.validate("observer").is_ok();
+            let an = analyse(&p).unwrap();
+            // skip the measure-zero boundary where rounding decides
+            if (g[0] * g[1] - g[2]).abs() > 1e-9 * g[2] {
+                proptest::prop_assert_eq!(valid, an.hurwitz_1);
+            }
+        }
+    }
+
+    #[test]
+    fn validation_rejects_each_violated_constraint() {
+        let ok = ObserverParams::default();
+        ok.validate("observer").unwrap();
+        let cases: Vec<(ObserverParams, &str, &str)> = vec![
+            (
+                ObserverParams {
+                    a_1: 0.5,
+                    ..ok.clone()
+                },
+                "observer.a_1",
+                ">= 1",
+            ),
+            (
+                ObserverParams {
+                    b_1: 0.0,
+                    ..ok.clone()
+                },
+                "observer.b_1",
+                "> 0",
+            ),
+            (
+                ObserverParams {
+                    c_1: -1.0,
+                    ..ok.clone()
+                },
+                "observer.c_1",
+                "> 0",
+            ),
+            (
+                ObserverParams {
+                    k_1: 0.0,
+                    ..ok.clone()
+                },
+                "observer.k_1",
+                "> 0",
+            ),
+            (
+                ObserverParams {
+                    k_1: 1.1,
+                    ..ok.clone()
+                },
+                "observer.q[0]",
+                "q*k < 1",
+            ),
+            (
+                ObserverParams {
+                    q: [0.95, 1.0, 0.85],
+                    ..ok.clone()
+                },
+                "observer.q[1]",
+                "q*k < 1",
+            ),
+            (
+                ObserverParams {
+                    p: [1.05, 0.9, 1.15],
+                    ..ok.clone()
+                },
+                "observer.p[1]",
+                "p*k > 1",
+            ),
+            (
+                ObserverParams {
+                    q: [0.95, 0.9, 0.3],
+                    ..ok.clone()
+                },
+                "observer.q[2]",
+                "lam_in",
+            ),
+            (
+                ObserverParams {
+                    lam_in_rule: LamInRule::Explicit,
+                    lam_in: [1.0, -1.0, 1.0],
+                    ..ok.clone()
+                },
+                "observer.lam_in[1]",
+                "lam_in",
+            ),
+            (
+                ObserverParams {
+                    l_1: [90.0, -1.0, 27000.0],
+                    ..ok.clone()
+                },
+                "observer.l_1[1]",
+                "> 0",
+            ),
+            (
+                ObserverParams {
+                    l_2: [f64::NAN, 2700.0, 27000.0],
+                    ..ok.clone()
+                },
+                "observer.l_2[0]",
+                "> 0",
+            ),
+            (
+                ObserverParams {
+                    l_1: [1.0, 1.0, 2.0],
+                    ..ok.clone()
+                },
+                "observer.l_1",
+                "Hurwitz",
+            ),
+            (
+                ObserverParams {
+                    l_2: [3.0, 1.0, 5.0],
+                    ..ok.clone()
+                },
+                "observer.l_2",
+                "Hurwitz",
+            ),
+            (
+                ObserverParams {
+                    eta: -1.0,
+                    ..ok.clone()
+                },
+                "observer.eta",
+                ">= 0",
+            ),
+            (
+                ObserverParams {
+                    omega_o: 0.0,
+                    ..ok.clone()
+                },
+                "observer.omega_o",
+                "> 0",
+            ),
+            (
+                ObserverParams {
+                    chi: 0.0,
+                    ..ok.clone()
+                },
+                "observer.chi",
+                "> 0",
+            ),
+            (
+                ObserverParams {
+                    l_bound: -0.1,
+                    ..ok.clone()
+                },
+                "observer.l_bound",
+                ">= 0",
+            ),
+            (
+                ObserverParams {
+                    gamma_factor: 1.0,
+                    ..ok.clone()
+                },
+                "observer.gamma_factor",
+                "(0, 1)",
+            ),
+        ];
+        for (p, field, msg) in cases {
+            let e = p.validate("observer").unwrap_err().to_string();
+            assert!(e.starts_with(&format!("{field}:")), "want {field}, got {e}");
+            assert!(e.contains(msg), "want '{msg}' in {e}");
+        }
+        // the Hurwitz message names the gains
+        let e = ObserverParams {
+            l_1: [1.0, 1.0, 2.0],
+            ..ok.clone()
+        }
+        .validate("observer")
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("l_1[0]") && e.contains("l_1[2]"), "{e}");
+        // the linear ESO still validates the fixed-time gains (switching kinds is always safe)
+        assert!(ObserverParams {
+            kind: ObserverKind::Linear,
+            a_1: 0.5,
+            ..ok
+        }
+        .validate("observer")
+        .is_err());
+    }
+
+    #[test]
+    fn analyse_gives_positive_definite_lyapunov_solutions_and_finite_bound() {
+        let p = ObserverParams::default();
+        let an = analyse(&p).unwrap();
+        println!("{an:?}");
+        assert!(an.hurwitz_1 && an.hurwitz_2);
+        assert!(an.eig_h1_max_real < 0.0 && an.eig_h2_max_real < 0.0);
+        assert!(an.m1_eig.0 > 0.0 && an.m1_eig.1 >= an.m1_eig.0);
+        assert!(an.m2_eig.0 > 0.0 && an.m2_eig.1 >= an.m2_eig.0);
+        assert!(an.t_bound_21.is_finite() && an.t_bound_21 > 0.0);
+        // residual of the Lyapunov equation at both ends of xi, for both gain sets and a few others
+        for (g, xi) in [
+            (p.l_1, 1.0),
+            (p.l_2, p.a_1),
+            ([3.0, 3.0, 1.0], 1.0),
+            ([6.0, 11.0, 6.0], 2.5),
+        ] {
+            let h = h_matrix(g, xi);
+            let m = lyapunov(&h, &Matrix3::identity()).unwrap();
+            let res = m * h + h.transpose() * m + Matrix3::identity();
+            let scale = m.norm() * h.norm();
+            assert!(
+                res.norm() < 1e-9 * scale.max(1.0),
+                "residual {res} (scale {scale})"
+            );
+            assert!(m.symmetric_eigenvalues().min() > 0.0, "{m}");
+            assert!((m - m.transpose()).norm() == 0.0);
+        }
+        // known case: H = [[-1, 1], ...] style check with a diagonalisable example:
+        // for g = (6, 11, 6) (poles -1, -2, -3) the max real eigenvalue at xi = 1 is -1
+        let re = max_real_eig(&h_matrix([6.0, 11.0, 6.0], 1.0));
+        assert!((re + 1.0).abs() < 1e-9, "{re}");
+        // not Hurwitz -> flagged, bound infinite; eta <= L -> bound infinite
+        let bad = analyse(&ObserverParams {
+            l_1: [1.0, 1.0, 2.0],
+            ..p.clone()
+        })
+        .unwrap();
+        assert!(!bad.hurwitz_1 && bad.hurwitz_2 && bad.t_bound_21.is_infinite());
+        let no_eta = analyse(&ObserverParams { eta: 0.0, ..p }).unwrap();
+        assert!(no_eta.t_bound_21.is_infinite());
+    }
+
+    /// MEASUREMENT: the reconstructed bound (21) against the simulated settling of the error
+    /// dynamics from large initial errors (printed; asserts only that the estimate is not
+    /// violated, which it is not by orders of magnitude).
+    #[test]
+    fn measure_bound_21_against_simulated_settling() {
+        let p = ObserverParams::default();
+        let an = analyse(&p).unwrap();
+        let worst = [1.0, 1e3, 1e5, 1e9]
+            .iter()
+            .map(|&e0| error_settle(&p, e0))
+            .fold(0.0, f64::max);
+        println!(
+            "bound (21) reconstruction = {:.4e} s; simulated worst settling from e0 <= 1e9: {worst:.3} s",
+            an.t_bound_21
+        );
+        assert!(worst < an.t_bound_21);
+    }
+
+    #[test]
+    fn params_serde_round_trip_and_names() {
+        let p = ObserverParams::default();
+        let js = serde_json::to_string(&p).unwrap();
+        assert!(
+            js.contains("\"kind\":\"fixed_time\"") && js.contains("\"lam_in_rule\":\"5q-2/k\""),
+            "{js}"
+        );
+        let back: ObserverParams = serde_json::from_str(&js).unwrap();
+        assert_eq!(back, p);
+        let lin: ObserverParams =
+            serde_json::from_str(r#"{"kind": "linear", "omega_o": 40}"#).unwrap();
+        assert_eq!(lin.kind, ObserverKind::Linear);
+        assert_eq!(lin.omega_o, 40.0);
+        let none: ObserverParams = serde_json::from_str(r#"{"kind": "none"}"#).unwrap();
+        assert_eq!(none.kind, ObserverKind::None);
+        assert!(serde_json::from_str::<ObserverParams>(r#"{"bandwidth": 3}"#).is_err());
+    }
+}

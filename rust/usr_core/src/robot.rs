@@ -1,1 +1,755 @@
-//! (in progress)
+//! One robot's full closed loop, composed from the modules of the crate (the paper's Fig. 2).
+//!
+//! One call of [`Robot::step`] advances simulated time by `dt`:
+//! 1. guidance (Eq. 22-26) at the current state gives the joint offset `phi_0`;
+//! 2. the gait with head suppression (Eq. 27-28) gives `phi_d, phi_d', phi_d''` at the
+//!    integrated gait phase `psi` (`psi' = omega`, so a change of `omega` never makes the
+//!    reference jump);
+//! 3. the sensor's trigger rule (Eq. 39-43) decides whether the joint angles `y = phi` are
+//!    transmitted;
+//! 4. on an event the joint controller (Eq. 36, 45, 48 or PD) is evaluated from the observer's
+//!    estimates and its torque is held until the next event;
+//! 5. the disturbance (Table 2) is sampled, the model (Eq. 1) is advanced by one RK4 step with the
+//!    torque and the disturbance held, and the observer (Eq. 19) is advanced with the last
+//!    transmitted measurement;
+//! 6. divergence is checked: a diverged robot keeps its last valid state, is flagged, and stops
+//!    until it is reset — it never produces NaN;
+//! 7. the metrics window records the step.
+
+use crate::config::Config;
+use crate::controller::{self, ControlInput, Controller};
+use crate::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
+use crate::error::{Error, Result};
+use crate::gait::{Gait, GaitParams, SuppressionParams};
+use crate::guidance::{Guidance, GuidanceOutput, HeadingParams};
+use crate::metrics::{Metrics, Sample};
+use crate::model::{CurrentParams, Model, ModelScratch, StateIndex};
+use crate::observer::{self, Observer, ObserverKind};
+use crate::path::{wrap_angle, Path};
+use crate::trigger::{ObserverUpdate, Trigger, TriggerParams};
+use std::f64::consts::TAU;
+use std::sync::Arc;
+
+/// Names accepted by [`Robot::set_param`]: `section.key` for the sections agents may change
+/// between steps. Any numeric key of these sections is accepted (booleans as 0/1).
+pub const SETTABLE_SECTIONS: [&str; 6] = [
+    "gait",
+    "suppression",
+    "trigger",
+    "heading",
+    "current",
+    "disturbance",
+];
+
+/// A validated parameter change, ready to apply (see [`Robot::prepare_param`]).
+#[derive(Clone, Debug)]
+pub enum ParamChange {
+    /// New gait parameters.
+    Gait(GaitParams),
+    /// New suppression parameters.
+    Suppression(SuppressionParams),
+    /// New trigger parameters.
+    Trigger(TriggerParams),
+    /// New heading-law parameters.
+    Heading(HeadingParams),
+    /// New ocean current.
+    Current(CurrentParams),
+    /// New disturbance parameters.
+    Disturbance(DisturbanceParams),
+}
+
+/// Set `key` of a serialisable parameter struct to `value` (bools from 0/1) via its JSON form.
+fn patch<T: serde::Serialize + serde::de::DeserializeOwned>(
+    cur: &T,
+    name: &str,
+    key: &str,
+    value: f64,
+) -> Result<T> {
+    let mut v = serde_json::to_value(cur).expect("params serialise");
+    let obj = v.as_object_mut().expect("params are objects");
+    let old = obj.get(key).ok_or_else(|| {
+        let keys: Vec<&String> = obj.keys().collect();
+        Error::Invalid(format!(
+            "unknown parameter '{name}'; keys of this section: {keys:?}"
+        ))
+    })?;
+    let new = match old {
+        serde_json::Value::Bool(_) => serde_json::Value::Bool(value != 0.0),
+        serde_json::Value::Number(_) => {
+            if !value.is_finite() {
+                return Err(crate::error::config_err(
+                    name,
+                    format!("must be a finite number, got {value}"),
+                ));
+            }
+            serde_json::Number::from_f64(value)
+                .map(serde_json::Value::Number)
+                .expect("finite")
+        }
+        _ => {
+            return Err(Error::Invalid(format!(
+                "parameter '{name}' is not numeric and cannot be set per robot"
+            )))
+        }
+    };
+    obj.insert(key.to_string(), new);
+    serde_json::from_value(v).map_err(|e| crate::error::config_err(name, e.to_string()))
+}
+
+/// The complete simulated system of one robot.
+pub struct Robot {
+    pub(crate) cfg: Arc<Config>,
+    pub(crate) model: Model,
+    pub(crate) idx: StateIndex,
+    scratch: ModelScratch,
+    pub(crate) gait: Gait,
+    pub(crate) path: Arc<Path>,
+    pub(crate) guidance: Guidance,
+    pub(crate) observer: Observer,
+    pub(crate) controller: Controller,
+    pub(crate) trigger: Trigger,
+    disturbance: Disturbance,
+    heading: HeadingParams,
+    /// State of Eq. 1 in the layout of [`StateIndex`].
+    pub(crate) x: Vec<f64>,
+    x_prev: Vec<f64>,
+    /// Simulated time since the last reset, s.
+    pub(crate) t: f64,
+    /// Gait phase, rad, kept in [0, 2 pi).
+    pub(crate) psi: f64,
+    /// Held joint torques, N·m.
+    pub(crate) u: Vec<f64>,
+    w: Vec<f64>,
+    lin: LinearDisturbance,
+    /// True disturbance at the start of the last step, rad/s^2.
+    pub(crate) d: Vec<f64>,
+    pub(crate) pd: Vec<f64>,
+    pub(crate) pd_dot: Vec<f64>,
+    pub(crate) pd_ddot: Vec<f64>,
+    last_eval_t: f64,
+    /// Guidance output of the last step.
+    pub(crate) guid: GuidanceOutput,
+    /// Whether the last step was an event.
+    pub(crate) last_event: bool,
+    /// Control-law evaluations since the last reset.
+    pub(crate) evaluations: u64,
+    pub(crate) diverged: Option<&'static str>,
+    pub(crate) metrics: Metrics,
+    metrics_t0: f64,
+    prev_s: f64,
+    /// Completed episodes (resets), for bookkeeping.
+    pub(crate) episodes: u64,
+}
+
+impl Robot {
+    /// Build robot `index` of a batch with noise stream `(seed, index)`, at its initial state.
+    pub fn new(cfg: Arc<Config>, path: Arc<Path>, seed: u64, index: u64) -> Result<Robot> {
+        let c = &*cfg;
+        let n = c.robot.n_joints();
+        let model = Model::new(c.robot.clone(), c.current.clone());
+        let idx = model.index();
+        let m = c.robot.m;
+        let c_p = c.robot.c_p();
+        let observer = Observer::new(
+            n,
+            &c.observer,
+            observer::JointModel {
+                c_n_over_m: c.robot.c_n / m,
+                c_p_over_m: c_p / m,
+                inv_m: 1.0 / m,
+            },
+        )?;
+        let controller = Controller::new(
+            n,
+            &c.controller,
+            controller::JointModel {
+                m,
+                c_n: c.robot.c_n,
+                c_p,
+            },
+        )?;
+        let trigger = Trigger::new(n, &c.trigger)?;
+        let guidance = Guidance::new(
+            &c.guidance,
+            &c.heading,
+            c.robot.n_links,
+            c.robot.l,
+            c.robot.phi0_max_liljeback(),
+        );
+        let mut r = Robot {
+            scratch: ModelScratch::new(c.robot.n_links),
+            gait: Gait::new(n, &c.gait, &c.suppression),
+            guidance,
+            observer,
+            controller,
+            trigger,
+            disturbance: Disturbance::new(&c.disturbance, n, seed, index),
+            heading: c.heading.clone(),
+            x: vec![0.0; idx.len()],
+            x_prev: vec![0.0; idx.len()],
+            t: 0.0,
+            psi: 0.0,
+            u: vec![0.0; n],
+            w: vec![0.0; n],
+            lin: LinearDisturbance::default(),
+            d: vec![0.0; n],
+            pd: vec![0.0; n],
+            pd_dot: vec![0.0; n],
+            pd_ddot: vec![0.0; n],
+            last_eval_t: 0.0,
+            guid: GuidanceOutput::default(),
+            last_event: false,
+            evaluations: 0,
+            diverged: None,
+            metrics: Metrics::new(n, &c.metrics),
+            metrics_t0: 0.0,
+            prev_s: 0.0,
+            episodes: 0,
+            model,
+            idx,
+            path,
+            cfg,
+        };
+        r.reset_state();
+        Ok(r)
+    }
+
+    /// Number of joints `N - 1`.
+    pub fn n_joints(&self) -> usize {
+        self.u.len()
+    }
+
+    /// Return to the configured initial state (Table 3 / `initial`). With `seed`, the noise
+    /// stream restarts at `(seed, index)`; without, it continues (so successive episodes differ
+    /// but stay reproducible). Per-robot parameters set with [`Robot::set_param`] are kept.
+    pub fn reset(&mut self, seed: Option<u64>, index: u64) {
+        if let Some(s) = seed {
+            self.disturbance.reseed(s, index);
+        }
+        self.episodes += 1;
+        self.reset_state();
+    }
+
+    fn reset_state(&mut self) {
+        let (px, py, vx, vy, theta) = self.cfg.initial.values();
+        // Table 3's velocities are world-frame; v_t, v_n are relative to the water
+        self.model.initial_state(&mut self.x, px, py, vx, vy, theta);
+        self.x_prev.copy_from_slice(&self.x);
+        self.t = 0.0;
+        self.psi = 0.0;
+        self.u.iter_mut().for_each(|v| *v = 0.0);
+        self.d.iter_mut().for_each(|v| *v = 0.0);
+        self.w.iter_mut().for_each(|v| *v = 0.0);
+        self.lin = LinearDisturbance::default();
+        let n = self.u.len();
+        let zeros = vec![0.0; n];
+        self.observer.reset(&zeros, &zeros, &zeros);
+        self.controller.reset();
+        self.trigger.reset();
+        self.guidance.reset(&self.path, px, py);
+        // guidance at the initial state (dt = 0 leaves the integral state untouched), so the
+        // first recorded sample already has its cross-track error
+        self.guid = self.guidance.update(&self.path, px, py, theta, 0.0);
+        self.prev_s = self.guid.s;
+        self.last_eval_t = 0.0;
+        self.last_event = false;
+        self.evaluations = 0;
+        self.diverged = None;
+        self.metrics.clear();
+        self.metrics_t0 = 0.0;
+        // the reference at t = 0 (for observers of the state before the first step)
+        self.gait.reference(
+            self.psi,
+            self.guid.phi_0,
+            &mut self.pd,
+            &mut self.pd_dot,
+            &mut self.pd_ddot,
+        );
+    }
+
+    /// Start a new metrics window (also clears the trigger's event statistics).
+    pub fn clear_metrics(&mut self) {
+        self.metrics.clear();
+        self.metrics_t0 = self.t;
+        self.trigger.reset_stats();
+        self.evaluations = 0;
+    }
+
+    /// Advance `n` steps (stops early once diverged).
+    pub fn step_n(&mut self, n: usize) {
+        for _ in 0..n {
+            if self.diverged.is_some() {
+                return;
+            }
+            self.step();
+        }
+    }
+
+    /// Advance one step of `dt`. A diverged robot does not move.
+    pub fn step(&mut self) {
+        if self.diverged.is_some() {
+            return;
+        }
+        let dt = self.cfg.dt;
+        let i = self.idx;
+        let (px, py, theta) = (self.x[i.px()], self.x[i.py()], self.x[i.theta()]);
+        let v_t = self.x[i.v_t()];
+
+        // 1-2: guidance and reference
+        self.guid = self.guidance.update(&self.path, px, py, theta, dt);
+        self.gait.reference(
+            self.psi,
+            self.guid.phi_0,
+            &mut self.pd,
+            &mut self.pd_dot,
+            &mut self.pd_ddot,
+        );
+
+        // 3: the sensor's trigger rule on y = phi
+        let event = self.trigger.check(&self.x[i.phi()], self.t, dt);
+        self.last_event = event;
+
+        // 4: control evaluation on events only
+        let ideal = self.observer.kind() == ObserverKind::None;
+        if ideal {
+            // the observer ablation: the controller sees the true state and disturbance
+            let (phi, rest) = self.x.split_at(i.phi().end);
+            let v_phi = &rest[i.v_phi().start - i.phi().end..i.v_phi().end - i.phi().end];
+            self.observer.set_truth(phi, v_phi, &self.d);
+        }
+        if event {
+            let inp = ControlInput {
+                phi: self.observer.zhat_1(),
+                v_phi: self.observer.zhat_2(),
+                d_hat: self.observer.zhat_3(),
+                phi_d: &self.pd,
+                phi_d_dot: &self.pd_dot,
+                phi_d_ddot: &self.pd_ddot,
+                v_t,
+                dt_since_last: self.t - self.last_eval_t,
+            };
+            self.controller.compute(&inp, &mut self.u);
+            self.last_eval_t = self.t;
+            self.evaluations += 1;
+        }
+
+        // 5: disturbance, plant, observer
+        self.lin = self.disturbance.sample(self.t, &mut self.w);
+        self.x_prev.copy_from_slice(&self.x);
+        self.model.rk4_step(
+            &mut self.x,
+            &self.u,
+            &self.w,
+            self.lin,
+            dt,
+            &mut self.d,
+            &mut self.scratch,
+        );
+        if !ideal {
+            let correct = match self.trigger.params().observer_update {
+                ObserverUpdate::Zoh => true,
+                ObserverUpdate::Predict => event,
+            };
+            self.observer
+                .step(self.trigger.transmitted(), &self.u, v_t, dt, correct);
+        }
+        self.t += dt;
+        self.psi = (self.psi + self.gait.params().0.omega * dt).rem_euclid(TAU);
+
+        // 6: divergence
+        let reason = self
+            .model
+            .check_divergence(&self.x, &self.cfg.divergence)
+            .or_else(|| {
+                let finite = self.u.iter().all(|v| v.is_finite())
+                    && self.observer.zhat_1().iter().all(|v| v.is_finite())
+                    && self.observer.zhat_2().iter().all(|v| v.is_finite())
+                    && self.observer.zhat_3().iter().all(|v| v.is_finite());
+                (!finite).then_some("non-finite controller or observer state")
+            });
+        if let Some(r) = reason {
+            self.x.copy_from_slice(&self.x_prev);
+            self.diverged = Some(r);
+            return;
+        }
+
+        // 7: metrics of the state at the start of the step (time t - dt)
+        let mut ds = self.guid.s - self.prev_s;
+        if self.path.is_closed() {
+            let len = self.path.length();
+            ds -= len * (ds / len).round();
+        }
+        self.prev_s = self.guid.s;
+        let head = self.model.head_angle(&self.x_prev, &mut self.scratch);
+        let head_rel = wrap_angle(head - self.guid.gamma);
+        let invalid = self.model.validity_ratio(&self.x_prev) > 1.0;
+        let xp = &self.x_prev;
+        self.metrics.record(&Sample {
+            t: self.t - self.metrics_t0,
+            e_s: self.guid.e_s,
+            ds,
+            v_t,
+            head_rel,
+            phi: &xp[i.phi()],
+            phi_d: &self.pd,
+            u: &self.u,
+            v_phi: &xp[i.v_phi()],
+            d: &self.d,
+            zhat_1: self.observer.zhat_1(),
+            zhat_2: self.observer.zhat_2(),
+            zhat_3: self.observer.zhat_3(),
+            invalid,
+        });
+    }
+
+    /// Validate a change of `section.key` to `value` without applying it.
+    pub fn prepare_param(&self, name: &str, value: f64) -> Result<ParamChange> {
+        let (section, key) = name.split_once('.').ok_or_else(|| {
+            Error::Invalid(format!(
+                "parameter name must be 'section.key' with section one of {SETTABLE_SECTIONS:?}, got '{name}'"
+            ))
+        })?;
+        Ok(match section {
+            "gait" => {
+                let p: GaitParams = patch(self.gait.params().0, name, key, value)?;
+                p.validate("gait")?;
+                ParamChange::Gait(p)
+            }
+            "suppression" => {
+                let p: SuppressionParams = patch(self.gait.params().1, name, key, value)?;
+                p.validate("suppression")?;
+                ParamChange::Suppression(p)
+            }
+            "trigger" => {
+                let p: TriggerParams = patch(self.trigger.params(), name, key, value)?;
+                p.validate("trigger")?;
+                ParamChange::Trigger(p)
+            }
+            "heading" => {
+                let p: HeadingParams = patch(&self.heading, name, key, value)?;
+                p.validate("heading")?;
+                ParamChange::Heading(p)
+            }
+            "current" => {
+                let p: CurrentParams = patch(&self.model.current, name, key, value)?;
+                p.validate("current")?;
+                ParamChange::Current(p)
+            }
+            "disturbance" => {
+                let p: DisturbanceParams = patch(self.disturbance.params(), name, key, value)?;
+                p.validate("disturbance")?;
+                ParamChange::Disturbance(p)
+            }
+            _ => {
+                return Err(Error::Invalid(format!(
+                    "parameter section '{section}' cannot be set per robot; settable sections: {SETTABLE_SECTIONS:?}"
+                )))
+            }
+        })
+    }
+
+    /// Apply a change produced by [`Robot::prepare_param`].
+    pub fn apply_param(&mut self, change: ParamChange) {
+        match change {
+            ParamChange::Gait(p) => {
+                let sup = self.gait.params().1.clone();
+                self.gait.set_params(&p, &sup);
+            }
+            ParamChange::Suppression(p) => {
+                let g = self.gait.params().0.clone();
+                self.gait.set_params(&g, &p);
+            }
+            ParamChange::Trigger(p) => {
+                self.trigger
+                    .set_params(&p)
+                    .expect("validated by prepare_param");
+            }
+            ParamChange::Heading(p) => {
+                self.guidance.set_heading(&p);
+                self.heading = p;
+            }
+            ParamChange::Current(p) => self.model.current = p,
+            ParamChange::Disturbance(p) => self.disturbance.set_params(&p),
+        }
+    }
+
+    /// Validate and apply `section.key = value`.
+    pub fn set_param(&mut self, name: &str, value: f64) -> Result<()> {
+        let change = self.prepare_param(name, value)?;
+        self.apply_param(change);
+        Ok(())
+    }
+
+    /// The current value of a settable parameter `section.key`.
+    pub fn get_param(&self, name: &str) -> Result<f64> {
+        let (section, key) = name.split_once('.').ok_or_else(|| {
+            Error::Invalid(format!(
+                "parameter name must be 'section.key', got '{name}'"
+            ))
+        })?;
+        let v = match section {
+            "gait" => serde_json::to_value(self.gait.params().0),
+            "suppression" => serde_json::to_value(self.gait.params().1),
+            "trigger" => serde_json::to_value(self.trigger.params()),
+            "heading" => serde_json::to_value(&self.heading),
+            "current" => serde_json::to_value(&self.model.current),
+            "disturbance" => serde_json::to_value(self.disturbance.params()),
+            _ => {
+                return Err(Error::Invalid(format!(
+                    "unknown parameter section '{section}'"
+                )))
+            }
+        }
+        .expect("params serialise");
+        match v.get(key) {
+            Some(serde_json::Value::Number(x)) => Ok(x.as_f64().unwrap_or(0.0)),
+            Some(serde_json::Value::Bool(b)) => Ok(if *b { 1.0 } else { 0.0 }),
+            _ => Err(Error::Invalid(format!(
+                "unknown or non-numeric parameter '{name}'"
+            ))),
+        }
+    }
+
+    /// The state vector of Eq. 1 (layout of [`StateIndex`]).
+    pub fn state(&self) -> &[f64] {
+        &self.x
+    }
+
+    /// Gait phase `psi` (rad, in [0, 2 pi)).
+    pub fn gait_phase(&self) -> f64 {
+        self.psi
+    }
+
+    /// Simulated time since the last reset, s.
+    pub fn time(&self) -> f64 {
+        self.t
+    }
+
+    /// Why the robot was flagged as diverged, if it was.
+    pub fn diverged(&self) -> Option<&'static str> {
+        self.diverged
+    }
+
+    /// Metrics of the current window.
+    pub fn metrics(&self) -> &Metrics {
+        &self.metrics
+    }
+
+    /// Trigger statistics of the current window.
+    pub fn trigger_stats(&self) -> crate::trigger::TriggerStats {
+        self.trigger.stats()
+    }
+
+    /// Control-law evaluations in the current window.
+    pub fn evaluations(&self) -> u64 {
+        self.evaluations
+    }
+
+    /// Guidance output of the last step.
+    pub fn guidance_output(&self) -> &GuidanceOutput {
+        &self.guid
+    }
+
+    /// The path this robot follows.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Link angles (rad, length N; the head is the last).
+    pub fn link_angles(&mut self, out: &mut [f64]) {
+        self.model.link_angles(&self.x, out, &mut self.scratch);
+    }
+
+    /// Link centre positions (m, length N each).
+    pub fn link_positions(&mut self, xs: &mut [f64], ys: &mut [f64]) {
+        self.model
+            .link_positions(&self.x, xs, ys, &mut self.scratch);
+    }
+
+    /// Head link angle relative to the path tangent at the nearest point, rad.
+    pub fn head_relative(&mut self) -> f64 {
+        let h = self.model.head_angle(&self.x, &mut self.scratch);
+        wrap_angle(h - self.guid.gamma)
+    }
+
+    /// Observer estimates `(zhat_1, zhat_2, zhat_3)`.
+    pub fn estimates(&self) -> (&[f64], &[f64], &[f64]) {
+        (
+            self.observer.zhat_1(),
+            self.observer.zhat_2(),
+            self.observer.zhat_3(),
+        )
+    }
+
+    /// Joint reference of the last step `(phi_d, phi_d', phi_d'')`.
+    pub fn reference(&self) -> (&[f64], &[f64], &[f64]) {
+        (&self.pd, &self.pd_dot, &self.pd_ddot)
+    }
+
+    /// Held joint torques, N·m.
+    pub fn torques(&self) -> &[f64] {
+        &self.u
+    }
+
+    /// True disturbance at the start of the last step, rad/s^2.
+    pub fn disturbance(&self) -> &[f64] {
+        &self.d
+    }
+
+    /// Whether the last step was an event.
+    pub fn last_event(&self) -> bool {
+        self.last_event
+    }
+
+    /// The sliding variable of the last controller evaluation.
+    pub fn sliding(&self) -> &[f64] {
+        self.controller.sliding()
+    }
+
+    /// The state index helper.
+    pub fn index(&self) -> StateIndex {
+        self.idx
+    }
+
+    /// The configuration this robot was built from.
+    pub fn config(&self) -> &Config {
+        &self.cfg
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::controller::ControllerKind;
+    use crate::trigger::TriggerKind;
+
+    fn robot(cfg: Config) -> Robot {
+        let path = Arc::new(Path::new(&cfg.path).unwrap());
+        Robot::new(Arc::new(cfg), path, 0, 0).unwrap()
+    }
+
+    fn run(cfg: Config, seconds: f64) -> Robot {
+        let mut r = robot(cfg);
+        let steps = (seconds / r.cfg.dt).round() as usize;
+        r.step_n(steps);
+        r
+    }
+
+    #[test]
+    fn default_scenario_follows_the_path() {
+        // Table 4 robot, FTESO + NTSM, dynamic trigger, composite disturbance, default path
+        let mut r = robot(Config::default());
+        let dt = r.cfg.dt;
+        let mut late_max: f64 = 0.0;
+        for k in 0..(60.0 / dt) as usize {
+            r.step();
+            if k as f64 * dt > 30.0 {
+                late_max = late_max.max(r.guid.e_s.abs());
+            }
+        }
+        assert!(r.diverged.is_none(), "{:?}", r.diverged);
+        assert!(
+            late_max < 0.1,
+            "cross-track error after 30 s up to {late_max}"
+        );
+        let m = r.metrics.values();
+        assert!(m[6] > 0.03, "speed along path {}", m[6]);
+        // the joints track their references
+        assert!(m[10] < 0.01, "joint rmse {}", m[10]);
+    }
+
+    #[test]
+    fn every_controller_tracks_the_gait_in_closed_loop() {
+        for kind in [
+            ControllerKind::FixedTime,
+            ControllerKind::Ref1,
+            ControllerKind::Ref2,
+            ControllerKind::Pd,
+        ] {
+            let mut cfg = Config::default();
+            cfg.controller.kind = kind;
+            let mut r = robot(cfg);
+            r.step_n(5000);
+            r.clear_metrics();
+            r.step_n(10000);
+            let m = r.metrics.values();
+            let bound = if kind == ControllerKind::Pd {
+                0.03
+            } else {
+                0.01
+            };
+            assert!(m[10] < bound, "{kind:?}: joint rmse {}", m[10]);
+            assert!(r.diverged.is_none());
+        }
+    }
+
+    #[test]
+    fn event_counts_time_static_dynamic() {
+        let mut counts = vec![];
+        for kind in [TriggerKind::Time, TriggerKind::Static, TriggerKind::Dynamic] {
+            let mut cfg = Config::default();
+            cfg.trigger.kind = kind;
+            let r = run(cfg, 20.0);
+            let st = r.trigger_stats();
+            assert!(st.min_interval_steps >= 1);
+            assert_eq!(r.evaluations, st.events);
+            counts.push(st.events);
+        }
+        assert_eq!(counts[0], 20000);
+        assert!(counts[0] > counts[1] && counts[1] > counts[2], "{counts:?}");
+    }
+
+    #[test]
+    fn divergence_is_flagged_and_state_stays_finite() {
+        // beta = 0 puts every joint in phase: |e^T phi| = 9 alpha far beyond the valid region
+        let mut cfg = Config::default();
+        cfg.gait.alpha = 0.5;
+        cfg.gait.beta = 0.0;
+        cfg.suppression.enabled = false;
+        let r = run(cfg, 60.0);
+        assert!(r.diverged.is_some(), "expected divergence");
+        assert!(r.x.iter().all(|v| v.is_finite()));
+        assert!(r.metrics.values().iter().all(|v| v.is_finite()));
+    }
+
+    #[test]
+    fn diverged_robot_resets_cleanly() {
+        let mut cfg = Config::default();
+        cfg.divergence.max_speed = 0.05;
+        let mut r = run(cfg, 5.0);
+        assert!(r.diverged.is_some());
+        let t = r.t;
+        r.step_n(100);
+        assert_eq!(r.t, t, "a diverged robot does not move");
+        r.reset(None, 0);
+        assert!(r.diverged.is_none() && r.t == 0.0);
+        r.step_n(10);
+        assert!(r.t > 0.0);
+    }
+
+    #[test]
+    fn gait_phase_is_integrated_so_omega_changes_do_not_jump() {
+        let mut r = robot(Config::default());
+        r.step_n(1000);
+        let before = r.pd.clone();
+        r.set_param("gait.omega", 2.5).unwrap();
+        r.step();
+        let jump = before
+            .iter()
+            .zip(&r.pd)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(jump < 1e-3, "reference jumped by {jump}");
+    }
+
+    #[test]
+    fn set_param_rejects_bad_values_and_keeps_old() {
+        let mut r = robot(Config::default());
+        assert!(r.set_param("gait.alpha", 3.0).is_err());
+        assert_eq!(r.get_param("gait.alpha").unwrap(), 0.06);
+        assert!(r.set_param("gait.alpha", f64::NAN).is_err());
+        assert!(r.set_param("nope", 1.0).is_err());
+        r.set_param("trigger.eps", 2.0).unwrap();
+        assert_eq!(r.get_param("trigger.eps").unwrap(), 2.0);
+    }
+}

@@ -1,0 +1,44 @@
+//! Robot-steps per second of the inner step (N = 10, dt = 1 ms).
+//!
+//! `pd`: model + feedback-linearising PD, true state, no disturbance, time triggering.
+//! `paper`: fixed-time ESO + NTSM + dynamic triggering + composite disturbance (the default).
+//! Run: `cargo bench -p usr_core --bench step`.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use std::hint::black_box;
+use usr_core::batch::Batch;
+use usr_core::config::Config;
+use usr_core::controller::ControllerKind;
+use usr_core::disturbance::DisturbanceKind;
+use usr_core::observer::ObserverKind;
+use usr_core::trigger::TriggerKind;
+
+fn pd_config() -> Config {
+    let mut c = Config::default();
+    c.controller.kind = ControllerKind::Pd;
+    c.observer.kind = ObserverKind::None;
+    c.disturbance.kind = DisturbanceKind::None;
+    c.trigger.kind = TriggerKind::Time;
+    c
+}
+
+fn bench(c: &mut Criterion) {
+    let steps = 100;
+    let mut g = c.benchmark_group("robot_steps");
+    for (name, cfg) in [("pd", pd_config()), ("paper", Config::default())] {
+        for (k, threads) in [(1usize, 1usize), (1024, 1), (1024, 2)] {
+            let mut b = Batch::new(cfg.clone(), k, 0, Some(threads)).unwrap();
+            g.throughput(Throughput::Elements((k * steps) as u64));
+            g.sample_size(10);
+            g.bench_function(format!("{name}/K={k}/threads={threads}"), |bch| {
+                bch.iter(|| {
+                    b.step(black_box(steps));
+                });
+            });
+        }
+    }
+    g.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);

@@ -1,0 +1,16 @@
+#!/usr/bin/env bash
+# The whole test suite from a fresh clone: setup, lint, Rust tests, Python tests.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bash scripts/setup.sh
+export VIRTUAL_ENV="$PWD/.venv"
+export PATH="$VIRTUAL_ENV/bin:$PATH"
+export PYO3_PYTHON="$VIRTUAL_ENV/bin/python"
+echo "== lint"
+cargo fmt --all -- --check
+cargo clippy --workspace --all-targets -- -D warnings
+ruff check usr_gym tests training
+echo "== rust tests"
+cargo test -p usr_core --release
+echo "== python tests"
+python -m pytest -q tests

@@ -1,0 +1,19 @@
+#!/usr/bin/env bash
+# Set up everything from a fresh clone: a virtualenv in .venv with the build and test tools, and
+# the usr_gym package (Rust extension built in release mode) installed in editable mode.
+# Idempotent: re-running only rebuilds what changed.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+PY=${PYTHON:-python3}
+if [ ! -x .venv/bin/python ]; then
+  "$PY" -m venv .venv
+fi
+export VIRTUAL_ENV="$PWD/.venv"
+export PATH="$VIRTUAL_ENV/bin:$PATH"
+export PYO3_PYTHON="$VIRTUAL_ENV/bin/python"
+python -m pip install --disable-pip-version-check -q --upgrade pip
+python -m pip install --disable-pip-version-check -q "maturin>=1.9.4,<2" "numpy>=1.24" \
+  "pytest>=8" "hypothesis>=6" "ruff>=0.6" "matplotlib>=3.7" ${USR_GYM_EXTRA_PIP:-}
+# build the extension (release) and install the package in editable mode
+maturin develop --release -q 2>&1 | grep -v -E '^\s*$' | tail -n 3 || { echo "maturin develop failed" >&2; exit 1; }
+python -c "import usr_gym, sys; print('usr_gym', usr_gym.__version__, 'ready in', sys.prefix)"
