@@ -10,6 +10,7 @@ echo "== lint"
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
 ruff check usr_gym tests training
+ruff format --check usr_gym tests training
 echo "== rust tests"
 cargo test -p usr_core --release
 echo "== python tests"

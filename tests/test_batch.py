@@ -24,7 +24,7 @@ def test_shapes_and_finiteness():
         assert np.all(np.isfinite(v.astype(float))), k
     m = sim.metrics()
     assert m["rmse_e_s"].shape == (5,)
-    x, y = sim.link_positions()
+    x, _y = sim.link_positions()
     assert x.shape == (5, 10)
     assert sim.num_envs == 5 and sim.n_joints == 9 and sim.dt == 0.002
 
@@ -102,7 +102,7 @@ def test_bad_constructor_arguments():
         usr_gym.BatchSimulator(None, num_envs=2.5)
     with pytest.raises(ValueError, match="num_threads"):
         usr_gym.BatchSimulator(None, num_envs=1, num_threads=0)
-    with pytest.raises(ValueError, match="robot.n_links"):
+    with pytest.raises(ValueError, match=r"robot\.n_links"):
         usr_gym.BatchSimulator({"robot": {"n_links": 500}}, num_envs=1)
 
 

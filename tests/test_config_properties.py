@@ -1,4 +1,4 @@
-"""Property tests: any config value either validates or raises ValueError/TypeError naming its key."""
+"""Property tests: any config value validates or raises ValueError/TypeError naming its key."""
 
 import math
 

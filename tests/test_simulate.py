@@ -120,18 +120,35 @@ def test_every_observer_runs(observer):
 def test_cli_runs_and_writes(tmp_path):
     out = tmp_path / "run.npz"
     r = subprocess.run(
-        [sys.executable, "-m", "usr_gym.simulate", "--duration", "2", "--out", str(out),
-         "--set", "trigger.kind=\"static\""],
-        capture_output=True, text=True, check=True,
+        [
+            sys.executable,
+            "-m",
+            "usr_gym.simulate",
+            "--duration",
+            "2",
+            "--out",
+            str(out),
+            "--set",
+            'trigger.kind="static"',
+        ],
+        capture_output=True,
+        text=True,
+        check=True,
     )
     assert "rmse_e_s" in r.stdout and "static trigger" in r.stdout
     data = np.load(out)
     assert data["phi"].shape[1] == 9
     assert json.loads(str(data["info"]))["steps"] == 2000
     csv = tmp_path / "run.csv"
-    subprocess.run([sys.executable, "-m", "usr_gym.simulate", "--duration", "0.5", "--out",
-                    str(csv)], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "usr_gym.simulate", "--duration", "0.5", "--out", str(csv)],
+        check=True,
+        capture_output=True,
+    )
     assert csv.read_text().splitlines()[0].startswith("t,")
-    bad = subprocess.run([sys.executable, "-m", "usr_gym.simulate", "--set", "gait.alpha=9"],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "usr_gym.simulate", "--set", "gait.alpha=9"],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 2 and "gait.alpha" in bad.stderr

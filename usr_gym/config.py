@@ -12,9 +12,10 @@ from __future__ import annotations
 import json
 import math
 import os
-import tomllib
 from collections.abc import Mapping
 from typing import Any
+
+import tomllib
 
 from . import _core
 

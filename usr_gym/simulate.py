@@ -46,7 +46,9 @@ def simulate(
         raise ValueError(f"record_every must be an int >= 1, got {record_every}")
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or not 0 <= seed < 2**64:
         raise ValueError(f"seed must be an int in [0, 2**64), got {seed!r}")
-    arrays, info = _core.simulate(config_json(config), float(duration), int(record_every), int(seed))
+    arrays, info = _core.simulate(
+        config_json(config), float(duration), int(record_every), int(seed)
+    )
     out: dict[str, Any] = dict(arrays)
     out["info"] = info
     return out
@@ -62,10 +64,11 @@ def format_metrics(metrics: dict[str, float], info: dict[str, Any] | None = None
     rows = [(k, f"{v:.6g}") for k, v in metrics.items()]
     if info is not None:
         steps = max(int(info["steps"]), 1)
+        share = 100 * info["evaluations"] / steps
         rows += [
             ("steps", str(info["steps"])),
             ("events", str(info["events"])),
-            ("control evaluations", f"{info['evaluations']} ({100 * info['evaluations'] / steps:.2f}%)"),
+            ("control evaluations", f"{info['evaluations']} ({share:.2f}% of steps)"),
             ("min inter-event steps", str(info["min_interval_steps"])),
             ("diverged", str(info["diverged"])),
         ]
