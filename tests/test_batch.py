@@ -122,3 +122,66 @@ def test_two_threads_stepping_two_simulators_concurrently():
     for t in ts:
         t.join()
     assert states_equal(seq[0], par[0]) and states_equal(seq[1], par[1])
+
+
+def test_reconfigure_changes_one_robot_and_validates_first():
+    sim = usr_gym.BatchSimulator(FAST, num_envs=3, seed=2)
+    sim.step(100)
+    before = sim.state()
+    with pytest.raises(ValueError, match=r"gait\.alpha"):
+        sim.reconfigure(1, {"dt": 0.002, "gait": {"alpha": -1}})
+    assert states_equal(sim.state(), before)
+    sim.reconfigure(1, {"dt": 0.002, "robot": {"n_links": 6}, "path": {"kind": "circle"}}, seed=4)
+    s = sim.state()
+    assert sim.n_joints == 9 and list(s["n_joints"]) == [9, 5, 9]
+    assert np.all(s["phi"][1, 5:] == 0.0) and s["t"][1] == 0.0 and s["t"][0] > 0
+    sim.step(50)
+    x, _ = sim.link_positions()
+    assert x.shape == (3, 10) and np.all(np.isfinite(x))
+    with pytest.raises(ValueError, match="index"):
+        sim.reconfigure(3, None)
+
+
+def test_lone_robot_equals_robot_in_batch_with_stream_override():
+    cfg = {"dt": 0.002, "disturbance": {"kind": "external"}}
+    lone = usr_gym.BatchSimulator(cfg, num_envs=1, seed=21)
+    batch = usr_gym.BatchSimulator(cfg, num_envs=4, seed=0)
+    batch.reconfigure(2, cfg, seed=21, stream=0)
+    lone.step(300)
+    batch.step(300)
+    a, b = lone.state(), batch.state()
+    for k in a:
+        assert np.array_equal(a[k][0], b[k][2]), k
+
+
+def test_interval_metrics_window_and_faults():
+    cfg = {"dt": 0.002, "faults": {"joint_failure": "lock", "joint": 3, "time": 1.0}}
+    sim = usr_gym.BatchSimulator(cfg, num_envs=1)
+    sim.step(1000)
+    sim.clear_interval_metrics()
+    sim.step(250)
+    ep, it = sim.metrics(), sim.metrics("interval")
+    assert ep["duration"][0] == pytest.approx(2.5)
+    assert it["duration"][0] == pytest.approx(0.5)
+    s = sim.state()
+    assert s["failure"][0] == 1 and s["failed_joint"][0] == 3 and s["v_phi"][0, 3] == 0.0
+    with pytest.raises(ValueError, match="window"):
+        sim.metrics("weekly")
+    with pytest.raises(ValueError, match=r"faults\.joint"):
+        usr_gym.BatchSimulator({"faults": {"joint": 42}}, num_envs=1)
+
+
+def test_limp_joint_gets_no_torque_and_a_divergence_is_flagged_not_nan():
+    cfg = {"dt": 0.002, "faults": {"joint_failure": "limp", "joint": 3, "time": 1.0}}
+    sim = usr_gym.BatchSimulator(cfg, num_envs=2)
+    sim.step(700)
+    s = sim.state()
+    assert s["failure"][0] == 2 and s["u"][0, 3] == 0.0
+    # the paper's controller is not designed for a limp joint: the loop may go unstable; if it
+    # does, the robot is flagged and its state stays finite
+    sim.step(5000)
+    s = sim.state()
+    for k, v in s.items():
+        assert np.all(np.isfinite(v.astype(float))), k
+    reasons = sim.diverged_reasons()
+    assert all((r is not None) == d for r, d in zip(reasons, s["diverged"], strict=True))

@@ -102,13 +102,46 @@ class BatchSimulator:
         """Start a new metrics window for every robot."""
         self._sim.clear_metrics()
 
-    def metrics(self) -> dict[str, np.ndarray]:
-        """Per-robot metrics of the current window (see ``docs/model.md``, Metrics)."""
-        return self._sim.metrics()
+    def clear_interval_metrics(self) -> None:
+        """Start a new interval window (a second metrics window; the episode window is kept)."""
+        self._sim.clear_interval_metrics()
 
-    def state(self) -> dict[str, np.ndarray]:
-        """Current state of every robot, arrays with the robot on the first axis."""
-        return self._sim.state()
+    def reconfigure(
+        self,
+        index: int,
+        config: ConfigLike,
+        seed: int | None = None,
+        stream: int | None = None,
+    ) -> None:
+        """Give robot ``index`` a new scenario (any ``n_links``) and reset it.
+
+        Its random streams continue unless ``seed`` restarts them at ``(seed, stream)``
+        (``stream`` defaults to ``index``; pass 0 to make robot ``index`` reproduce a lone robot
+        seeded with ``seed``). The config is validated first: on error nothing changes.
+        """
+        index = _as_int("index", index, 0, self.num_envs - 1)
+        if seed is not None:
+            seed = _as_int("seed", seed, 0, 2**64 - 1)
+        if stream is not None:
+            stream = _as_int("stream", stream, 0, 2**64 - 1)
+        self._sim.reconfigure(index, config_json(config), seed, stream)
+
+    def metrics(self, window: str = "episode") -> dict[str, np.ndarray]:
+        """Per-robot metrics (see ``docs/model.md``, Metrics).
+
+        ``window="episode"``: since the last reset or :meth:`clear_metrics`;
+        ``window="interval"``: since the last :meth:`clear_interval_metrics`.
+        """
+        return self._sim.metrics(window)
+
+    def state(self, curvature_horizon: float = 3.0) -> dict[str, np.ndarray]:
+        """Current state of every robot, arrays with the robot on the first axis.
+
+        Joint arrays have :attr:`n_joints` columns (robots with fewer joints are zero-padded;
+        ``n_joints`` per robot is in the dict). ``kappa_ahead`` is the largest path curvature
+        (1/m) within ``curvature_horizon`` metres ahead of the virtual particle.
+        """
+        return self._sim.state(float(curvature_horizon))
 
     def link_positions(self) -> tuple[np.ndarray, np.ndarray]:
         """Link centre positions ``(x, y)``, each (num_envs, N), m; the head is the last link."""

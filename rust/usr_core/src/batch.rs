@@ -162,6 +162,33 @@ impl Batch {
         Ok(())
     }
 
+    /// Give robot `i` a new scenario (validated; any `n_links` allowed) and reset it. Its random
+    /// streams continue unless `seed` restarts them at `(seed, stream)`, where `stream` defaults
+    /// to `i` (environments pass 0 so that env `i` seeded with `s + i` equals a lone env seeded
+    /// with `s + i`). Nothing changes on error.
+    pub fn reconfigure(
+        &mut self,
+        i: usize,
+        cfg: Config,
+        seed: Option<u64>,
+        stream: Option<u64>,
+    ) -> Result<()> {
+        if i >= self.robots.len() {
+            return Err(Error::Invalid(format!(
+                "robot index must be in [0, {}), got {i}",
+                self.robots.len()
+            )));
+        }
+        cfg.validate()?;
+        let path = Arc::new(Path::new(&cfg.path)?);
+        self.robots[i].reconfigure(Arc::new(cfg), path, seed, stream.unwrap_or(i as u64))
+    }
+
+    /// Largest joint count over the robots (arrays of joint values are padded to it).
+    pub fn max_joints(&self) -> usize {
+        self.robots.iter().map(Robot::n_joints).max().unwrap_or(0)
+    }
+
     /// Set `section.key` per robot: `values` has length `len()` or 1 (broadcast). Every value
     /// is validated before any is applied, so a bad value changes nothing.
     pub fn set_param(&mut self, name: &str, values: &[f64]) -> Result<()> {
@@ -208,6 +235,13 @@ impl Batch {
             r.clear_metrics();
         }
     }
+
+    /// Start a new interval window for every robot (the episode window is kept).
+    pub fn clear_interval_metrics(&mut self) {
+        for r in &mut self.robots {
+            r.clear_interval_metrics();
+        }
+    }
 }
 
 #[cfg(test)]
@@ -219,6 +253,12 @@ mod tests {
             dt: 2e-3,
             ..Config::default()
         }
+    }
+
+    fn cfg_ext() -> Config {
+        let mut c = short_cfg();
+        c.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        c
     }
 
     fn snapshot(b: &Batch) -> Vec<Vec<f64>> {
@@ -273,6 +313,40 @@ mod tests {
         assert!(b.set_param("gait.nope", &[2.0]).is_err());
         b.set_param("suppression.enabled", &[0.0]).unwrap();
         assert_eq!(b.get_param("suppression.enabled").unwrap(), vec![0.0; 3]);
+    }
+
+    #[test]
+    fn reconfigure_keeps_streams_and_allows_other_sizes() {
+        let mut cfg = short_cfg();
+        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        let mut a = Batch::new(cfg.clone(), 2, 5, Some(1)).unwrap();
+        let mut b = Batch::new(cfg.clone(), 2, 5, Some(1)).unwrap();
+        a.step(100);
+        b.step(100);
+        // reconfiguring with the same scenario equals a plain reset: the stream continues
+        a.reconfigure(1, cfg.clone(), None, None).unwrap();
+        b.reset(Some(&[false, true]), None).unwrap();
+        a.step(100);
+        b.step(100);
+        assert_eq!(snapshot(&a), snapshot(&b));
+        let mut big = cfg.clone();
+        big.robot.n_links = 14;
+        a.reconfigure(0, big, Some(3), None).unwrap();
+        assert_eq!(a.max_joints(), 13);
+        a.step(10);
+        let mut bad = cfg;
+        bad.gait.alpha = -1.0;
+        let before = snapshot(&a);
+        assert!(a.reconfigure(0, bad, None, None).is_err());
+        assert_eq!(snapshot(&a), before);
+        assert!(a.reconfigure(7, Config::default(), None, None).is_err());
+        // stream override: robot 1 of a batch with stream 0 equals robot 0 of a lone batch
+        let mut lone = Batch::new(cfg_ext(), 1, 9, Some(1)).unwrap();
+        let mut pair = Batch::new(cfg_ext(), 2, 0, Some(1)).unwrap();
+        pair.reconfigure(1, cfg_ext(), Some(9), Some(0)).unwrap();
+        lone.step(200);
+        pair.step(200);
+        assert_eq!(snapshot(&lone)[0], snapshot(&pair)[1]);
     }
 
     #[test]

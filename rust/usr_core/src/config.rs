@@ -10,6 +10,7 @@
 use crate::controller::ControllerParams;
 use crate::disturbance::DisturbanceParams;
 use crate::error::{check_range, config_err, Error, Result};
+use crate::faults::FaultParams;
 use crate::gait::{GaitParams, SuppressionParams};
 use crate::guidance::{GuidanceParams, HeadingParams};
 use crate::metrics::MetricsParams;
@@ -120,6 +121,8 @@ pub struct Config {
     pub divergence: DivergenceParams,
     /// Metric definitions (settling threshold, ...).
     pub metrics: MetricsParams,
+    /// Joint failure (torque saturation is `controller.torque_limit`).
+    pub faults: FaultParams,
 }
 
 impl Default for Config {
@@ -140,6 +143,7 @@ impl Default for Config {
             initial: InitialParams::default(),
             divergence: DivergenceParams::default(),
             metrics: MetricsParams::default(),
+            faults: FaultParams::default(),
         }
     }
 }
@@ -211,6 +215,7 @@ impl Config {
         self.initial.validate("initial")?;
         self.divergence.validate("divergence")?;
         self.metrics.validate("metrics")?;
+        self.faults.validate("faults", self.robot.n_joints())?;
         Ok(())
     }
 }

@@ -188,6 +188,11 @@ impl Disturbance {
         self.rng = Self::make_rng(seed, stream);
     }
 
+    /// Exchange random streams with `other` (keeps a robot's stream across a reconfiguration).
+    pub fn swap_stream(&mut self, other: &mut Disturbance) {
+        std::mem::swap(&mut self.rng, &mut other.rng);
+    }
+
     /// Replace the parameters (the random stream continues).
     pub fn set_params(&mut self, params: &DisturbanceParams) {
         self.params.clone_from(params);

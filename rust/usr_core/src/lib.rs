@@ -16,6 +16,7 @@
 //! - [`controller`]: Eq. 29-36 (proposed), 44-45 (reference 1), 46-48 (reference 2), PD
 //! - [`trigger`]: Eq. 39-43, time / static / dynamic event triggering
 //! - [`disturbance`]: Table 2
+//! - [`faults`]: torque saturation and joint failure (the paper's open problems)
 //! - [`config`]: the public scenario format with defaults from Tables 3-4 and validation
 //! - [`metrics`]: per-robot accumulated metrics
 //! - [`robot`]: one robot's full control step composed from the above
@@ -27,6 +28,7 @@ pub mod config;
 pub mod controller;
 pub mod disturbance;
 pub mod error;
+pub mod faults;
 pub mod fixed_time;
 pub mod gait;
 pub mod guidance;

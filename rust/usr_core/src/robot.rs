@@ -20,6 +20,7 @@ use crate::config::Config;
 use crate::controller::{self, ControlInput, Controller};
 use crate::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
 use crate::error::{Error, Result};
+use crate::faults::{Fault, JointFailure};
 use crate::gait::{Gait, GaitParams, SuppressionParams};
 use crate::guidance::{Guidance, GuidanceOutput, HeadingParams};
 use crate::metrics::{Metrics, Sample};
@@ -109,6 +110,7 @@ pub struct Robot {
     pub(crate) controller: Controller,
     pub(crate) trigger: Trigger,
     disturbance: Disturbance,
+    fault: Fault,
     heading: HeadingParams,
     /// State of Eq. 1 in the layout of [`StateIndex`].
     pub(crate) x: Vec<f64>,
@@ -131,12 +133,19 @@ pub struct Robot {
     pub(crate) guid: GuidanceOutput,
     /// Whether the last step was an event.
     pub(crate) last_event: bool,
-    /// Control-law evaluations since the last reset.
+    /// Control-law evaluations in the current metrics window.
     pub(crate) evaluations: u64,
+    /// Events since the last reset (not cleared by metrics windows).
+    pub(crate) events_total: u64,
     pub(crate) diverged: Option<&'static str>,
     pub(crate) metrics: Metrics,
     metrics_t0: f64,
+    /// A second window, cleared by [`Robot::clear_interval_metrics`] (RL decision intervals).
+    pub(crate) interval_metrics: Metrics,
+    interval_t0: f64,
     prev_s: f64,
+    /// Path progress since the reset, m (wrap-corrected on closed paths).
+    pub(crate) progress: f64,
     /// Completed episodes (resets), for bookkeeping.
     pub(crate) episodes: u64,
 }
@@ -184,6 +193,7 @@ impl Robot {
             controller,
             trigger,
             disturbance: Disturbance::new(&c.disturbance, n, seed, index),
+            fault: Fault::new(&c.faults, seed, index),
             heading: c.heading.clone(),
             x: vec![0.0; idx.len()],
             x_prev: vec![0.0; idx.len()],
@@ -200,10 +210,14 @@ impl Robot {
             guid: GuidanceOutput::default(),
             last_event: false,
             evaluations: 0,
+            events_total: 0,
             diverged: None,
             metrics: Metrics::new(n, &c.metrics),
             metrics_t0: 0.0,
+            interval_metrics: Metrics::new(n, &c.metrics),
+            interval_t0: 0.0,
             prev_s: 0.0,
+            progress: 0.0,
             episodes: 0,
             model,
             idx,
@@ -225,6 +239,7 @@ impl Robot {
     pub fn reset(&mut self, seed: Option<u64>, index: u64) {
         if let Some(s) = seed {
             self.disturbance.reseed(s, index);
+            self.fault.reseed(s, index);
         }
         self.episodes += 1;
         self.reset_state();
@@ -254,9 +269,14 @@ impl Robot {
         self.last_eval_t = 0.0;
         self.last_event = false;
         self.evaluations = 0;
+        self.events_total = 0;
         self.diverged = None;
         self.metrics.clear();
         self.metrics_t0 = 0.0;
+        self.interval_metrics.clear();
+        self.interval_t0 = 0.0;
+        self.progress = 0.0;
+        self.fault.draw(self.u.len());
         // the reference at t = 0 (for observers of the state before the first step)
         self.gait.reference(
             self.psi,
@@ -273,6 +293,33 @@ impl Robot {
         self.metrics_t0 = self.t;
         self.trigger.reset_stats();
         self.evaluations = 0;
+    }
+
+    /// Start a new interval window (the second metrics window; the episode window is kept).
+    pub fn clear_interval_metrics(&mut self) {
+        self.interval_metrics.clear();
+        self.interval_t0 = self.t;
+    }
+
+    /// Rebuild this robot for a new scenario `cfg` (same robot index), keeping its random
+    /// streams where they are (unless `seed` restarts them), and reset it. Per-robot
+    /// parameters set with [`Robot::set_param`] are replaced by the new configuration's.
+    pub fn reconfigure(
+        &mut self,
+        cfg: Arc<Config>,
+        path: Arc<Path>,
+        seed: Option<u64>,
+        index: u64,
+    ) -> Result<()> {
+        let mut fresh = Robot::new(cfg, path, seed.unwrap_or(0), index)?;
+        if seed.is_none() {
+            fresh.disturbance.swap_stream(&mut self.disturbance);
+            fresh.fault.swap_stream(&mut self.fault);
+        }
+        fresh.episodes = self.episodes + 1;
+        fresh.reset_state();
+        *self = fresh;
+        Ok(())
     }
 
     /// Advance `n` steps (stops early once diverged).
@@ -308,6 +355,7 @@ impl Robot {
         // 3: the sensor's trigger rule on y = phi
         let event = self.trigger.check(&self.x[i.phi()], self.t, dt);
         self.last_event = event;
+        self.events_total += u64::from(event);
 
         // 4: control evaluation on events only
         let ideal = self.observer.kind() == ObserverKind::None;
@@ -332,6 +380,10 @@ impl Robot {
             self.last_eval_t = self.t;
             self.evaluations += 1;
         }
+        let failure = self.fault.active(self.t);
+        if failure == JointFailure::Limp {
+            self.u[self.fault.joint] = 0.0;
+        }
 
         // 5: disturbance, plant, observer
         self.lin = self.disturbance.sample(self.t, &mut self.w);
@@ -345,6 +397,16 @@ impl Robot {
             &mut self.d,
             &mut self.scratch,
         );
+        if failure == JointFailure::Lock {
+            // the brake holds the joint where it was at the failure time
+            let j = self.fault.joint;
+            let angle = *self
+                .fault
+                .lock_angle
+                .get_or_insert(self.x_prev[i.phi().start + j]);
+            self.x[i.phi().start + j] = angle;
+            self.x[i.v_phi().start + j] = 0.0;
+        }
         if !ideal {
             let correct = match self.trigger.params().observer_update {
                 ObserverUpdate::Zoh => true,
@@ -380,11 +442,12 @@ impl Robot {
             ds -= len * (ds / len).round();
         }
         self.prev_s = self.guid.s;
+        self.progress += ds;
         let head = self.model.head_angle(&self.x_prev, &mut self.scratch);
         let head_rel = wrap_angle(head - self.guid.gamma);
         let invalid = self.model.validity_ratio(&self.x_prev) > 1.0;
         let xp = &self.x_prev;
-        self.metrics.record(&Sample {
+        let sample = Sample {
             t: self.t - self.metrics_t0,
             e_s: self.guid.e_s,
             ds,
@@ -399,6 +462,11 @@ impl Robot {
             zhat_2: self.observer.zhat_2(),
             zhat_3: self.observer.zhat_3(),
             invalid,
+        };
+        self.metrics.record(&sample);
+        self.interval_metrics.record(&Sample {
+            t: self.t - self.interval_t0,
+            ..sample
         });
     }
 
@@ -533,6 +601,26 @@ impl Robot {
     /// Metrics of the current window.
     pub fn metrics(&self) -> &Metrics {
         &self.metrics
+    }
+
+    /// Metrics of the current interval window ([`Robot::clear_interval_metrics`]).
+    pub fn interval_metrics(&self) -> &Metrics {
+        &self.interval_metrics
+    }
+
+    /// Events since the last reset.
+    pub fn events_total(&self) -> u64 {
+        self.events_total
+    }
+
+    /// Path progress since the last reset, m.
+    pub fn progress(&self) -> f64 {
+        self.progress
+    }
+
+    /// The active joint failure at the current time and the failing joint.
+    pub fn failure(&self) -> (JointFailure, usize) {
+        (self.fault.active(self.t), self.fault.joint)
     }
 
     /// Trigger statistics of the current window.
@@ -740,6 +828,32 @@ mod tests {
             .map(|(a, b)| (a - b).abs())
             .fold(0.0, f64::max);
         assert!(jump < 1e-3, "reference jumped by {jump}");
+    }
+
+    #[test]
+    fn joint_failures_lock_or_free_the_joint() {
+        use crate::faults::JointFailure;
+        for kind in [JointFailure::Lock, JointFailure::Limp] {
+            let mut cfg = Config::default();
+            cfg.faults.joint_failure = kind;
+            cfg.faults.joint = 4;
+            cfg.faults.time = 2.0;
+            let mut r = robot(cfg);
+            r.step_n(2000);
+            assert_eq!(r.failure().0, JointFailure::None);
+            r.step_n(3000);
+            assert_eq!(r.failure(), (kind, 4));
+            let i = r.idx;
+            match kind {
+                JointFailure::Lock => {
+                    let held = r.fault.lock_angle.unwrap();
+                    assert_eq!(r.x[i.phi().start + 4], held);
+                    assert_eq!(r.x[i.v_phi().start + 4], 0.0);
+                }
+                _ => assert_eq!(r.u[4], 0.0),
+            }
+            assert!(r.diverged.is_none());
+        }
     }
 
     #[test]

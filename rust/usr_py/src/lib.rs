@@ -120,6 +120,61 @@ fn simulate<'py>(
     Ok((arrays, info))
 }
 
+fn parse_gains(gains_json: &str) -> PyResult<usr_core::fixed_time::FtGains> {
+    let de = &mut serde_json::Deserializer::from_str(gains_json);
+    let g: usr_core::fixed_time::FtGains = serde_path_to_error_free(de)?;
+    g.validate("gains").map_err(to_py_err)?;
+    Ok(g)
+}
+
+fn serde_path_to_error_free<'de, T: serde::Deserialize<'de>>(
+    de: &mut serde_json::Deserializer<serde_json::de::StrRead<'de>>,
+) -> PyResult<T> {
+    T::deserialize(de).map_err(|e| PyValueError::new_err(format!("gains: {e}")))
+}
+
+/// Lemma 4 (Eq. 15): measured settling time `T(z0)` for each `z0` (quadrature of `dz / z'`).
+/// `gains_json` holds the `FtGains` keys (a, b, c, l_1, l_2, p, q, k, lam_in_rule, lam_in).
+#[pyfunction]
+fn lemma4_settling(gains_json: &str, z0s: Vec<f64>) -> PyResult<Vec<(f64, f64)>> {
+    let g = parse_gains(gains_json)?;
+    guarded("lemma4_settling", || {
+        usr_core::fixed_time::lemma4_settling_report(&g, &z0s)
+    })
+}
+
+/// Settling-time bounds for the gains: (16), the provable bound, and (7), (9) under the
+/// parameter mapping of docs/model.md (Lemma 2: p1=l1, p2=l2, q1=q, q2=p; Lemma 3: p1=l1,
+/// p2=l2, q1=pk, q2=qk).
+#[pyfunction]
+fn fixed_time_bounds(gains_json: &str) -> PyResult<Vec<(&'static str, f64)>> {
+    use usr_core::fixed_time::{t_max_lemma2, t_max_lemma3};
+    let g = parse_gains(gains_json)?;
+    Ok(vec![
+        ("eq16", g.t_max_16()),
+        ("provable", g.t_max_provable()),
+        ("eq7", t_max_lemma2(g.l_1, g.l_2, g.q, g.p, g.k)),
+        ("eq9", t_max_lemma3(g.l_1, g.l_2, g.p * g.k, g.q * g.k)),
+        ("lam_in", g.lam_in()),
+    ])
+}
+
+/// Observer analysis (A.7)-(A.13) of the configuration's observer gains.
+#[pyfunction]
+fn observer_analysis<'py>(py: Python<'py>, config_json: &str) -> PyResult<Bound<'py, PyDict>> {
+    let cfg = parse_config(config_json)?;
+    let a = usr_core::observer::analyse(&cfg.observer).map_err(to_py_err)?;
+    let d = PyDict::new(py);
+    d.set_item("hurwitz_1", a.hurwitz_1)?;
+    d.set_item("hurwitz_2", a.hurwitz_2)?;
+    d.set_item("eig_h1_max_real", a.eig_h1_max_real)?;
+    d.set_item("eig_h2_max_real", a.eig_h2_max_real)?;
+    d.set_item("m1_eig", a.m1_eig)?;
+    d.set_item("m2_eig", a.m2_eig)?;
+    d.set_item("t_bound_21", a.t_bound_21)?;
+    Ok(d)
+}
+
 /// K robots stepped together in Rust. See `usr_gym.BatchSimulator` for the documented wrapper.
 #[pyclass(module = "usr_gym._core", name = "BatchSimulator")]
 struct PyBatchSimulator {
@@ -156,10 +211,10 @@ impl PyBatchSimulator {
         self.inner.len()
     }
 
-    /// Joints per robot (N - 1).
+    /// Joints per robot (N - 1; the largest over the robots if they differ).
     #[getter]
     fn n_joints(&self) -> usize {
-        self.inner.config().robot.n_joints()
+        self.inner.max_joints()
     }
 
     /// Integration step, s.
@@ -229,8 +284,44 @@ impl PyBatchSimulator {
         self.inner.clear_metrics();
     }
 
+    /// Start a new interval window for every robot (the episode window is kept).
+    fn clear_interval_metrics(&mut self) {
+        self.inner.clear_interval_metrics();
+    }
+
+    /// Give robot `index` a new scenario and reset it; streams continue unless `seed` is given
+    /// (then they restart at `(seed, stream)`, `stream` defaulting to `index`).
+    #[pyo3(signature = (index, config_json, seed = None, stream = None))]
+    fn reconfigure(
+        &mut self,
+        py: Python<'_>,
+        index: usize,
+        config_json: &str,
+        seed: Option<u64>,
+        stream: Option<u64>,
+    ) -> PyResult<()> {
+        let cfg = parse_config(config_json)?;
+        let inner = &mut self.inner;
+        py.detach(|| {
+            guarded("BatchSimulator.reconfigure", || {
+                inner.reconfigure(index, cfg, seed, stream)
+            })
+        })?
+        .map_err(to_py_err)
+    }
+
     /// Per-robot metrics of the current window, a dict of arrays of length num_envs.
-    fn metrics<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    #[pyo3(signature = (window = "episode"))]
+    fn metrics<'py>(&self, py: Python<'py>, window: &str) -> PyResult<Bound<'py, PyDict>> {
+        let interval = match window {
+            "episode" => false,
+            "interval" => true,
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "window must be 'episode' or 'interval', got '{other}'"
+                )))
+            }
+        };
         let names = usr_core::metrics::METRIC_NAMES;
         let k = self.inner.len();
         let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(k); names.len()];
@@ -239,7 +330,12 @@ impl PyBatchSimulator {
         let mut steps = Vec::with_capacity(k);
         let mut min_int = Vec::with_capacity(k);
         for r in self.inner.robots() {
-            for (c, v) in cols.iter_mut().zip(r.metrics().values()) {
+            let m = if interval {
+                r.interval_metrics()
+            } else {
+                r.metrics()
+            };
+            for (c, v) in cols.iter_mut().zip(m.values()) {
                 c.push(v);
             }
             let st = r.trigger_stats();
@@ -264,9 +360,19 @@ impl PyBatchSimulator {
     }
 
     /// Current state of every robot, a dict of arrays (first axis: robot).
-    fn state<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+    #[pyo3(signature = (curvature_horizon = 3.0))]
+    fn state<'py>(
+        &mut self,
+        py: Python<'py>,
+        curvature_horizon: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        if !(curvature_horizon.is_finite() && curvature_horizon >= 0.0) {
+            return Err(PyValueError::new_err(format!(
+                "curvature_horizon must be a finite number >= 0 (m), got {curvature_horizon}"
+            )));
+        }
         let k = self.inner.len();
-        let n = self.n_joints();
+        let n = self.inner.max_joints();
         let scal = [
             "t",
             "theta",
@@ -285,6 +391,9 @@ impl PyBatchSimulator {
             "delta",
             "head_rel",
             "psi",
+            "progress",
+            "kappa_ahead",
+            "path_length",
         ];
         let vecs = [
             "phi", "v_phi", "phi_d", "u", "d", "zhat_1", "zhat_2", "zhat_3",
@@ -293,6 +402,9 @@ impl PyBatchSimulator {
         let mut vc: Vec<Vec<f64>> = vec![Vec::with_capacity(k * n); vecs.len()];
         let mut diverged = Vec::with_capacity(k);
         let mut events = Vec::with_capacity(k);
+        let mut n_joints = Vec::with_capacity(k);
+        let mut failure = Vec::with_capacity(k);
+        let mut failed_joint = Vec::with_capacity(k);
         for r in self.inner.robots_mut() {
             let i = r.index();
             let head_rel = r.head_relative();
@@ -316,6 +428,9 @@ impl PyBatchSimulator {
                 g.delta,
                 head_rel,
                 r.gait_phase(),
+                r.progress(),
+                r.path().curvature_ahead(g.s, curvature_horizon),
+                r.path().length(),
             ];
             for (c, v) in sc.iter_mut().zip(vals) {
                 c.push(v);
@@ -333,9 +448,18 @@ impl PyBatchSimulator {
             ];
             for (c, v) in vc.iter_mut().zip(parts) {
                 c.extend_from_slice(v);
+                c.resize(c.len() + (n - v.len()), 0.0);
             }
             diverged.push(r.diverged().is_some());
-            events.push(r.trigger_stats().events);
+            events.push(r.events_total());
+            n_joints.push(r.n_joints() as u64);
+            let (kind, joint) = r.failure();
+            failure.push(match kind {
+                usr_core::faults::JointFailure::None => 0u8,
+                usr_core::faults::JointFailure::Lock => 1,
+                usr_core::faults::JointFailure::Limp => 2,
+            });
+            failed_joint.push(joint as u64);
         }
         let d = PyDict::new(py);
         for (name, c) in scal.iter().zip(sc) {
@@ -348,20 +472,30 @@ impl PyBatchSimulator {
         }
         d.set_item("diverged", diverged.into_pyarray(py))?;
         d.set_item("events", events.into_pyarray(py))?;
+        d.set_item("n_joints", n_joints.into_pyarray(py))?;
+        d.set_item("failure", failure.into_pyarray(py))?;
+        d.set_item("failed_joint", failed_joint.into_pyarray(py))?;
         Ok(d)
     }
 
     /// Link centre positions `(x, y)`, each of shape (num_envs, N), m.
     fn link_positions<'py>(&mut self, py: Python<'py>) -> PyResult<ArrayPair<'py>> {
         let k = self.inner.len();
-        let links = self.n_joints() + 1;
+        let links = self.inner.max_joints() + 1;
         let mut xs = vec![0.0; k * links];
         let mut ys = vec![0.0; k * links];
         for (j, r) in self.inner.robots_mut().iter_mut().enumerate() {
-            r.link_positions(
+            // robots with fewer links repeat their tail link's position in the padding
+            let own = r.n_joints() + 1;
+            let (rx, ry) = (
                 &mut xs[j * links..(j + 1) * links],
                 &mut ys[j * links..(j + 1) * links],
             );
+            r.link_positions(&mut rx[..own], &mut ry[..own]);
+            for q in own..links {
+                rx[q] = rx[0];
+                ry[q] = ry[0];
+            }
         }
         let xa = Array2::from_shape_vec((k, links), xs)
             .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
@@ -397,6 +531,9 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(metric_names, m)?)?;
     m.add_function(wrap_pyfunction!(channels, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(lemma4_settling, m)?)?;
+    m.add_function(wrap_pyfunction!(fixed_time_bounds, m)?)?;
+    m.add_function(wrap_pyfunction!(observer_analysis, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
