@@ -34,6 +34,13 @@ pub struct GaitParams {
     pub omega: f64,
     /// Phase shift between neighbouring joints `beta` (rad). Table 4: pi/3. Allowed [0, 2 pi].
     pub beta: f64,
+    /// Time constant (s) with which the reference moves to new `alpha`, `beta` and suppression
+    /// weights after a parameter change between steps (first-order: the effective value `x_e`
+    /// follows `x_e' = (x - x_e) / smoothing_tau`), so an agent's decisions never make the joint
+    /// references jump. 0 applies changes at once. The gait phase is integrated (`psi' = omega`),
+    /// so `omega` needs no smoothing. Not in the paper (its parameters are constant, and after a
+    /// reset the effective values equal the configured ones). Default 0.25 s, allowed [0, 10].
+    pub smoothing_tau: f64,
 }
 
 impl Default for GaitParams {
@@ -42,6 +49,7 @@ impl Default for GaitParams {
             alpha: 0.06,
             omega: FRAC_PI_2,
             beta: FRAC_PI_3,
+            smoothing_tau: 0.25,
         }
     }
 }
@@ -52,6 +60,12 @@ impl GaitParams {
         check_range(&format!("{prefix}.alpha"), self.alpha, 0.0, 0.5)?;
         check_open_closed(&format!("{prefix}.omega"), self.omega, 0.0, 20.0)?;
         check_range(&format!("{prefix}.beta"), self.beta, 0.0, TAU)?;
+        check_range(
+            &format!("{prefix}.smoothing_tau"),
+            self.smoothing_tau,
+            0.0,
+            10.0,
+        )?;
         Ok(())
     }
 }
@@ -110,6 +124,12 @@ pub struct Gait {
     sup: SuppressionParams,
     /// `Omega(n - j)` for model joint `j` (0-based), or 1 when suppression is disabled.
     weights: Vec<f64>,
+    /// Effective (smoothed) weights, amplitude and phase shift used by [`Gait::reference`].
+    weights_eff: Vec<f64>,
+    alpha_eff: f64,
+    beta_eff: f64,
+    /// Whether the effective values equal the targets (no smoothing work to do).
+    settled: bool,
 }
 
 impl Gait {
@@ -119,13 +139,62 @@ impl Gait {
             params: gait.clone(),
             sup: sup.clone(),
             weights: vec![1.0; n_joints],
+            weights_eff: vec![1.0; n_joints],
+            alpha_eff: gait.alpha,
+            beta_eff: gait.beta,
+            settled: true,
         };
         g.set_params(gait, sup);
+        g.snap();
         g
     }
 
-    /// Replace the parameters and recompute the weights (no allocation).
+    /// Make the effective values equal the targets at once (used at a reset).
+    pub fn snap(&mut self) {
+        self.weights_eff.copy_from_slice(&self.weights);
+        self.alpha_eff = self.params.alpha;
+        self.beta_eff = self.params.beta;
+        self.settled = true;
+    }
+
+    /// Move the effective amplitude, phase shift and weights towards their targets over `dt` s
+    /// (see [`GaitParams::smoothing_tau`]). No allocation.
+    pub fn advance(&mut self, dt: f64) {
+        if self.settled {
+            return;
+        }
+        let tau = self.params.smoothing_tau;
+        let a = if tau > 0.0 {
+            -(-dt / tau).exp_m1()
+        } else {
+            1.0
+        };
+        let mut max_gap: f64 = 0.0;
+        let mut blend = |eff: &mut f64, target: f64| {
+            *eff += a * (target - *eff);
+            let gap = (target - *eff).abs();
+            if gap < 1e-12 {
+                *eff = target;
+            }
+            max_gap = max_gap.max(gap);
+        };
+        blend(&mut self.alpha_eff, self.params.alpha);
+        blend(&mut self.beta_eff, self.params.beta);
+        for (e, &t) in self.weights_eff.iter_mut().zip(&self.weights) {
+            blend(e, t);
+        }
+        self.settled = max_gap < 1e-12;
+    }
+
+    /// The effective (smoothed) amplitude, rad.
+    pub fn effective_alpha(&self) -> f64 {
+        self.alpha_eff
+    }
+
+    /// Replace the parameters and recompute the target weights (no allocation); the reference
+    /// moves to them with [`GaitParams::smoothing_tau`] as [`Gait::advance`] is called.
     pub fn set_params(&mut self, gait: &GaitParams, sup: &SuppressionParams) {
+        self.settled = false;
         self.params.clone_from(gait);
         self.sup.clone_from(sup);
         let n = self.weights.len();
@@ -144,7 +213,8 @@ impl Gait {
     }
 
     /// Suppression weight `Omega(N - j)` of model joint `j` (0-based index `jj` => paper index
-    /// `i = n - jj`), 1.0 when disabled. Dimensionless.
+    /// `i = n - jj`), 1.0 when disabled. Dimensionless. These are the targets; the reference uses
+    /// their smoothed values (equal to these except shortly after a parameter change).
     pub fn weights(&self) -> &[f64] {
         &self.weights
     }
@@ -172,9 +242,10 @@ impl Gait {
         debug_assert_eq!(pd.len(), n);
         debug_assert_eq!(pd_dot.len(), n);
         debug_assert_eq!(pd_ddot.len(), n);
-        let GaitParams { alpha, omega, beta } = self.params;
+        let omega = self.params.omega;
+        let (alpha, beta) = (self.alpha_eff, self.beta_eff);
         for j in 0..n {
-            let w = self.weights[j];
+            let w = self.weights_eff[j];
             let (s, c) = (psi + j as f64 * beta).sin_cos();
             pd[j] = if self.sup.suppress_offset {
                 w * (alpha * s + phi_0)
@@ -349,7 +420,7 @@ mod tests {
             alpha in 0.0f64..0.5, omega in 0.1f64..5.0, beta in 0.0f64..TAU,
             varsigma in 0.1f64..5.0, kappa in 0.0f64..9.0, inside in any::<bool>(),
         ) {
-            let gp = GaitParams { alpha, omega, beta };
+            let gp = GaitParams { alpha, omega, beta, smoothing_tau: 0.25 };
             let sup = SuppressionParams { varsigma, kappa, suppress_offset: inside, ..SuppressionParams::default() };
             let g = Gait::new(9, &gp, &sup);
             // psi = omega t, differentiate in t
@@ -367,6 +438,59 @@ mod tests {
                 prop_assert!((fd2 - dd0[j]).abs() < 1e-3, "dd2 {} vs {}", fd2, dd0[j]);
             }
         }
+    }
+
+    #[test]
+    fn parameter_changes_are_smoothed_not_jumps() {
+        let gp = GaitParams::default();
+        let sp = SuppressionParams::default();
+        let mut g = Gait::new(9, &gp, &sp);
+        let (before, _, _) = refs(&g, 0.3, 0.0);
+        let new = GaitParams {
+            alpha: 0.2,
+            beta: 1.4,
+            ..gp.clone()
+        };
+        let sp2 = SuppressionParams {
+            varsigma: 0.3,
+            ..sp.clone()
+        };
+        g.set_params(&new, &sp2);
+        let (same, _, _) = refs(&g, 0.3, 0.0);
+        assert_eq!(before, same, "nothing moves before time passes");
+        g.advance(1e-3);
+        let (after, _, _) = refs(&g, 0.3, 0.0);
+        let jump = before
+            .iter()
+            .zip(&after)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(jump < 2e-3, "{jump}");
+        for _ in 0..20000 {
+            g.advance(1e-3);
+        }
+        assert_eq!(g.effective_alpha(), 0.2);
+        let mut direct = Gait::new(9, &new, &sp2);
+        direct.snap();
+        assert_eq!(refs(&g, 0.3, 0.0), refs(&direct, 0.3, 0.0));
+        // tau = 0: immediate
+        let mut imm = Gait::new(
+            9,
+            &GaitParams {
+                smoothing_tau: 0.0,
+                ..gp
+            },
+            &sp,
+        );
+        imm.set_params(
+            &GaitParams {
+                smoothing_tau: 0.0,
+                ..new
+            },
+            &sp2,
+        );
+        imm.advance(1e-3);
+        assert_eq!(imm.effective_alpha(), 0.2);
     }
 
     #[test]
