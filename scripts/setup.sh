@@ -12,8 +12,12 @@ export VIRTUAL_ENV="$PWD/.venv"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
 export PYO3_PYTHON="$VIRTUAL_ENV/bin/python"
 python -m pip install --disable-pip-version-check -q --upgrade pip
+# build + test tools, and the RL stack (gymnasium, stable-baselines3, torch: torch from PyPI
+# brings its CUDA libraries, ~5 GB, installed once per venv; pip's cache makes re-runs fast)
 python -m pip install --disable-pip-version-check -q "maturin>=1.9.4,<2" "numpy>=1.24" \
-  "pytest>=8" "hypothesis>=6" "ruff>=0.6" "matplotlib>=3.7" ${USR_GYM_EXTRA_PIP:-}
+  "pytest>=8" "hypothesis>=6" "ruff>=0.6" "matplotlib>=3.7" \
+  "gymnasium>=1.0" "stable-baselines3>=2.3" "torch>=2.2" "tensorboard>=2.14" "tqdm>=4.66" \
+  "rich>=13" "moviepy>=1.0" ${USR_GYM_EXTRA_PIP:-}
 # build the extension (release) and install the package in editable mode
 maturin develop --release -q 2>&1 | grep -v -E '^\s*$' | tail -n 3 || { echo "maturin develop failed" >&2; exit 1; }
 python -c "import usr_gym, sys; print('usr_gym', usr_gym.__version__, 'ready in', sys.prefix)"
