@@ -152,3 +152,11 @@ def test_cli_runs_and_writes(tmp_path):
         text=True,
     )
     assert bad.returncode == 2 and "gait.alpha" in bad.stderr
+
+
+def test_shipped_config_files_load():
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "configs"
+    assert usr_gym.load_config(root / "default.toml") == usr_gym.default_config()
+    assert usr_gym.load_config(root / "ref1.toml")["controller"]["kind"] == "ref1"

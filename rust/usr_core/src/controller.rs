@@ -5,7 +5,7 @@
 //! `v_phi' = -(c_n/m) v_phi + (c_p/m) v_t (A D^T) phi + (1/m) (D D^T) u + d`,
 //! compute a desired `U = (D D^T) u` per joint and recover the joint torques by the tridiagonal
 //! solve `u = (D D^T)^-1 U`, optionally clipped to `torque_limit`. Derivations, sign checks and the
-//! chosen gains: docs/parts/controller.md.
+//! chosen gains: docs/model.md §6.
 //!
 //! The discontinuous `sgn(s)` of (36), (45), (48) is [`switching`]: `sign(s)` (the paper) or, with
 //! `boundary_layer > 0`, `sat(s / boundary_layer)` for all three sliding-mode laws alike.
@@ -40,7 +40,7 @@ pub enum ControllerKind {
 }
 
 /// Joint controller parameters (config section `controller`). The paper gives no gains; the
-/// defaults are chosen in docs/parts/controller.md (comparable bandwidth for every law).
+/// defaults are chosen in docs/model.md §6 (comparable bandwidth for every law).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerParams {
@@ -493,7 +493,7 @@ mod tests {
         ControllerKind::Ref2,
     ];
 
-    /// Print the comparison table of docs/parts/controller.md (about 2 s in debug builds):
+    /// Print the comparison table of docs/model.md §6 (about 2 s in debug builds):
     /// `cargo test --lib controller::tests::comparison_table -- --ignored --nocapture`.
     #[test]
     #[ignore = "prints the documentation table; slow in debug builds"]

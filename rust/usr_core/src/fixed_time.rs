@@ -9,7 +9,8 @@
 //!
 //! **Reconstruction** (docs/model.md §4): the exponent inside the unit ball, `lam_in`, reads
 //! `5q - 4k` in Lemma 4 and `5q - 2/k` in the observer (20) and surface (30). The first is
-//! negative for any admissible `k >= 1`, so the default is `5q - 2/k` ([`LamInRule`]); parameter
+//! positive only when `q > 0.8 k`, which with `q k < 1` needs `k < 1.118` (it is singular for
+//! most admissible sets), so the default is `5q - 2/k` ([`LamInRule`]); parameter
 //! sets with `lam_in <= 0` are rejected.
 
 use crate::error::{check_positive, config_err, Result};
@@ -44,7 +45,8 @@ pub enum LamInRule {
     #[default]
     #[serde(rename = "5q-2/k")]
     FiveQMinusTwoOverK,
-    /// `lam_in = 5 q - 4 k`, the literal reading of Lemma 4 (negative for k >= 1: rejected).
+    /// `lam_in = 5 q - 4 k`, the literal reading of Lemma 4 (<= 0, and rejected, unless
+    /// `q > 0.8 k`, which `q k < 1` allows only for `k < 1.118`).
     #[serde(rename = "5q-4k")]
     FiveQMinusFourK,
     /// `lam_in = q`: both inner exponents equal (the reading under which (16) held numerically).

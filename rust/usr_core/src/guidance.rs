@@ -49,11 +49,10 @@ pub struct GuidanceParams {
     /// Dimensionless, `Delta_min = delta_min_factor N l` (paper: 0.8, 1.12 m for Table 4).
     /// Allowed [0.01, delta_max_factor].
     pub delta_min_factor: f64,
-    /// 1/m^2, the gain `K` of Eq. 25 (the paper gives no value). Default 25: `Delta` is halfway
-    /// between its bounds (tanh = 0.5) at `|e_s| = 0.15 m` and within 5 % of the range from
-    /// `Delta_min` (tanh > 0.95) beyond `|e_s| = 0.27 m`, so Table 3's 0.3 m cross-track offsets
-    /// start with a short, aggressive look-ahead and the robot settles under the long, smooth
-    /// one. Allowed [0, 1e6].
+    /// 1/m^2, the gain `K` of Eq. 25 (the paper gives no value). Default 200: `Delta` is halfway
+    /// between its bounds (tanh = 0.5) at `|e_s| = 0.052 m`, so the short, aggressive look-ahead
+    /// acts until the robot is within a few centimetres of the path (chosen by a closed-loop
+    /// sweep on the full robot, docs/model.md §3.2). Allowed [0, 1e6].
     pub k_delta: f64,
     /// Dimensionless exponent `p` on the tanh of Eq. 25 (reconstruction). The extracted text
     /// reads `tanh(K e_s^2) 2`; the default 1 takes the trailing 2 as the superscript of `e_s`
@@ -131,9 +130,9 @@ pub struct HeadingParams {
     /// rad, the constant offset used when `kind = off` (default 0), allowed [-1, 1].
     pub phi_0: f64,
     /// 1/m, weight `k_s` of the cross-track error in Eq. 26 (the paper gives no value).
-    /// Default 0.2: it adds `0.2 rad` of approach angle per metre of offset to the LOS angle
+    /// Default 1.0: it adds 1 rad of approach angle per metre of offset to the LOS angle
     /// `atan(e_s / Delta)` (0.12 rad/m at `Delta_max`), i.e. it dominates the position feedback
-    /// near the path while leaving the look-ahead in charge far from it. Allowed [0, 100].
+    /// near the path (closed-loop sweep, docs/model.md §3.2). Allowed [0, 100].
     pub k_s: f64,
     /// rad, the saturation scale `k_theta` of Eq. 26 (the paper gives no value): `|phi_0|` is
     /// half of `phi_0max` at `|z| = k_theta`. Default 0.3 rad: linear gain `phi_0max / k_theta`

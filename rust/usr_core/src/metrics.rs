@@ -15,6 +15,7 @@
 //! - `torque_rms`: RMS joint torque, N·m; `torque_tv`: total variation `sum |u_k - u_(k-1)|`
 //!   over joints and steps, N·m.
 //! - `obs_err_phi`, `obs_err_vphi`, `obs_err_d`: RMS observer errors `phi - zhat_1` (rad),
+//!   (estimates and true state both at the end of each step; `d` is the disturbance of the step)
 //!   `phi' - zhat_2` (rad/s), `d - zhat_3` (rad/s^2).
 //! - `invalid_fraction`: share of steps with `|e^T phi|` beyond the model's valid region.
 
@@ -66,6 +67,10 @@ pub struct Sample<'a> {
     pub zhat_1: &'a [f64],
     pub zhat_2: &'a [f64],
     pub zhat_3: &'a [f64],
+    /// True joint angles and rates at the time of the estimates (the end of the step), for the
+    /// observer errors.
+    pub obs_phi: &'a [f64],
+    pub obs_vphi: &'a [f64],
     /// Whether `|e^T phi|` was beyond the valid region.
     pub invalid: bool,
 }
@@ -182,8 +187,8 @@ impl Metrics {
             u2 += s.u[i] * s.u[i];
             tv += (s.u[i] - self.prev_u[i]).abs();
             self.prev_u[i] = s.u[i];
-            let a = s.phi[i] - s.zhat_1[i];
-            let b = s.v_phi[i] - s.zhat_2[i];
+            let a = s.obs_phi[i] - s.zhat_1[i];
+            let b = s.obs_vphi[i] - s.zhat_2[i];
             let c = s.d[i] - s.zhat_3[i];
             o1 += a * a;
             o2 += b * b;
@@ -280,6 +285,8 @@ mod tests {
             zhat_1: &z,
             zhat_2: &z,
             zhat_3: &z,
+            obs_phi: &z,
+            obs_vphi: &z,
             invalid: false,
         });
     }

@@ -391,7 +391,9 @@ impl Observer {
             let mag = if r >= 1.0 {
                 xi * c.outer_gain * r.powf(c.pk)
             } else {
-                xi * (c.l_1 * r.powf(c.q) + c.l_2 * r.powf(c.lam)).powf(k)
+                let inner = c.l_1 * r.powf(c.q) + c.l_2 * r.powf(c.lam);
+                // pow(x, 1) == x exactly: skipping it changes no bit
+                xi * if k == 1.0 { inner } else { inner.powf(k) }
             };
             mag.copysign(e)
         })

@@ -30,7 +30,7 @@ pub const CHANNELS: [(&str, &str, &str); 32] = [
     ("e_theta", "1", "rad, heading error (23)"),
     ("theta_ref", "1", "rad, LOS heading reference"),
     ("delta", "1", "m, look-ahead distance (25)"),
-    ("y_int", "1", "m, LOS integral state (24)"),
+    ("y_int", "1", "s, LOS integral state (24)"),
     ("phi_0", "1", "rad, joint offset of the heading law (26)"),
     ("s", "1", "m, arc length of the virtual particle"),
     ("gamma", "1", "rad, path tangent at the virtual particle"),

@@ -463,6 +463,8 @@ impl Robot {
             zhat_1: self.observer.zhat_1(),
             zhat_2: self.observer.zhat_2(),
             zhat_3: self.observer.zhat_3(),
+            obs_phi: &self.x[i.phi()],
+            obs_vphi: &self.x[i.v_phi()],
             invalid,
         };
         self.metrics.record(&sample);

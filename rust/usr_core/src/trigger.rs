@@ -64,7 +64,7 @@ pub enum ObserverUpdate {
 
 /// Parameters of the trigger (config section `trigger`).
 ///
-/// The paper gives no numeric values. The defaults are chosen (docs/parts/trigger.md) so that on
+/// The paper gives no numeric values. The defaults are chosen (docs/model.md §7) so that on
 /// the steady gait `phi_j = 0.06 sin(pi/2 t + j pi/3)`, 9 joints, `dt = 1 ms`, the static rule
 /// fires about every 11 ms (8.9 % of steps) and the dynamic rule about every 21.5 ms (4.6 %),
 /// close to Table 7's event shares (11.7 % and 4.7 %).
@@ -647,7 +647,7 @@ mod tests {
             t.events > s.events && s.events > d.events,
             "{t:?} {s:?} {d:?}"
         );
-        // clearly ordered: the documented values (docs/parts/trigger.md) within a margin
+        // clearly ordered: the documented values (docs/model.md §7) within a margin
         assert!((1500..2100).contains(&s.events), "static {s:?}");
         assert!((750..1100).contains(&d.events), "dynamic {d:?}");
         assert!(2 * d.events < s.events + s.events / 5, "{s:?} {d:?}");

@@ -1,7 +1,7 @@
 //! Reference controller 2 (Chen et al., the paper's Eq. 46-48): integral sliding surface.
 //!
 //! `s_1 = int e` (46), `e_2 = e' + k_7 e + s_1`, `s_2 = e_2 + int( alpha_3 sig^(k_5)(e_2) +
-//! beta_3 sig^(k_6)(e_2) )` (47). Control, derived (docs/parts/controller.md) so that
+//! beta_3 sig^(k_6)(e_2) )` (47). Control, derived (docs/model.md §6) so that
 //! `s_2' = -(k_8/m) s_2 - (eta/m) sgn(s_2) + (d - d_hat)`:
 //! `U = c_n v_phi - c_p v_t (A D^T) phi - m d_hat - k_8 s_2 - eta sgn(s_2)
 //!      + m (phi_d'' - k_7 e' - e - alpha_3 sig^(k_5)(e_2) - beta_3 sig^(k_6)(e_2))`.
@@ -21,7 +21,7 @@ use crate::fixed_time::sig;
 use serde::{Deserialize, Serialize};
 
 /// Gains of reference controller 2 (config section `controller.ref2`). Defaults chosen here (the
-/// paper gives none): comparable bandwidth to the proposed controller (docs/parts/controller.md).
+/// paper gives none): comparable bandwidth to the proposed controller (docs/model.md §6).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Ref2Params {

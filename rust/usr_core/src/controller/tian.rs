@@ -6,7 +6,7 @@
 //! Reaching law of Lemma 3's form: `L(s) = alpha_2 sig^(k_3)(s) + beta_2 sig^(k_4)(s)`,
 //! `(k_3, k_4) = (a_3, 1)` for `|s| >= 1` and `(1, a_4)` otherwise, `a_3 > 1`, `0.5 < a_4 < 1`.
 //!
-//! Control, derived (docs/parts/controller.md) so that
+//! Control, derived (docs/model.md §6) so that
 //! `s' = -L(s) - (eta/m) sgn(s) - (c_n/m) s + (d - d_hat)`:
 //! `U = m (phi_d'' - g'(e) e') + c_n v_phi - c_p v_t (A D^T) phi - m d_hat - m L(s) - eta sgn(s) - c_n s`.
 //! The printed (45) differs in form: it has no `-m g'(e) e'` term, `c_n (v_phi - phi_d')` for
@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 /// Gains of reference controller 1 (config section `controller.ref1`). Defaults chosen here (the
 /// paper gives none) to give the same bandwidth as the proposed controller's defaults at the
-/// gait's error scale (docs/parts/controller.md).
+/// gait's error scale (docs/model.md §6).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Ref1Params {
