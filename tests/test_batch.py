@@ -185,3 +185,28 @@ def test_limp_joint_gets_no_torque_and_a_divergence_is_flagged_not_nan():
         assert np.all(np.isfinite(v.astype(float))), k
     reasons = sim.diverged_reasons()
     assert all((r is not None) == d for r, d in zip(reasons, s["diverged"], strict=True))
+
+
+def test_state_save_restore_and_pickle_continue_bit_identically():
+    import pickle
+
+    cfg = {"dt": 0.002, "disturbance": {"kind": "external"}}
+    sim = usr_gym.BatchSimulator(cfg, num_envs=4, seed=8)
+    sim.step(150)
+    sim.set_params("suppression.kappa", [1.0, 2.0, 3.0, 4.0])
+    sim.reconfigure(3, {"dt": 0.002, "path": {"kind": "sinusoid"}}, seed=1)
+    clone = usr_gym.BatchSimulator.from_state(sim.get_state(), num_threads=1)
+    unpickled = pickle.loads(pickle.dumps(sim))
+    for other in (clone, unpickled):
+        assert states_equal(sim.state(), other.state())
+    sim.step(200)
+    clone.step(200)
+    unpickled.step(200)
+    assert states_equal(sim.state(), clone.state())
+    assert states_equal(sim.state(), unpickled.state())
+    # robot 3 was reconfigured after the change, so it has its new config's kappa again
+    np.testing.assert_array_equal(clone.get_params("suppression.kappa"), [1, 2, 3, 2])
+    with pytest.raises(ValueError, match="could not be decoded"):
+        usr_gym.BatchSimulator.from_state(b"not a state")
+    with pytest.raises(TypeError):
+        usr_gym.BatchSimulator.from_state("text")

@@ -40,6 +40,30 @@ class BatchSimulator:
         self._sim = _core.BatchSimulator(config_json(config), num_envs, seed, num_threads)
         self.config: dict[str, Any] = json.loads(self._sim.config_json)
 
+    def get_state(self) -> bytes:
+        """The complete simulator state as bytes (configuration, per-robot parameters, dynamic
+        state and random streams); :meth:`from_state` continues bit-identically from it."""
+        return self._sim.get_state()
+
+    @classmethod
+    def from_state(cls, state: bytes, num_threads: int | None = None) -> BatchSimulator:
+        """Rebuild a simulator from :meth:`get_state` bytes (ValueError if they are corrupt)."""
+        if not isinstance(state, bytes | bytearray | memoryview):
+            raise TypeError(f"state must be bytes, got {type(state).__name__}")
+        if num_threads is not None:
+            num_threads = _as_int("num_threads", num_threads, 1, 1024)
+        self = cls.__new__(cls)
+        self._sim = _core.BatchSimulator.from_state(bytes(state), num_threads)
+        self.config = json.loads(self._sim.config_json)
+        return self
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"state": self.get_state(), "num_threads": self.num_threads}
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        self._sim = _core.BatchSimulator.from_state(d["state"], d["num_threads"])
+        self.config = json.loads(self._sim.config_json)
+
     @property
     def num_envs(self) -> int:
         """Number of robots."""

@@ -13,12 +13,24 @@
 use crate::config::Config;
 use crate::error::{Error, Result};
 use crate::path::Path;
-use crate::robot::{ParamChange, Robot};
+use crate::robot::{ParamChange, Robot, RobotSnapshot};
 use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
 /// Robots per rayon task: small enough to balance 2-16 threads, large enough to amortise.
 const CHUNK: usize = 8;
+
+/// The saved state of a whole batch (see [`Batch::save_state`]).
+#[derive(Serialize, Deserialize)]
+struct BatchSnapshot {
+    version: u32,
+    cfg: Config,
+    seed: u64,
+    robots: Vec<RobotSnapshot>,
+}
+
+const SNAPSHOT_VERSION: u32 = 1;
 
 /// A batch of robots sharing one configuration (per-robot parameters may then differ).
 pub struct Batch {
@@ -63,6 +75,46 @@ impl Batch {
             pool: None,
             pool_pid: 0,
         })
+    }
+
+    /// The complete state of every robot (configuration, parameters, dynamic state, random
+    /// streams) as bytes; [`Batch::load_state`] rebuilds a batch that continues bit-identically.
+    pub fn save_state(&self) -> Vec<u8> {
+        let snap = BatchSnapshot {
+            version: SNAPSHOT_VERSION,
+            cfg: (*self.cfg).clone(),
+            seed: self.seed,
+            robots: self.robots.iter().map(Robot::snapshot).collect(),
+        };
+        postcard::to_allocvec(&snap).expect("snapshot encodes")
+    }
+
+    /// Rebuild a batch from [`Batch::save_state`] bytes with `num_threads` workers. Corrupt or
+    /// incompatible bytes are an error (never a panic).
+    pub fn load_state(bytes: &[u8], num_threads: Option<usize>) -> Result<Batch> {
+        let snap: BatchSnapshot = postcard::from_bytes(bytes)
+            .map_err(|e| Error::Invalid(format!("batch state could not be decoded: {e}")))?;
+        if snap.version != SNAPSHOT_VERSION {
+            return Err(Error::Invalid(format!(
+                "batch state has version {}, this build reads version {SNAPSHOT_VERSION}",
+                snap.version
+            )));
+        }
+        if snap.robots.is_empty() {
+            return Err(Error::Invalid("batch state holds no robots".into()));
+        }
+        let mut b = Batch::new(snap.cfg, 1, snap.seed, num_threads)?;
+        let shared = b.robots[0].path_arc();
+        b.robots = snap
+            .robots
+            .iter()
+            .enumerate()
+            .map(|(i, rs)| {
+                let path = (rs.config().path == b.cfg.path).then(|| shared.clone());
+                Robot::restore(rs, path, i as u64)
+            })
+            .collect::<Result<Vec<_>>>()?;
+        Ok(b)
     }
 
     /// Number of robots.
@@ -347,6 +399,35 @@ mod tests {
         lone.step(200);
         pair.step(200);
         assert_eq!(snapshot(&lone)[0], snapshot(&pair)[1]);
+    }
+
+    #[test]
+    fn saved_state_restores_bit_identically() {
+        let mut cfg = short_cfg();
+        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        let mut a = Batch::new(cfg.clone(), 5, 3, Some(2)).unwrap();
+        a.step(200);
+        let mut other = cfg;
+        other.path.kind = crate::path::PathKind::Circle;
+        a.reconfigure(2, other, None, None).unwrap();
+        a.set_param("gait.alpha", &[0.05]).unwrap();
+        a.step(100);
+        let bytes = a.save_state();
+        let mut b = Batch::load_state(&bytes, Some(1)).unwrap();
+        assert_eq!(snapshot(&a), snapshot(&b));
+        a.step(300);
+        b.step(300);
+        assert_eq!(snapshot(&a), snapshot(&b));
+        assert_eq!(a.save_state(), b.save_state());
+        assert!(Batch::load_state(&bytes[..bytes.len() / 2], None).is_err());
+        assert!(Batch::load_state(b"garbage", None).is_err());
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn corrupt_state_bytes_never_panic(bytes in proptest::collection::vec(0u8..=255, 0..300)) {
+            let _ = Batch::load_state(&bytes, Some(1));
+        }
     }
 
     #[test]

@@ -316,6 +316,11 @@ impl Controller {
         &self.s
     }
 
+    /// Restore the sliding variable of the last evaluation (save/restore; same length).
+    pub fn set_sliding(&mut self, s: &[f64]) {
+        self.s.copy_from_slice(s);
+    }
+
     /// The dynamic state for save/restore: reference 2's `[s_1 (n, rad·s), I (n, rad/s)]`;
     /// empty for the other laws.
     pub fn state(&self) -> &[f64] {

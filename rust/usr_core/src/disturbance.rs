@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 
 /// Linear-in-state part of the lumped joint disturbance `d(t)` (applied per joint, rad/s^2):
 /// `d = w + k_v * v_phi + k_x * phi + k_a * v_phi'`.
-#[derive(Clone, Copy, Debug, PartialEq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct LinearDisturbance {
     /// Coefficient of the joint rate `v_phi` (1/s).
     pub k_v: f64,
@@ -186,6 +186,16 @@ impl Disturbance {
     /// Restart the random stream from `(seed, stream)`, as [`Disturbance::new`] does.
     pub fn reseed(&mut self, seed: u64, stream: u64) {
         self.rng = Self::make_rng(seed, stream);
+    }
+
+    /// The random stream (save/restore).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+
+    /// Restore a random stream from [`Disturbance::rng`].
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
     }
 
     /// Exchange random streams with `other` (keeps a robot's stream across a reconfiguration).

@@ -109,6 +109,16 @@ impl Fault {
         f
     }
 
+    /// The random stream (save/restore).
+    pub fn rng(&self) -> &ChaCha8Rng {
+        &self.rng
+    }
+
+    /// Restore a random stream from [`Fault::rng`].
+    pub fn set_rng(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
     /// Exchange random streams with `other` (keeps a robot's stream across a reconfiguration).
     pub fn swap_stream(&mut self, other: &mut Fault) {
         std::mem::swap(&mut self.rng, &mut other.rng);

@@ -186,6 +186,24 @@ impl Gait {
         self.settled = max_gap < 1e-12;
     }
 
+    /// The smoothing state `(alpha_eff, beta_eff, weights_eff, settled)` (save/restore).
+    pub fn smoothing_state(&self) -> (f64, f64, &[f64], bool) {
+        (
+            self.alpha_eff,
+            self.beta_eff,
+            &self.weights_eff,
+            self.settled,
+        )
+    }
+
+    /// Restore a smoothing state from [`Gait::smoothing_state`] (same length).
+    pub fn set_smoothing_state(&mut self, alpha: f64, beta: f64, weights: &[f64], settled: bool) {
+        self.alpha_eff = alpha;
+        self.beta_eff = beta;
+        self.weights_eff.copy_from_slice(weights);
+        self.settled = settled;
+    }
+
     /// The effective (smoothed) amplitude, rad.
     pub fn effective_alpha(&self) -> f64 {
         self.alpha_eff

@@ -172,7 +172,7 @@ impl HeadingParams {
 }
 
 /// Everything one guidance update computed (for the controller, observations and logs).
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct GuidanceOutput {
     /// m, arc length `s*` of the virtual particle.
     pub s: f64,
@@ -324,6 +324,12 @@ impl Guidance {
     /// s, the integral state of Eq. 24.
     pub fn y_int(&self) -> f64 {
         self.y_int
+    }
+
+    /// Restore the virtual particle's arc length (m) and the integral state (save/restore).
+    pub fn set_internal(&mut self, s_star: f64, y_int: f64) {
+        self.s_star = s_star;
+        self.y_int = y_int;
     }
 
     /// m, `(Delta_min, Delta_max)` of Eq. 25.

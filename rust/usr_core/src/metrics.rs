@@ -76,7 +76,7 @@ pub struct Sample<'a> {
 }
 
 /// Running sums for one robot.
-#[derive(Clone, Debug, Default, PartialEq)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Metrics {
     threshold: f64,
     n: u64,

@@ -31,6 +31,9 @@ use crate::trigger::{ObserverUpdate, Trigger, TriggerParams};
 use std::f64::consts::TAU;
 use std::sync::Arc;
 
+mod snapshot;
+pub use snapshot::RobotSnapshot;
+
 /// Names accepted by [`Robot::set_param`]: `section.key` for the sections agents may change
 /// between steps. Any numeric key of these sections is accepted (booleans as 0/1).
 pub const SETTABLE_SECTIONS: [&str; 6] = [
@@ -645,6 +648,11 @@ impl Robot {
     /// The path this robot follows.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// The shared handle of the path.
+    pub fn path_arc(&self) -> Arc<Path> {
+        self.path.clone()
     }
 
     /// Link angles (rad, length N; the head is the last).

@@ -11,7 +11,7 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBytes, PyDict};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use usr_core::batch::Batch;
 use usr_core::config::Config;
@@ -202,6 +202,28 @@ impl PyBatchSimulator {
                 })
             })?
             .map_err(to_py_err)?;
+        Ok(Self { inner, config_json })
+    }
+
+    /// The complete state (every robot's configuration, parameters, dynamic state and random
+    /// streams) as bytes; `BatchSimulator.from_state` continues bit-identically from it.
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let bytes = guarded("BatchSimulator.get_state", || self.inner.save_state())?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Rebuild a simulator from `get_state()` bytes.
+    #[staticmethod]
+    #[pyo3(signature = (state, num_threads = None))]
+    fn from_state(py: Python<'_>, state: &[u8], num_threads: Option<usize>) -> PyResult<Self> {
+        let inner = py
+            .detach(|| {
+                guarded("BatchSimulator.from_state", || {
+                    Batch::load_state(state, num_threads)
+                })
+            })?
+            .map_err(to_py_err)?;
+        let config_json = inner.config().to_json();
         Ok(Self { inner, config_json })
     }
 
