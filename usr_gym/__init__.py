@@ -10,12 +10,20 @@ Public API:
 
 from __future__ import annotations
 
+import importlib.util
+
 from . import _core
 from .batch import BatchSimulator
 from .config import default_config, load_config, validate_config
 from .simulate import simulate
 
 __version__: str = _core.__version__
+
+# Gymnasium environments (usr_gym/PathFollowing-v0), registered when gymnasium is installed
+if importlib.util.find_spec("gymnasium") is not None:
+    from .envs import register_envs
+
+    register_envs()
 
 __all__ = [
     "BatchSimulator",

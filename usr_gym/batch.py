@@ -175,9 +175,9 @@ class BatchSimulator:
         """Why each robot diverged (None where it did not)."""
         return self._sim.diverged_reasons()
 
-    def path_points(self) -> tuple[np.ndarray, np.ndarray]:
-        """Sample points of the desired path, m."""
-        return self._sim.path_points()
+    def path_points(self, index: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """Sample points (m) of robot ``index``'s desired path."""
+        return self._sim.path_points(_as_int("index", index, 0, self.num_envs - 1))
 
 
 def _as_int(name: str, value: Any, lo: int, hi: int) -> int:

@@ -18,7 +18,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// Robots per rayon task: small enough to balance 2-16 threads, large enough to amortise.
+/// Largest number of robots per rayon task: small enough to balance 2-16 threads, large enough
+/// to amortise the task overhead (a robot's step of 500 inner steps takes milliseconds).
 const CHUNK: usize = 8;
 
 /// The saved state of a whole batch (see [`Batch::save_state`]).
@@ -174,16 +175,19 @@ impl Batch {
 
     /// Advance every robot by `n_steps` steps of `dt` (diverged robots stay where they are).
     pub fn step(&mut self, n_steps: usize) {
-        if self.num_threads <= 1 || self.robots.len() <= CHUNK {
+        let k = self.robots.len();
+        if self.num_threads <= 1 || k == 1 {
             for r in &mut self.robots {
                 r.step_n(n_steps);
             }
             return;
         }
+        // small batches still use every thread: at most CHUNK robots per task
+        let chunk = k.div_ceil(self.num_threads).clamp(1, CHUNK);
         let mut robots = std::mem::take(&mut self.robots);
         self.pool().install(|| {
             robots
-                .par_chunks_mut(CHUNK)
+                .par_chunks_mut(chunk)
                 .for_each(|chunk| chunk.iter_mut().for_each(|r| r.step_n(n_steps)));
         });
         self.robots = robots;

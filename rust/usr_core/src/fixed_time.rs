@@ -381,7 +381,12 @@ pub fn lemma4_settling_report(g: &FtGains, z0s: &[f64]) -> Vec<(f64, f64)> {
         let h = (b - a) / n as f64;
         let f = |u: f64| {
             let r = u.exp();
-            r / g.value(r)
+            let v = g.value(r);
+            if v > 0.0 {
+                r / v
+            } else {
+                0.0
+            }
         };
         let mut s = f(a) + f(b);
         for i in 1..n {
@@ -394,7 +399,9 @@ pub fn lemma4_settling_report(g: &FtGains, z0s: &[f64]) -> Vec<(f64, f64)> {
     let mk = g.q.min(g.lam_in()) * g.k;
     let tail = |r: f64| {
         let u1 = r.ln();
-        let u0 = u1 - 40.0 / (1.0 - mk);
+        // 40 e-folds of the tail integrand r^(1 - mk), but never below the smallest normal f64
+        // (for mk near 1 the tail is long; what lies below e^-700 is < e^(-700 (1 - mk)) of it)
+        let u0 = (u1 - 40.0 / (1.0 - mk)).max(-700.0);
         // Simpson's relative error ~ (h (1 - mk))^4 / 180: 48 intervals per e-fold, ~1e-9
         simpson(u0, u1, 48.0 * (1.0 - mk))
     };
@@ -424,6 +431,18 @@ pub fn lemma4_settling_report(g: &FtGains, z0s: &[f64]) -> Vec<(f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn settling_report_is_finite_for_qk_near_one() {
+        let g = FtGains {
+            q: 0.95 / 1.2 * 0.999,
+            ..FtGains::default()
+        };
+        g.validate("g").unwrap();
+        for (_, t) in lemma4_settling_report(&g, &[1e-6, 1.0, 1e6]) {
+            assert!(t.is_finite() && t > 0.0 && t < g.t_max_provable(), "{t}");
+        }
+    }
 
     #[test]
     fn sig_is_odd_and_zero_at_zero() {

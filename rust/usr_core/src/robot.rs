@@ -146,6 +146,7 @@ pub struct Robot {
     /// A second window, cleared by [`Robot::clear_interval_metrics`] (RL decision intervals).
     pub(crate) interval_metrics: Metrics,
     interval_t0: f64,
+    interval_events0: u64,
     prev_s: f64,
     /// Path progress since the reset, m (wrap-corrected on closed paths).
     pub(crate) progress: f64,
@@ -219,6 +220,7 @@ impl Robot {
             metrics_t0: 0.0,
             interval_metrics: Metrics::new(n, &c.metrics),
             interval_t0: 0.0,
+            interval_events0: 0,
             prev_s: 0.0,
             progress: 0.0,
             episodes: 0,
@@ -279,6 +281,7 @@ impl Robot {
         self.metrics_t0 = 0.0;
         self.interval_metrics.clear();
         self.interval_t0 = 0.0;
+        self.interval_events0 = 0;
         self.progress = 0.0;
         self.fault.draw(self.u.len());
         // the reference at t = 0 (for observers of the state before the first step)
@@ -303,6 +306,7 @@ impl Robot {
     pub fn clear_interval_metrics(&mut self) {
         self.interval_metrics.clear();
         self.interval_t0 = self.t;
+        self.interval_events0 = self.events_total;
     }
 
     /// Rebuild this robot for a new scenario `cfg` (same robot index), keeping its random
@@ -613,6 +617,24 @@ impl Robot {
     /// Metrics of the current interval window ([`Robot::clear_interval_metrics`]).
     pub fn interval_metrics(&self) -> &Metrics {
         &self.interval_metrics
+    }
+
+    /// `(events, control evaluations, steps, min inter-event steps)` of the episode window, or
+    /// of the interval window when `interval` (its minimum interval is the episode window's:
+    /// the trigger keeps one). The minimum is 0 when fewer than two events happened.
+    pub fn window_counts(&self, interval: bool) -> (u64, u64, u64, u64) {
+        let st = self.trigger.stats();
+        let min = if st.min_interval_steps == u64::MAX {
+            0
+        } else {
+            st.min_interval_steps
+        };
+        if interval {
+            let ev = self.events_total - self.interval_events0;
+            (ev, ev, self.interval_metrics.samples(), min)
+        } else {
+            (st.events, self.evaluations, st.steps, min)
+        }
     }
 
     /// Events since the last reset.

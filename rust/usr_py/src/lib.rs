@@ -23,6 +23,12 @@ type ArrayPair<'py> = (
     Bound<'py, numpy::PyArray2<f64>>,
 );
 
+/// A path's `(x, y)` sample arrays.
+type PathPoints<'py> = (
+    Bound<'py, numpy::PyArray1<f64>>,
+    Bound<'py, numpy::PyArray1<f64>>,
+);
+
 fn to_py_err(e: Error) -> PyErr {
     match e {
         Error::Type { .. } => PyTypeError::new_err(e.to_string()),
@@ -360,15 +366,11 @@ impl PyBatchSimulator {
             for (c, v) in cols.iter_mut().zip(m.values()) {
                 c.push(v);
             }
-            let st = r.trigger_stats();
-            events.push(st.events);
-            evals.push(r.evaluations());
-            steps.push(st.steps);
-            min_int.push(if st.min_interval_steps == u64::MAX {
-                0
-            } else {
-                st.min_interval_steps
-            });
+            let (ev, evl, stp, mi) = r.window_counts(interval);
+            events.push(ev);
+            evals.push(evl);
+            steps.push(stp);
+            min_int.push(mi);
         }
         let d = PyDict::new(py);
         for (name, c) in names.iter().zip(cols) {
@@ -531,16 +533,17 @@ impl PyBatchSimulator {
         self.inner.robots().iter().map(|r| r.diverged()).collect()
     }
 
-    /// The path's sample points `(x, y)`, m.
-    fn path_points<'py>(
-        &self,
-        py: Python<'py>,
-    ) -> (
-        Bound<'py, numpy::PyArray1<f64>>,
-        Bound<'py, numpy::PyArray1<f64>>,
-    ) {
-        let (x, y) = self.inner.robots()[0].path().samples();
-        (x.to_vec().into_pyarray(py), y.to_vec().into_pyarray(py))
+    /// The sample points `(x, y)` (m) of robot `index`'s path.
+    #[pyo3(signature = (index = 0))]
+    fn path_points<'py>(&self, py: Python<'py>, index: usize) -> PyResult<PathPoints<'py>> {
+        let r = self.inner.robots().get(index).ok_or_else(|| {
+            PyValueError::new_err(format!(
+                "index must be in [0, {}), got {index}",
+                self.inner.len()
+            ))
+        })?;
+        let (x, y) = r.path().samples();
+        Ok((x.to_vec().into_pyarray(py), y.to_vec().into_pyarray(py)))
     }
 }
 

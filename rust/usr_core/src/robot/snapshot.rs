@@ -61,6 +61,7 @@ pub struct RobotSnapshot {
     metrics_t0: f64,
     interval_metrics: Metrics,
     interval_t0: f64,
+    interval_events0: u64,
     prev_s: f64,
     progress: f64,
     episodes: u64,
@@ -127,6 +128,7 @@ impl Robot {
             metrics_t0: self.metrics_t0,
             interval_metrics: self.interval_metrics.clone(),
             interval_t0: self.interval_t0,
+            interval_events0: self.interval_events0,
             prev_s: self.prev_s,
             progress: self.progress,
             episodes: self.episodes,
@@ -229,6 +231,7 @@ impl Robot {
         r.metrics_t0 = snap.metrics_t0;
         r.interval_metrics = snap.interval_metrics.clone();
         r.interval_t0 = snap.interval_t0;
+        r.interval_events0 = snap.interval_events0;
         r.prev_s = snap.prev_s;
         r.progress = snap.progress;
         r.episodes = snap.episodes;

@@ -1,0 +1,824 @@
+"""The native vector environment: K robots stepped in one Rust call per decision."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import seeding
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from ..batch import BatchSimulator
+from ..config import load_config, validate_config
+from .actions import ACTION_PARAMS, PARAM_NAMES, ActionMap, check_actions
+from .rewards import check_weights, reward_terms, total_reward
+from .scenario import ScenarioOptions, sample_scenario
+
+__all__ = ["OBS_LIMIT", "PathFollowingVectorEnv", "observation_names"]
+
+OBS_LIMIT = 1e3
+_TRAIL_ROWS = 4096  # longest trail kept for rendering, steps
+"""Bound of the unbounded observation elements: every element is clipped to its Box bounds."""
+
+_SCALARS = (
+    "e_s",
+    "e_theta",
+    "speed_along_path",
+    "v_t",
+    "v_n",
+    "v_theta",
+    "kappa",
+    "kappa_ahead",
+    "head_rel",
+    "phi_0",
+    "sin_psi",
+    "cos_psi",
+)
+
+
+def observation_names(n_max: int) -> list[str]:
+    """Names of the observation elements for ``n_max`` joint slots, in order."""
+    names = list(_SCALARS)
+    for key in ("phi", "zhat_2", "zhat_3"):
+        names += [f"{key}[{j}]" for j in range(n_max)]
+    names += [f"param_{n}" for n in PARAM_NAMES]
+    names.append("event_rate")
+    return names
+
+
+def _observation_bounds(n_max: int) -> tuple[np.ndarray, np.ndarray]:
+    names = observation_names(n_max)
+    low = np.full(len(names), -OBS_LIMIT, dtype=np.float32)
+    high = np.full(len(names), OBS_LIMIT, dtype=np.float32)
+    for i, n in enumerate(names):
+        if n in ("sin_psi", "cos_psi") or n.startswith("param_"):
+            low[i], high[i] = -1.0, 1.0
+        elif n == "event_rate":
+            low[i], high[i] = 0.0, 1.0
+        elif n == "kappa_ahead":
+            low[i] = 0.0
+    return low, high
+
+
+# ---- infos: dicts of arrays with "_key" masks (gymnasium 1.x) ----
+
+
+def _with_mask(values: Mapping[str, Any], mask: np.ndarray) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in values.items():
+        out[k] = _with_mask(v, mask) if isinstance(v, Mapping) else v
+        out[f"_{k}"] = mask.copy()
+    return out
+
+
+def _merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
+    """Masked infos ``a`` and ``b`` combined; where both have a key, ``b`` wins under its mask."""
+    out = dict(a)
+    for k, v in b.items():
+        if k.startswith("_"):
+            continue
+        mk = f"_{k}"
+        if k not in a:
+            out[k], out[mk] = v, b[mk]
+        elif isinstance(v, Mapping):
+            out[k] = _merge(a[k], v)
+            out[mk] = a[mk] | b[mk]
+        else:
+            m = b[mk]
+            av = np.asarray(a[k])
+            bv = np.asarray(v)
+            arr = av.astype(np.result_type(av, bv), copy=True)
+            arr[m] = bv[m]
+            out[k], out[mk] = arr, a[mk] | m
+    return out
+
+
+def _unbatch(info: Mapping[str, Any], i: int) -> dict[str, Any]:
+    """The info of env ``i`` from a masked vector info (numpy scalars become Python scalars)."""
+    out: dict[str, Any] = {}
+    for k, v in info.items():
+        if k.startswith("_"):
+            continue
+        mask = info.get(f"_{k}")
+        if mask is not None and not mask[i]:
+            continue
+        if isinstance(v, Mapping):
+            out[k] = _unbatch(v, i)
+        else:
+            x = v[i]
+            out[k] = x.item() if isinstance(x, np.generic) else x
+    return out
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    """``x`` with NaN -> 0 and +-inf -> +-OBS_LIMIT (the core never reports them; a guard)."""
+    if np.isfinite(x).all():
+        return x
+    return np.nan_to_num(x, nan=0.0, posinf=OBS_LIMIT, neginf=-OBS_LIMIT)
+
+
+def _as_autoreset_mode(mode: Any) -> AutoresetMode:
+    if isinstance(mode, AutoresetMode):
+        return mode
+    if isinstance(mode, str):
+        for m in AutoresetMode:
+            if mode in (m.value, m.name, m.name.lower()):
+                return m
+    names = [m.name for m in AutoresetMode]
+    raise ValueError(
+        f"autoreset_mode must be a gymnasium.vector.AutoresetMode {names}, got {mode!r}"
+    )
+
+
+def _positive(name: str, value: Any, *, allow_none: bool = False) -> float:
+    if value is None and allow_none:
+        return math.inf
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise TypeError(f"{name} must be a positive number, got {value!r}")
+    v = float(value)
+    if not (v > 0 and not math.isnan(v)):
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return v
+
+
+class PathFollowingVectorEnv(VectorEnv):
+    r"""Underwater snake robots following a path, K at once (``usr_gym/PathFollowing-v0``).
+
+    ## Description
+
+    Each sub-environment is one underwater snake robot (Table 4 of Shi, Liu and Han 2026: 10
+    links, 0.28 m each) running the paper's whole control stack in Rust: integral LOS guidance
+    with a variable look-ahead (Eq. 22-26), the lateral-undulation gait with head suppression
+    (Eq. 2, 27, 28), the fixed-time extended state observer (Eq. 17-21), the fixed-time terminal
+    sliding-mode joint controller (Eq. 29-36) and dynamic event triggering (Eq. 39-43), under
+    the joint disturbances of Table 2. The agent does not command torques: between decisions it
+    retunes the controller's parameters (gait, head suppression, trigger thresholds), and the
+    controller runs on for one decision interval (default 0.5 s = 500 integration steps). The
+    goal is to follow the path fast and accurately with a steady head (the camera) and few
+    transmissions. All robots are stepped in one call into the Rust core (GIL released, one
+    thread pool); the single environment :class:`PathFollowingEnv` is this class with
+    ``num_envs=1``.
+
+    ## Action Space
+
+    ``Box(-1, 1, (A,), float32)`` per robot, where ``action_mode`` picks the parameters:
+    ``"gait"`` (alpha, omega, beta), ``"suppression"`` (varsigma, kappa), ``"trigger"`` (eps,
+    sigma_0, k_1) or a ``"+"``-joined combination (default ``"gait+suppression"``, A = 5), in
+    the order written. Each element maps onto a physical range:
+
+    | Name     | Config key             | Min   | Max   | Scale  | Unit   |
+    |----------|------------------------|-------|-------|--------|--------|
+    | alpha    | `gait.alpha`           | 0.02  | 0.15  | linear | rad    |
+    | omega    | `gait.omega`           | 0.5   | 3.0   | linear | rad/s  |
+    | beta     | `gait.beta`            | 0.6   | 1.6   | linear | rad    |
+    | varsigma | `suppression.varsigma` | 0.1   | 5.0   | linear | -      |
+    | kappa    | `suppression.kappa`    | 0     | 6     | linear | joints |
+    | eps      | `trigger.eps`          | 0.05  | 5.0   | log    | -      |
+    | sigma_0  | `trigger.sigma_0`      | 1e-6  | 1e-4  | log    | rad^2  |
+    | k_1      | `trigger.k_1`          | 0     | 30    | linear | -      |
+
+    Finite actions outside ``[-1, 1]`` are clipped (``info["action_clipped"]``); NaN/inf raise
+    ``ValueError``. Changing parameters never makes the joint references jump: the gait phase is
+    integrated (``psi' = omega``), and the core moves amplitude, phase shift and suppression
+    weights towards new values with the time constant ``gait.smoothing_tau`` (config, s).
+    :meth:`params_to_action` / :meth:`action_to_params` convert between the two.
+
+    ## Observation Space
+
+    ``Box(low, high, (21 + 3 n,), float32)``, ``n = max(n_links) - 1`` joint slots (48 for the
+    default 10 links); robots with fewer joints are zero-padded. All elements are finite and
+    clipped to their bounds (``±1e3`` unless stated):
+
+    | Index          | Observation                                                     | Unit   |
+    |----------------|-----------------------------------------------------------------|--------|
+    | 0              | cross-track error e_s (Eq. 22), left of the path positive       | m      |
+    | 1              | heading error e_theta = theta - theta_ref                       | rad    |
+    | 2              | speed along the path over the last interval (0 after reset)     | m/s    |
+    | 3, 4           | body velocities v_t (forward), v_n (sideways), water-relative   | m/s    |
+    | 5              | heading rate v_theta                                            | rad/s  |
+    | 6              | path curvature at the virtual particle                          | 1/m    |
+    | 7              | largest absolute curvature within 3 m ahead (bounds [0, 1e3])   | 1/m    |
+    | 8              | head link angle relative to the path tangent                    | rad    |
+    | 9              | heading offset phi_0 of the guidance law (Eq. 26)               | rad    |
+    | 10, 11         | sin, cos of the gait phase psi (bounds [-1, 1])                 | -      |
+    | 12 .. 12+n-1   | joint angles phi_j (model numbering, head joint last)           | rad    |
+    | 12+n .. 12+2n-1| observer joint-rate estimates zhat_2                            | rad/s  |
+    | 12+2n .. 12+3n-1| observer disturbance estimates zhat_3                          | rad/s^2|
+    | 12+3n .. 19+3n | commanded alpha, omega, beta, varsigma, kappa, eps, sigma_0,   | -      |
+    |                | k_1, normalised to [-1, 1] like the actions (bounds [-1, 1])    |        |
+    | 20+3n          | events per integration step over the last interval, [0, 1]      | -      |
+
+    :attr:`observation_names` lists the names in order.
+
+    ## Rewards
+
+    Per decision interval (all terms in ``info`` as ``reward_<term>``; weights via
+    ``reward_weights``): ``10 * speed_along_path - 1 * rmse(e_s) - 1 * head_swing_rms
+    - 0.1 * event_rate - 0.01 * torque_rms^2`` (see :mod:`usr_gym.envs.rewards`).
+
+    ## Starting State
+
+    Each reset draws a scenario from the env's generator (see :mod:`usr_gym.envs.scenario`): by
+    default a new smooth random path from the origin heading along +x, the composite
+    disturbance, and one of Table 3's initial states (case 1: (-0.5, 0.3) m heading 0; case 2:
+    (0.5, 0.3) m heading pi, i.e. facing backwards; case 3: (-0.5, -0.3) m heading pi/4), with
+    the joints straight, the observer at zero, and the controller parameters of the config.
+
+    ## Episode End
+
+    Termination: the robot diverged (speed, joint angle or rate beyond the config's
+    ``divergence`` limits; the core freezes it and flags it, never NaN), the cross-track error
+    exceeded ``max_cross_track`` (default 3 m) at any time in the interval, or the end of an
+    open path was reached (``info["success"]``). Truncation: simulated time reached
+    ``max_episode_time`` (default 120 s, 240 decisions), or ``max_episode_steps`` decisions.
+
+    ## Autoreset
+
+    ``autoreset_mode=NEXT_STEP`` (default, ``metadata["autoreset_mode"]``): the step after an
+    episode ends resets that env, ignores its action and returns its reset observation with
+    reward 0, both flags False and its reset info. ``SAME_STEP``: a finished env is reset at
+    once; ``info["final_obs"]`` (object array) and ``info["final_info"]`` hold its last
+    observation and step info. ``DISABLED``: nothing is reset automatically (use
+    ``reset(options={"reset_mask": mask})``). The simulated work of a NEXT_STEP reset step is
+    discarded (the robots are stepped in one call), one interval per episode.
+
+    ## Seeding
+
+    ``reset(seed=s)`` gives env ``i`` the seed ``s + i`` (a list gives each env its own): its
+    scenario generator is ``np_random(s + i)`` and its noise streams restart at ``(s + i, 0)``,
+    so env ``i`` of any batch reproduces a lone env seeded ``s + i``, bit for bit. Later resets
+    without a seed continue the generator and draw each episode's noise seed from it.
+
+    ## Info
+
+    Every step: ``reward_progress``, ``reward_cross_track``, ``reward_head``, ``reward_events``,
+    ``reward_effort``, ``e_s``, ``speed_along_path``, ``head_swing_rms``, ``event_rate``,
+    ``torque_rms``, ``diverged``, ``off_track``, ``success``, ``action_clipped``, ``t`` (s). At
+    episode end also ``episode_metrics`` (the core's metrics over the episode: rmse_e_s,
+    max_e_s, settling_time, speed_along_path, mean_v_t, head_swing_rms, head_swing_amp,
+    joint_rmse, torque_rms, torque_tv, events, evaluations, steps, ...) and ``episode``
+    (``r`` return, ``l`` decisions, ``t`` simulated seconds). After a reset: ``t``, ``e_s`` and
+    ``scenario`` (path, disturbance, initial_case, current_x, current_y, n_links, controller,
+    torque_limit, joint_failure, failed_joint). Pass ``episode_stats=False`` to drop
+    ``episode`` when wrapping with gymnasium's ``RecordEpisodeStatistics`` (it refuses to
+    overwrite the key).
+
+    ## Arguments
+
+    | Parameter           | Default              | Description                                  |
+    |---------------------|----------------------|----------------------------------------------|
+    | `num_envs`          | 1                    | robots K                                     |
+    | `config`            | None                 | base scenario: dict, TOML path or None       |
+    | `action_mode`       | `"gait+suppression"` | see Action Space                             |
+    | `decision_interval` | 0.5                  | s per step (rounded to whole `dt`)           |
+    | `max_episode_time`  | 120.0                | s, truncation                                |
+    | `max_cross_track`   | 3.0                  | m, termination (None: never)                 |
+    | `reward_weights`    | None                 | dict overriding the reward weights           |
+    | `path`              | `"random"`           | random, line, sinusoid, circle, waypoints,   |
+    |                     |                      | config; or a sequence to draw from           |
+    | `disturbance`       | `"composite"`        | none, external, state, composite, config     |
+    | `current`           | 0.0                  | largest current speed, m/s (random heading)  |
+    | `initial`           | `"cases"`            | cases, case1, case2, case3, random, config   |
+    | `perturbation`      | 0.0                  | spread of m, c_t, c_n, lambda_1, lambda_2    |
+    | `n_links`           | 10                   | links N (int or a sequence to draw from)     |
+    | `controller`        | `"fixed_time"`       | fixed_time, ref1, ref2, pd, config           |
+    | `torque_limit`      | 0.0                  | N·m per joint, or (lo, hi); 0: keep config   |
+    | `joint_failure`     | `"none"`             | none, lock, limp, random, config             |
+    | `render_mode`       | None                 | `"rgb_array"`                                |
+    | `num_threads`       | None                 | Rust worker threads (None: all cores)        |
+    | `autoreset_mode`    | NEXT_STEP            | see Autoreset                                |
+    | `action_ranges`     | None                 | `{name: (lo, hi)}` overriding the table      |
+    | `curvature_horizon` | 3.0                  | m, look-ahead of observation 7               |
+    | `max_episode_steps` | None                 | decisions, an extra truncation               |
+    | `render_envs`       | None                 | render only the first envs                   |
+    | `episode_stats`     | True                 | report `episode` at episode end              |
+
+    Scenario options are explained in :mod:`usr_gym.envs.scenario`.
+    """
+
+    metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's convention)
+        "render_modes": ["rgb_array"],
+        "render_fps": 2,
+        "autoreset_mode": AutoresetMode.NEXT_STEP,
+    }
+
+    def __init__(
+        self,
+        num_envs: int = 1,
+        *,
+        config: Any = None,
+        action_mode: str = "gait+suppression",
+        decision_interval: float = 0.5,
+        max_episode_time: float = 120.0,
+        max_cross_track: float | None = 3.0,
+        reward_weights: Mapping[str, float] | None = None,
+        path: str | Sequence[str] = "random",
+        disturbance: str | Sequence[str] = "composite",
+        current: float = 0.0,
+        initial: str = "cases",
+        perturbation: float = 0.0,
+        n_links: int | Sequence[int] = 10,
+        controller: str | Sequence[str] = "fixed_time",
+        torque_limit: float | Sequence[float] = 0.0,
+        joint_failure: str | Sequence[str] = "none",
+        render_mode: str | None = None,
+        num_threads: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        action_ranges: Mapping[str, Sequence[float]] | None = None,
+        curvature_horizon: float = 3.0,
+        max_episode_steps: int | None = None,
+        render_envs: int | None = None,
+        episode_stats: bool = True,
+    ) -> None:
+        if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
+            raise TypeError(f"num_envs must be an int >= 1, got {num_envs!r}")
+        if not 1 <= num_envs <= 1 << 20:
+            raise ValueError(f"num_envs must be an int in [1, {1 << 20}], got {num_envs}")
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if max_episode_steps is not None and (
+            isinstance(max_episode_steps, bool)
+            or not isinstance(max_episode_steps, int | np.integer)
+            or max_episode_steps < 1
+        ):
+            raise ValueError(
+                f"max_episode_steps must be an int >= 1 or None, got {max_episode_steps!r}"
+            )
+        if render_envs is not None and (
+            isinstance(render_envs, bool)
+            or not isinstance(render_envs, int | np.integer)
+            or render_envs < 1
+        ):
+            raise ValueError(f"render_envs must be an int >= 1 or None, got {render_envs!r}")
+
+        self.num_envs = int(num_envs)
+        self.render_mode = render_mode
+        self.autoreset_mode = _as_autoreset_mode(autoreset_mode)
+        self.base_config: dict[str, Any] = load_config(config)
+        self.scenario_options = ScenarioOptions.create(
+            path=path,
+            disturbance=disturbance,
+            current=current,
+            initial=initial,
+            perturbation=perturbation,
+            n_links=n_links,
+            controller=controller,
+            torque_limit=torque_limit,
+            joint_failure=joint_failure,
+        )
+        self.reward_weights = check_weights(reward_weights)
+        self._amap = ActionMap(action_mode, action_ranges)
+        self.action_mode = action_mode
+        self.max_episode_time = _positive("max_episode_time", max_episode_time)
+        self.max_cross_track = _positive("max_cross_track", max_cross_track, allow_none=True)
+        self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
+        self.curvature_horizon = float(curvature_horizon)
+        if not (math.isfinite(self.curvature_horizon) and self.curvature_horizon >= 0):
+            raise ValueError(f"curvature_horizon must be >= 0 (m), got {curvature_horizon!r}")
+        self.render_envs = render_envs
+        self.episode_stats = bool(episode_stats)
+
+        self.dt = float(self.base_config["dt"])
+        interval = _positive("decision_interval", decision_interval)
+        self.n_inner_steps = max(1, round(interval / self.dt))
+        self.decision_interval = self.n_inner_steps * self.dt
+        """Actual simulated time of one step, s (``decision_interval`` rounded to whole ``dt``)."""
+
+        # every path kind x link count must give a valid config (errors now, not at reset)
+        first = None
+        for kind in self.scenario_options.path:
+            for nl in self.scenario_options.n_links:
+                opts = dataclasses.replace(self.scenario_options, path=(kind,), n_links=(nl,))
+                cfg, _ = sample_scenario(self.base_config, opts, np.random.default_rng(0))
+                cfg = validate_config(cfg)
+                first = cfg if first is None else first
+        self.n_max = self.scenario_options.max_links - 1
+        """Joint slots in the observation (``max(n_links) - 1``)."""
+
+        self.sim = BatchSimulator(first, self.num_envs, seed=0, num_threads=num_threads)
+        """The :class:`usr_gym.BatchSimulator` running the robots."""
+
+        low, high = _observation_bounds(self.n_max)
+        self._obs_low, self._obs_high = low, high
+        self.single_observation_space = spaces.Box(low, high, dtype=np.float32)
+        self.single_action_space = spaces.Box(-1.0, 1.0, (self._amap.dim,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {
+            **type(self).metadata,
+            "render_fps": 1.0 / self.decision_interval,
+            "autoreset_mode": self.autoreset_mode,
+        }
+
+        k = self.num_envs
+        self._rngs: list[np.random.Generator | None] = [None] * k
+        self._configs: list[dict[str, Any]] = [first] * k
+        self._scenarios: list[dict[str, Any]] = [{} for _ in range(k)]
+        self._params = np.zeros((k, len(PARAM_NAMES)))
+        self._open = np.ones(k, dtype=bool)
+        self._prev_events = np.zeros(k, dtype=np.int64)
+        self._prev_t = np.zeros(k)
+        self._speed = np.zeros(k)
+        self._event_rate = np.zeros(k)
+        self._ep_return = np.zeros(k)
+        self._ep_len = np.zeros(k, dtype=np.int64)
+        self._autoreset = np.zeros(k, dtype=bool)
+        self._needs_reset = True
+        # centre-of-mass trail (render mode only): one (K, 2) row per step and reset
+        self._trail_buf: list[np.ndarray] = []
+        self._trail_base = 0
+        self._trail_start = np.zeros(k, dtype=np.int64)
+        self._path_cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+        self._last_state: dict[str, np.ndarray] | None = None
+
+    # ------------------------------------------------------------------ public helpers
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        """The parameter names of the action elements, in order."""
+        return self._amap.names
+
+    @property
+    def observation_names(self) -> list[str]:
+        """The names of the observation elements, in order."""
+        return observation_names(self.n_max)
+
+    @property
+    def action_map(self) -> ActionMap:
+        """The :class:`~usr_gym.envs.actions.ActionMap` of this env's action mode."""
+        return self._amap
+
+    def params_to_action(self, params: Mapping[str, float]) -> np.ndarray:
+        """``{name: physical value}`` of every controlled parameter -> one action (float32)."""
+        return self._amap.params_to_action(params)
+
+    def action_to_params(self, action: Any) -> dict[str, float]:
+        """One action (shape ``(A,)``, clipped to [-1, 1]) -> ``{name: physical value}``."""
+        return self._amap.action_to_params(action)
+
+    def current_params(self) -> dict[str, np.ndarray]:
+        """The commanded value of every action parameter per env, ``{name: (K,) array}``."""
+        return {n: self._params[:, j].copy() for j, n in enumerate(PARAM_NAMES)}
+
+    @property
+    def scenarios(self) -> list[dict[str, Any]]:
+        """The summary of each env's current episode scenario."""
+        return [dict(s) for s in self._scenarios]
+
+    @property
+    def episode_configs(self) -> list[dict[str, Any]]:
+        """The full config of each env's current episode."""
+        return [json.loads(json.dumps(c)) for c in self._configs]
+
+    # ------------------------------------------------------------------ reset
+    def reset(
+        self,
+        *,
+        seed: int | Sequence[int | None] | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset all envs (or those in ``options["reset_mask"]``); see the class docs, Seeding."""
+        k = self.num_envs
+        mask = np.ones(k, dtype=bool)
+        if options is not None:
+            if not isinstance(options, Mapping):
+                raise TypeError(f"options must be a dict or None, got {type(options).__name__}")
+            unknown = set(options) - {"reset_mask"}
+            if unknown:
+                raise ValueError(
+                    f"unknown reset options {sorted(unknown)}; allowed: ['reset_mask']"
+                )
+            if "reset_mask" in options:
+                m = options["reset_mask"]
+                if not isinstance(m, np.ndarray) or m.dtype != np.bool_:
+                    raise TypeError("options['reset_mask'] must be a numpy bool array")
+                if m.shape != (k,):
+                    raise ValueError(f"options['reset_mask'] must have shape ({k},), got {m.shape}")
+                if not m.any():
+                    raise ValueError("options['reset_mask'] must contain at least one True value")
+                mask = m.copy()
+        if self._needs_reset and not mask.all():
+            raise ValueError("the first reset must reset every env (no reset_mask)")
+        seeds = self._seeds(seed)
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            self._np_random, self._np_random_seed = seeding.np_random(int(seed))
+        idx = np.flatnonzero(mask)
+        info, st = self._reset_envs(idx, [seeds[i] for i in idx])
+        self._last_state = st
+        obs = self._observe(st)
+        self._autoreset[idx] = False
+        self._needs_reset = False
+        return obs, _with_mask(info, mask)
+
+    def _seeds(self, seed: Any) -> list[int | None]:
+        k = self.num_envs
+        if seed is None:
+            return [None] * k
+        if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
+            if seed < 0:
+                raise ValueError(f"seed must be an int >= 0, got {seed}")
+            return [int(seed) + i for i in range(k)]
+        if isinstance(seed, Sequence) and not isinstance(seed, str):
+            if len(seed) != k:
+                raise ValueError(
+                    f"a list of seeds must have num_envs = {k} entries, got {len(seed)}"
+                )
+            out: list[int | None] = []
+            for s in seed:
+                if s is not None and (
+                    isinstance(s, bool) or not isinstance(s, int | np.integer) or s < 0
+                ):
+                    raise ValueError(f"seeds must be ints >= 0 or None, got {s!r}")
+                out.append(None if s is None else int(s))
+            return out
+        raise TypeError(f"seed must be an int >= 0, a list of them, or None, got {seed!r}")
+
+    def _reset_envs(
+        self, idx: np.ndarray, seeds: Sequence[int | None]
+    ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """Reset the envs ``idx`` (one scenario draw each); returns their reset info (full-length
+        arrays, meaningful at ``idx``) and the simulator state after the reset."""
+        k = self.num_envs
+        for i, s in zip(idx, seeds, strict=True):
+            i = int(i)
+            if s is not None:
+                rng, _ = seeding.np_random(s)
+                core_seed: int | None = s % 2**64
+            else:
+                rng = self._rngs[i]
+                if rng is None:
+                    rng, _ = seeding.np_random(None)
+                core_seed = None
+            cfg, summary = sample_scenario(self.base_config, self.scenario_options, rng)
+            if core_seed is None:
+                core_seed = int(rng.integers(0, 2**63))
+            self.sim.reconfigure(i, cfg, seed=core_seed, stream=0)
+            self._rngs[i] = rng
+            self._configs[i] = cfg
+            self._scenarios[i] = summary
+            for j, n in enumerate(PARAM_NAMES):
+                section, key = ACTION_PARAMS[n][0].split(".")
+                self._params[i, j] = float(cfg[section][key])
+            self._open[i] = cfg["path"]["kind"] != "circle"
+        self._prev_events[idx] = 0
+        self._prev_t[idx] = 0.0
+        self._speed[idx] = 0.0
+        self._event_rate[idx] = 0.0
+        self._ep_return[idx] = 0.0
+        self._ep_len[idx] = 0
+        st = self.sim.state(self.curvature_horizon)
+        self._record_trail(st, idx)
+        scen: dict[str, np.ndarray] = {}
+        for key, example in (self._scenarios[int(idx[0])] if len(idx) else {}).items():
+            if isinstance(example, str):
+                arr = np.full(k, "", dtype=object)
+            elif isinstance(example, int):
+                arr = np.zeros(k, dtype=np.int64)
+            else:
+                arr = np.zeros(k)
+            for i in idx:
+                arr[i] = self._scenarios[int(i)][key]
+            scen[key] = arr
+        failing = np.array(
+            [self._configs[i]["faults"]["joint_failure"] != "none" for i in range(k)]
+        )
+        scen["failed_joint"] = np.where(failing, st["failed_joint"].astype(np.int64), -1)
+        return {"t": st["t"], "e_s": st["e_s"], "scenario": scen}, st
+
+    # ------------------------------------------------------------------ step
+    def step(
+        self, actions: Any
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Advance every env by one decision interval; see the class docs."""
+        if self._needs_reset:
+            raise RuntimeError("call reset() before step()")
+        k = self.num_envs
+        a, clipped = check_actions(actions, k, self._amap.dim)
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            resetting = self._autoreset.copy()
+        else:
+            resetting = np.zeros(k, dtype=bool)
+        live = ~resetting
+
+        # apply the actions (envs about to be reset keep their parameters)
+        phys = self._amap.to_physical(a)
+        cols = self._amap.index
+        new = self._params.copy()
+        new[np.ix_(live, cols)] = phys[live]
+        for j, key in zip(cols, self._amap.keys, strict=True):
+            self.sim.set_params(key, new[:, j])
+        self._params = new
+
+        # one decision interval for every robot, one call
+        self.sim.clear_interval_metrics()
+        self.sim.step(self.n_inner_steps)
+        st = self.sim.state(self.curvature_horizon)
+        m = self.sim.metrics("interval")
+
+        events = st["events"].astype(np.int64)
+        steps_done = np.rint((st["t"] - self._prev_t) / self.dt)
+        event_rate = np.clip(
+            np.where(steps_done > 0, (events - self._prev_events) / np.maximum(steps_done, 1), 0.0),
+            0.0,
+            1.0,
+        )
+
+        speed, rmse, head, torque, max_e = (
+            _finite(m[name])
+            for name in ("speed_along_path", "rmse_e_s", "head_swing_rms", "torque_rms", "max_e_s")
+        )
+        terms = reward_terms(
+            self.reward_weights,
+            speed_along_path=speed,
+            rmse_e_s=rmse,
+            head_swing_rms=head,
+            event_rate=event_rate,
+            torque_rms=torque,
+        )
+        reward = total_reward(terms)
+        diverged = st["diverged"].copy()
+        max_e = np.maximum(max_e, np.abs(st["e_s"]))
+        off_track = max_e > self.max_cross_track
+        success = self._open & (st["s"] >= st["path_length"] - 1e-9)
+        terminated = diverged | off_track | success
+        self._ep_len += live
+        truncated = st["t"] >= self.max_episode_time - 0.5 * self.dt
+        if self.max_episode_steps is not None:
+            truncated |= self._ep_len >= self.max_episode_steps
+        reward[resetting] = 0.0
+        terminated &= live
+        truncated &= live
+
+        self._speed = speed
+        self._event_rate = event_rate
+        self._prev_events = events
+        self._prev_t = st["t"].copy()
+        self._ep_return += reward
+        self._record_trail(st)
+        self._last_state = st
+        obs = self._observe(st)
+        done = terminated | truncated
+
+        step_values: dict[str, Any] = {
+            **terms,
+            "e_s": st["e_s"],
+            "speed_along_path": speed,
+            "head_swing_rms": head,
+            "event_rate": event_rate,
+            "torque_rms": torque,
+            "diverged": diverged,
+            "off_track": off_track,
+            "success": success,
+            "action_clipped": clipped,
+            "t": st["t"],
+        }
+        end_values: dict[str, Any] = {}
+        if done.any():
+            em = self.sim.metrics("episode")
+            end_values["episode_metrics"] = dict(em)
+            if self.episode_stats:
+                end_values["episode"] = {
+                    "r": self._ep_return.copy(),
+                    "l": self._ep_len.copy(),
+                    "t": st["t"].copy(),
+                }
+
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+            final = _merge(_with_mask(step_values, done), _with_mask(end_values, done))
+            final_obs = np.full(k, None, dtype=object)
+            for i in np.flatnonzero(done):
+                final_obs[i] = obs[i].copy()
+            idx = np.flatnonzero(done)
+            reset_info, st2 = self._reset_envs(idx, [None] * len(idx))
+            self._last_state = st2
+            obs[done] = self._observe(st2)[done]
+            infos = _merge(_with_mask(step_values, ~done), _with_mask(reset_info, done))
+            infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
+            infos["final_info"], infos["_final_info"] = final, done.copy()
+        else:
+            infos = _with_mask(step_values, live)
+            if end_values:
+                infos = _merge(infos, _with_mask(end_values, done))
+            if resetting.any():
+                idx = np.flatnonzero(resetting)
+                reset_info, st2 = self._reset_envs(idx, [None] * len(idx))
+                self._last_state = st2
+                obs[resetting] = self._observe(st2)[resetting]
+                infos = _merge(infos, _with_mask(reset_info, resetting))
+            if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+                self._autoreset = done
+        return obs, reward, terminated, truncated, infos
+
+    def _observe(self, st: Mapping[str, np.ndarray]) -> np.ndarray:
+        k, n = self.num_envs, self.n_max
+        obs = np.zeros((k, 21 + 3 * n))
+        cols = (
+            st["e_s"],
+            st["e_theta"],
+            self._speed,
+            st["v_t"],
+            st["v_n"],
+            st["v_theta"],
+            st["kappa"],
+            st["kappa_ahead"],
+            st["head_rel"],
+            st["phi_0"],
+            np.sin(st["psi"]),
+            np.cos(st["psi"]),
+        )
+        obs[:, :12] = np.stack(cols, axis=1)
+        o = 12
+        for key in ("phi", "zhat_2", "zhat_3"):
+            v = st[key]
+            w = min(v.shape[1], n)
+            obs[:, o : o + w] = v[:, :w]
+            o += n
+        obs[:, o : o + len(PARAM_NAMES)] = self._amap.normalise_all(self._params)
+        obs[:, -1] = self._event_rate
+        obs = _finite(obs).astype(np.float32)
+        return np.clip(obs, self._obs_low, self._obs_high)
+
+    # ------------------------------------------------------------------ render
+    def render(self) -> tuple[np.ndarray, ...] | None:
+        """One ``(H, W, 3)`` uint8 frame per env (the first ``render_envs``), or None without a
+        render mode. Draws the path, the robot's links (from its link angles), the head's view
+        cone and the centre-of-mass trail of the episode."""
+        if self.render_mode is None:
+            gym.logger.warn(
+                "render() called without a render_mode; pass render_mode='rgb_array' to the env"
+            )
+            return None
+        if self._needs_reset:
+            raise RuntimeError("call reset() before render()")
+        from .render import render_frame
+
+        st = self._last_state if self._last_state is not None else self.sim.state()
+        lx, ly = self.sim.link_positions()
+        n = self.num_envs if self.render_envs is None else min(self.render_envs, self.num_envs)
+        frames = []
+        for i in range(n):
+            nl = int(st["n_joints"][i]) + 1
+            phi = st["phi"][i, : nl - 1]
+            # theta_links: theta_j - theta_(j+1) = phi_j, mean theta (the model's link angles)
+            rel = np.concatenate([[0.0], -np.cumsum(phi)])
+            ang = float(st["theta"][i]) + rel - rel.mean()
+            px, py = self._path_points(i)
+            first = max(int(self._trail_start[i]) - self._trail_base, 0)
+            trail = np.array([row[i] for row in self._trail_buf[first:]]).reshape(-1, 2)
+            text = [
+                f"t {st['t'][i]:6.1f} s",
+                f"e_s {st['e_s'][i]:+.3f} m",
+                f"v {self._speed[i]:.3f} m/s",
+                f"events {self._event_rate[i]:.3f}/step",
+            ]
+            frames.append(
+                render_frame(
+                    path_x=px,
+                    path_y=py,
+                    link_x=lx[i, :nl],
+                    link_y=ly[i, :nl],
+                    head_angle=float(ang[-1]),
+                    link_angles=ang,
+                    link_half_length=float(self._configs[i]["robot"]["l"]),
+                    trail_x=trail[:, 0] if len(trail) > 1 else None,
+                    trail_y=trail[:, 1] if len(trail) > 1 else None,
+                    text=text,
+                )
+            )
+        return tuple(frames)
+
+    def _record_trail(self, st: Mapping[str, np.ndarray], reset: np.ndarray | None = None) -> None:
+        """Append every robot's position (render mode only); ``reset`` envs start a new trail."""
+        if self.render_mode is None:
+            return
+        self._trail_buf.append(np.stack([st["px"], st["py"]], axis=1))
+        if reset is not None:
+            self._trail_start[reset] = self._trail_base + len(self._trail_buf) - 1
+        if len(self._trail_buf) > _TRAIL_ROWS:
+            drop = len(self._trail_buf) - _TRAIL_ROWS
+            del self._trail_buf[:drop]
+            self._trail_base += drop
+
+    def _path_points(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """Sample points of env ``i``'s path (the core's ``path_points`` only reports robot 0's,
+        so each distinct path is sampled once by a throwaway one-robot simulator)."""
+        key = json.dumps(self._configs[i]["path"], sort_keys=True)
+        pts = self._path_cache.get(key)
+        if pts is None:
+            if len(self._path_cache) >= 64:
+                self._path_cache.clear()
+            pts = BatchSimulator({"path": self._configs[i]["path"]}, 1).path_points()
+            self._path_cache[key] = pts
+        return pts
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Drop the render caches (the simulator is freed with the env)."""
+        if hasattr(self, "_path_cache"):
+            self._path_cache.clear()
+            self._trail_buf.clear()

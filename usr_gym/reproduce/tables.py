@@ -1,0 +1,506 @@
+"""Tables 5-7 of the paper and Figs. 8-13: controllers, suppression and triggering.
+
+Main scenario (the project defaults, written out explicitly): Table 4 robot, default
+waypoint path (33.0 m, four 45-degree turns), Table 3 case 1 initial state, composite
+disturbance (Table 2), dynamic event trigger, variable look-ahead, head suppression
+``varsigma = kappa = 2``, ``t_main`` seconds.
+
+- Table 5: proposed law + FTESO against reference 1 and reference 2, each with the linear ESO
+  (RECONSTRUCTION §5), plus an ablation column (proposed law + linear ESO) that separates the
+  law from the observer.
+- Table 6: each controller with and without suppression (one batch per controller, robots
+  differing in ``suppression.enabled``).
+- Table 7: time, static and dynamic triggering under the proposed controller; the dynamic run
+  is the Table 5 run itself. Inter-event intervals (Fig. 13) come from a one-step-resolution
+  recording of the first ``t_intervals`` seconds of the same scenario.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from . import figures as F
+from .common import (
+    Context,
+    RunResult,
+    RunSpec,
+    Settings,
+    Table,
+    make_config,
+    moving_mean,
+    pct,
+    settling_time,
+    steady_mask,
+    time_weighted_mean,
+    time_weighted_rms,
+)
+
+#: (key, label, controller.kind, observer.kind)
+CONTROLLERS: tuple[tuple[str, str, str, str], ...] = (
+    ("proposed", "proposed (fixed-time law + FTESO)", "fixed_time", "fixed_time"),
+    ("ref1", "reference 1 (Tian law + linear ESO)", "ref1", "linear"),
+    ("ref2", "reference 2 (Chen law + linear ESO)", "ref2", "linear"),
+    ("ablation", "ablation (fixed-time law + linear ESO)", "fixed_time", "linear"),
+)
+
+#: the paper's Table 5 (RECONSTRUCTION §10)
+PAPER_T5: dict[str, dict[str, float]] = {
+    "proposed": {"rmse": 0.0586, "max_ss": 0.0116, "settle": 3.2},
+    "ref1": {"rmse": 0.1589, "max_ss": 0.0873, "settle": 11.18},
+    "ref2": {"rmse": 0.1757, "max_ss": 0.1066, "settle": 14.45},
+}
+#: the paper's Table 6, m/s
+PAPER_T6: dict[str, float] = {
+    "none": 0.1847,
+    "proposed": 0.1558,
+    "ref1": 0.1502,
+    "ref2": 0.1473,
+}
+#: the paper's Table 7
+PAPER_T7: dict[str, dict[str, float]] = {
+    "time": {"iterations": 53745, "events": 0, "share": 100.0},
+    "static": {"iterations": 21227, "events": 6287, "share": 29.62},
+    "dynamic": {"iterations": 10833, "events": 2532, "share": 23.37},
+}
+
+SUPP_LABELS = ["suppression", "no_suppression"]
+NAN = float("nan")
+
+
+def main_config(**overrides: Any) -> dict[str, Any]:
+    """The main scenario's config (defaults made explicit) with dotted-key overrides."""
+    base: dict[str, Any] = {
+        "controller.kind": "fixed_time",
+        "observer.kind": "fixed_time",
+        "trigger.kind": "dynamic",
+        "disturbance.kind": "composite",
+        "initial.case": 1,
+        "guidance.lookahead": "variable",
+        "suppression.enabled": True,
+        "path.kind": "waypoints",
+    }
+    base.update(overrides)
+    return make_config(**base)
+
+
+def main_spec(s: Settings, key: str, labels: list[str] | None = None, **overrides: Any) -> RunSpec:
+    """A main-scenario run named ``main_<key>`` (robots: with and without suppression)."""
+    labels = labels if labels is not None else SUPP_LABELS
+    params = {"suppression.enabled": [1.0 if lb == "suppression" else 0.0 for lb in labels]}
+    return RunSpec(
+        name=f"main_{key}",
+        config=main_config(**overrides),
+        duration=s.t_main,
+        labels=labels,
+        params=params,
+        record_dt=s.record_dt,
+        fine_dt=s.fine_dt,
+        fine_until=s.fine_until,
+        seed=s.seed,
+        purpose="main scenario",
+    )
+
+
+def plan(s: Settings) -> list[RunSpec]:
+    """Runs of Tables 5-7 and Figs. 8-13."""
+    specs = []
+    for key, label, ck, ok in CONTROLLERS:
+        sp = main_spec(s, key, **{"controller.kind": ck, "observer.kind": ok})
+        sp.purpose = f"Tables 5-6, Figs. 8-11: {label}, with and without suppression"
+        specs.append(sp)
+    for kind in ("time", "static"):
+        sp = main_spec(s, f"trigger_{kind}", labels=["suppression"], **{"trigger.kind": kind})
+        sp.purpose = f"Table 7, Fig. 12: {kind} triggering, proposed controller"
+        specs.append(sp)
+    for kind in ("static", "dynamic"):
+        specs.append(
+            RunSpec(
+                name=f"intervals_{kind}",
+                config=main_config(**{"trigger.kind": kind}),
+                duration=s.t_intervals,
+                labels=["suppression"],
+                seed=s.seed,
+                mode="events",
+                purpose=f"Fig. 13, Table 7: inter-event intervals, {kind} triggering",
+            )
+        )
+    return specs
+
+
+def steady_stats(ts: dict[str, np.ndarray], t_ss: float) -> dict[str, float]:
+    """Steady-window values from a recorded time series."""
+    t = ts["t"]
+    w = steady_mask(t, t_ss)
+    if w.sum() < 2:
+        return {"max_ss": NAN, "rms_ss": NAN, "v_ss": NAN, "etheta_rms": NAN}
+    return {
+        "max_ss": float(np.abs(ts["e_s"][w]).max()),
+        "rms_ss": time_weighted_rms(t[w], ts["e_s"][w]),
+        "v_ss": time_weighted_mean(t[w], ts["v_t"][w]),
+        "etheta_rms": time_weighted_rms(t[w], ts["e_theta"][w]),
+    }
+
+
+def path_length(path: tuple[np.ndarray, np.ndarray] | None) -> float:
+    """Arc length of the sampled path, m."""
+    if path is None:
+        return float("inf")
+    return float(np.sum(np.hypot(np.diff(path[0]), np.diff(path[1]))))
+
+
+def path_progress(ts: dict[str, np.ndarray], length: float, t_ss: float) -> tuple[float, float]:
+    """Time the virtual particle reaches the path's end (NaN if never) and the mean speed along
+    the path from ``t_ss`` until then (or the run's end), m/s."""
+    t, sv = ts["t"], ts["s"]
+    at_end = np.nonzero(sv >= length - 0.01)[0]
+    k1 = int(at_end[0]) if at_end.size else len(t) - 1
+    t_end = float(t[k1]) if at_end.size else NAN
+    k0 = int(np.searchsorted(t, t_ss))
+    if k0 >= k1:
+        k0 = 0
+    v = float((sv[k1] - sv[k0]) / (t[k1] - t[k0])) if t[k1] > t[k0] else NAN
+    return t_end, v
+
+
+def _intervals(res: RunResult) -> np.ndarray:
+    """Inter-event intervals (s) of an events-mode run, and their end times."""
+    ts = res.series[0]
+    idx = np.nonzero(ts["event"] > 0.5)[0]
+    t = ts["t"]
+    return np.stack([t[idx[1:]], np.diff(t[idx])]) if len(idx) > 1 else np.zeros((2, 0))
+
+
+def report(ctx: Context) -> None:
+    """Write Tables 5-7 and Figs. 8-13."""
+    s = ctx.settings
+    R = ctx.results
+    band2 = 0.02
+    # ---- Table 5
+    cols = ["quantity"] + [lbl for _, lbl, _, _ in CONTROLLERS]
+    cols += ["paper: proposed", "paper: reference 1", "paper: reference 2"]
+    vals: dict[str, dict[str, float]] = {}
+    for key, _, _, _ in CONTROLLERS:
+        r = R[f"main_{key}"]
+        m = r.m("suppression")
+        ts = r.ts("suppression")
+        st = steady_stats(ts, s.t_ss)
+        vals[key] = {
+            "rmse": m["rmse_e_s"],
+            "max_ss": st["max_ss"],
+            "max_after_settle": m["max_steady_e_s"],
+            "settle": m["settling_time"] if m["settled"] > 0.5 else NAN,
+            "settle2": settling_time(ts["t"], ts["e_s"], band2),
+            "rms_ss": st["rms_ss"],
+            "rmse_early": time_weighted_rms(
+                ts["t"][ts["t"] <= s.t_ss], ts["e_s"][ts["t"] <= s.t_ss]
+            ),
+            "etheta_rms": st["etheta_rms"],
+            "joint_rmse": m["joint_rmse"],
+            "torque_rms": m["torque_rms"],
+            "torque_tv": m["torque_tv"],
+            "max_e_s": m["max_e_s"],
+        }
+    thr = ctx.results["main_proposed"].spec.config["metrics"]["settle_threshold"]
+    rows_def = [
+        ("rmse", f"RMSE of e_s over 0-{s.t_main:g} s (m)", "rmse"),
+        ("rmse_early", f"RMSE of e_s over 0-{s.t_ss:g} s (m)", None),
+        ("max_ss", f"max |e_s| in steady state, t >= {s.t_ss:g} s (m)", "max_ss"),
+        ("max_after_settle", "max |e_s| after the settling time (m, <= band)", None),
+        ("settle", f"settling time to |e_s| <= {thr:g} m (s)", "settle"),
+        ("settle2", f"settling time to |e_s| <= {band2:g} m (s)", None),
+        ("rms_ss", f"RMS e_s in steady state, t >= {s.t_ss:g} s (m)", None),
+        ("etheta_rms", f"RMS heading error e_theta, t >= {s.t_ss:g} s (rad)", None),
+        ("joint_rmse", "joint tracking RMSE (rad)", None),
+        ("torque_rms", "RMS joint torque (N·m)", None),
+        ("torque_tv", "torque total variation (N·m)", None),
+    ]
+    rows = []
+    for k, label, pk in rows_def:
+        row: list[Any] = [label] + [vals[c][k] for c, _, _, _ in CONTROLLERS]
+        row += [PAPER_T5[c][pk] if pk else NAN for c in ("proposed", "ref1", "ref2")]
+        rows.append(row)
+    t5 = Table(
+        "table5_path_following",
+        "Table 5: path-following error (proposed vs references, same conditions)",
+        cols,
+        rows,
+        notes=[
+            "Conditions for every column: Table 3 case 1 initial state, composite disturbance "
+            "(Table 2), dynamic event trigger, head suppression varsigma = kappa = 2, default "
+            f"waypoint path, {s.t_main:g} s, dt = 1 ms.",
+            "References use the linear ESO (RECONSTRUCTION §5); the ablation column runs the "
+            "proposed law with the linear ESO.",
+        ],
+    )
+    ctx.add_table(t5)
+    ctx.headline["table5"] = vals
+
+    # ---- Table 6
+    cols6 = [
+        "controller",
+        "suppression",
+        "mean v_t (m/s)",
+        "% of same controller without suppression",
+        "% of proposed without suppression",
+        f"steady mean v_t, t >= {s.t_ss:g} s (m/s)",
+        "steady % of same controller without suppression",
+        f"speed along path, t >= {s.t_ss:g} s until the path end (m/s)",
+        "path end reached at (s)",
+        "paper (m/s)",
+        "paper %",
+    ]
+    rows6 = []
+    v6: dict[str, dict[str, float]] = {}
+    base = R["main_proposed"].m("no_suppression")["mean_v_t"]
+    for key, label, _, _ in CONTROLLERS:
+        r = R[f"main_{key}"]
+        v_no = r.m("no_suppression")["mean_v_t"]
+        vss_no = steady_stats(r.ts("no_suppression"), s.t_ss)["v_ss"]
+        for lb in ("no_suppression", "suppression"):
+            m = r.m(lb)
+            vss = steady_stats(r.ts(lb), s.t_ss)["v_ss"]
+            t_end, v_path = path_progress(r.ts(lb), path_length(r.path), s.t_ss)
+            paper = NAN
+            if lb == "suppression" and key in PAPER_T6:
+                paper = PAPER_T6[key]
+            if lb == "no_suppression" and key == "proposed":
+                paper = PAPER_T6["none"]
+            rows6.append(
+                [
+                    label,
+                    lb == "suppression",
+                    m["mean_v_t"],
+                    pct(m["mean_v_t"], v_no),
+                    pct(m["mean_v_t"], base),
+                    vss,
+                    pct(vss, vss_no),
+                    v_path,
+                    t_end,
+                    paper,
+                    pct(paper, PAPER_T6["none"]),
+                ]
+            )
+            v6[f"{key}_{lb}"] = m["mean_v_t"]
+            v6[f"{key}_{lb}_steady"] = vss
+    ctx.add_table(
+        Table(
+            "table6_velocity",
+            "Table 6: mean forward velocity without and with head suppression",
+            cols6,
+            rows6,
+            notes=[
+                "mean v_t: the tangential body velocity averaged over the whole run (Rust metric "
+                "mean_v_t); steady: averaged over the steady window; speed along path: progress "
+                "of the virtual particle per second, measured until it reaches the path's end "
+                f"({path_length(R['main_proposed'].path):.2f} m; robots that reach it earlier "
+                "swim on along the end tangent, from which e_s is then measured).",
+                "Suppression: Eq. 27-28 with varsigma = kappa = 2 (the paper's Webots values).",
+            ],
+        )
+    )
+    ctx.headline["table6"] = v6
+
+    # ---- Table 7
+    trig = {
+        "time": R["main_trigger_time"],
+        "static": R["main_trigger_static"],
+        "dynamic": R["main_proposed"],
+    }
+    cols7 = [
+        "trigger",
+        "steps",
+        "events",
+        "control evaluations",
+        "evaluations / steps (%)",
+        "min inter-event interval (ms)",
+        "mean inter-event interval (ms)",
+        f"interval min / mean / max in 0-{s.t_intervals:g} s (ms)",
+        "RMSE e_s (m)",
+        "settling time (s)",
+        "joint RMSE (rad)",
+        "paper iterations",
+        "paper trigger count",
+        "paper share (%)",
+    ]
+    rows7 = []
+    v7: dict[str, dict[str, float]] = {}
+    dt_ms = 1000 * R["main_proposed"].spec.config["dt"]
+    for kind, r in trig.items():
+        m = r.m("suppression")
+        steps = m["steps"]
+        ev = m["events"]
+        mean_iv = steps / ev * dt_ms if ev else NAN
+        win = "—"
+        if kind in ("static", "dynamic"):
+            iv = _intervals(R[f"intervals_{kind}"])[1] * 1000
+            if iv.size:
+                win = f"{iv.min():.0f} / {iv.mean():.1f} / {iv.max():.0f}"
+        else:
+            win = f"{dt_ms:.0f} / {dt_ms:.1f} / {dt_ms:.0f}"
+        row7 = [
+            kind,
+            int(steps),
+            int(ev),
+            int(m["evaluations"]),
+            pct(m["evaluations"], steps),
+            m["min_interval_steps"] * dt_ms,
+            mean_iv,
+            win,
+            m["rmse_e_s"],
+            m["settling_time"] if m["settled"] > 0.5 else NAN,
+            m["joint_rmse"],
+            PAPER_T7[kind]["iterations"],
+            PAPER_T7[kind]["events"],
+            PAPER_T7[kind]["share"],
+        ]
+        rows7.append(row7)
+        v7[kind] = {
+            "steps": steps,
+            "events": ev,
+            "evaluations": m["evaluations"],
+            "share": pct(m["evaluations"], steps),
+            "rmse": m["rmse_e_s"],
+            "settle": m["settling_time"],
+            "joint_rmse": m["joint_rmse"],
+            "min_interval_ms": m["min_interval_steps"] * dt_ms,
+            "mean_interval_ms": mean_iv,
+        }
+    ctx.add_table(
+        Table(
+            "table7_triggering",
+            "Table 7: time-triggered vs static vs dynamic event triggering",
+            cols7,
+            rows7,
+            notes=[
+                "Proposed controller, main scenario. Steps are fixed 1 ms RK4 steps; an event "
+                "transmits the joint angles and evaluates the control law (evaluations = "
+                "events); between events the torque is held and the observer integrates the "
+                "held measurement.",
+                "The paper's 'iterations' are solver iterations of its own simulation; its "
+                "shares (29.62 %, 23.37 %) are not the ratios of its own columns (21,227 / "
+                "53,745 = 39.5 %, 10,833 / 53,745 = 20.2 %; events 11.7 % and 4.7 %).",
+            ],
+        )
+    )
+    ctx.headline["table7"] = v7
+
+    _figures(ctx, trig)
+
+
+def _figures(ctx: Context, trig: dict[str, RunResult]) -> None:
+    s = ctx.settings
+    R = ctx.results
+    ctrl = [(lbl, R[f"main_{k}"].ts("suppression")) for k, lbl, _, _ in CONTROLLERS[:3]]
+    path = R["main_proposed"].path
+    gait_T = 2 * np.pi / R["main_proposed"].spec.config["gait"]["omega"]
+    zoom = min(s.t_main, 60.0)
+
+    # Fig. 8: path following, three controllers
+    fig, ax = F.figure(2, 2, (14, 8.5))
+    F.path_plot(ax[0, 0], path, ctrl, snapshots=6, snapshot_runs=[0])
+    ax[0, 0].set_title("(a) path and centre-of-mass trajectories (bodies: proposed)")
+    F.path_plot(ax[0, 1], path, [(lb, F.trim(ts, zoom)) for lb, ts in ctrl], snapshots=4)
+    ax[0, 1].set_title(f"(b) the first {zoom:g} s")
+    F.time_plot(
+        ax[1, 0], [(lb, ts["t"], ts["e_s"]) for lb, ts in ctrl], "cross-track error e_s (m)"
+    )
+    ax[1, 0].set_title("(c) cross-track error")
+    F.time_plot(
+        ax[1, 1],
+        [(lb, ts["t"], ts["e_s"]) for lb, ts in ctrl],
+        "|e_s| (m)",
+        t_max=zoom,
+        logy=True,
+    )
+    ax[1, 1].set_title(f"(d) |e_s|, first {zoom:g} s (log)")
+    F.save(ctx, fig, "fig08_controllers_path", "Fig. 8: path following, three controllers")
+
+    # Fig. 9: heading
+    fig, ax = F.figure(2, 1, (10, 6.5))
+    for i, (lb, ts) in enumerate(ctrl):
+        c = F.COLORS[i]
+        sel = ts["t"] <= max(zoom, 120.0)
+        ax[0, 0].plot(ts["t"][sel], ts["theta"][sel], color=c, lw=1.0, label=f"theta, {lb}")
+        if i == 0:
+            ax[0, 0].plot(ts["t"][sel], ts["theta_ref"][sel], "k--", lw=1.0, label="theta_ref")
+    ax[0, 0].set_xlabel("t (s)")
+    ax[0, 0].set_ylabel("heading (rad)")
+    ax[0, 0].legend(fontsize=8)
+    ax[0, 0].grid(alpha=0.3)
+    ax[0, 0].set_title("(a) mean heading theta and LOS reference theta_ref (proposed)")
+    F.time_plot(
+        ax[1, 0],
+        [(lb, ts["t"], moving_mean(ts["t"], ts["e_theta"], gait_T)) for lb, ts in ctrl],
+        "e_theta, gait-period mean (rad)",
+    )
+    ax[1, 0].set_title(f"(b) heading error averaged over one gait period ({gait_T:g} s)")
+    F.save(ctx, fig, "fig09_controllers_heading", "Fig. 9: heading tracking, three controllers")
+
+    # Fig. 10: joint 5 tracking
+    j = F.JOINT_5
+    tz = s.fine_until
+    fig, ax = F.figure(2, 1, (10, 6.5))
+    for i, (lb, ts) in enumerate(ctrl):
+        sel = ts["t"] <= tz
+        c = F.COLORS[i]
+        ax[0, 0].plot(ts["t"][sel], ts["phi"][sel, j], color=c, lw=1.0, label=f"phi_5, {lb}")
+        ax[1, 0].plot(
+            ts["t"][sel], ts["phi"][sel, j] - ts["phi_d"][sel, j], color=c, lw=1.0, label=lb
+        )
+    ts0 = ctrl[0][1]
+    sel = ts0["t"] <= tz
+    ax[0, 0].plot(ts0["t"][sel], ts0["phi_d"][sel, j], "k--", lw=1.0, label="phi_d,5 (proposed)")
+    ax[0, 0].set_ylabel("joint 5 angle (rad)")
+    ax[1, 0].set_ylabel("tracking error phi_5 - phi_d,5 (rad)")
+    for a in ax[:, 0]:
+        a.set_xlabel("t (s)")
+        a.grid(alpha=0.3)
+        a.legend(fontsize=8)
+    F.save(ctx, fig, "fig10_controllers_joint5", "Fig. 10: joint 5 (middle joint) tracking")
+
+    # Fig. 11: torques (whole fine window, and its last 2 s on a common scale)
+    fig, ax = F.figure(len(ctrl), 2, (14, 7.5))
+    t_z0 = max(0.0, tz - 2.0)
+    lim = 0.0
+    for i, (lb, ts) in enumerate(ctrl):
+        sel = ts["t"] <= tz
+        ax[i, 0].plot(ts["t"][sel], ts["u"][sel, j], color=F.COLORS[i], lw=0.8)
+        ax[i, 0].set_title(f"{lb}: first {tz:g} s", fontsize=9)
+        z = (ts["t"] >= t_z0) & sel
+        ax[i, 1].step(ts["t"][z], ts["u"][z, j], where="post", color=F.COLORS[i], lw=0.8)
+        ax[i, 1].set_title(f"{lb}: {t_z0:g}-{tz:g} s", fontsize=9)
+        if z.any():
+            lim = max(lim, float(np.abs(ts["u"][z, j]).max()))
+    for i in range(len(ctrl)):
+        for a in ax[i]:
+            a.set_ylabel("u_5 (N·m)")
+            a.grid(alpha=0.3)
+        if lim > 0:
+            ax[i, 1].set_ylim(-1.1 * lim, 1.1 * lim)
+    for a in ax[-1]:
+        a.set_xlabel("t (s)")
+    F.save(ctx, fig, "fig11_controllers_torque", "Fig. 11: joint 5 torque under event triggering")
+
+    # Fig. 12: triggering, path following
+    truns = [(k, r.ts("suppression")) for k, r in trig.items()]
+    fig, ax = F.figure(1, 2, (13, 4.6))
+    F.path_plot(
+        ax[0, 0], path, [(k, F.trim(ts, zoom)) for k, ts in truns], snapshots=5, snapshot_runs=[2]
+    )
+    ax[0, 0].set_title(f"(a) path and trajectories, first {zoom:g} s (bodies: dynamic)")
+    F.time_plot(ax[0, 1], [(k, ts["t"], ts["e_s"]) for k, ts in truns], "e_s (m)", t_max=zoom)
+    ax[0, 1].set_title(f"(b) cross-track error, first {zoom:g} s")
+    F.save(ctx, fig, "fig12_triggers_path", "Fig. 12: path following under three triggers")
+
+    # Fig. 13: inter-event intervals
+    fig, ax = F.figure(1, 1, (10, 4.2))
+    for i, kind in enumerate(("static", "dynamic")):
+        te, iv = _intervals(R[f"intervals_{kind}"])
+        ax[0, 0].plot(te, iv * 1000, ".", ms=2.0, color=F.COLORS[i], label=f"{kind} ({len(iv)})")
+    ax[0, 0].set_xlabel("t (s)")
+    ax[0, 0].set_ylabel("inter-event interval (ms)")
+    ax[0, 0].grid(alpha=0.3)
+    ax[0, 0].legend(fontsize=8)
+    F.save(ctx, fig, "fig13_trigger_intervals", "Fig. 13: update intervals, static vs dynamic")
