@@ -95,6 +95,10 @@ def main(argv: list[str] | None = None) -> int:
 
     from usr_gym.sb3 import SB3VecEnv
 
+    import warnings
+
+    # the adapter reports episodes itself (info["episode"]), so SB3's Monitor hint does not apply
+    warnings.filterwarnings("ignore", message="Evaluation environment is not wrapped")
     torch.set_num_threads(args.torch_threads)
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
@@ -141,10 +145,12 @@ def main(argv: list[str] | None = None) -> int:
     venv: Any = timed if args.no_normalize else VecNormalize(timed, gamma=args.gamma)
     eval_raw = SB3VecEnv(num_envs=min(args.eval_episodes, 16), num_threads=args.num_threads, **kw)
     eval_raw.seed(10_000 + args.seed)  # held-out seeds
+    # the same wrapper chain as training, so SB3 can sync the normalisation statistics
+    eval_timed = Timed(eval_raw)
     eval_env: Any = (
-        eval_raw
+        eval_timed
         if args.no_normalize
-        else VecNormalize(eval_raw, training=False, norm_reward=False, gamma=args.gamma)
+        else VecNormalize(eval_timed, training=False, norm_reward=False, gamma=args.gamma)
     )
 
     class WallClock(BaseCallback):
