@@ -83,6 +83,8 @@ def env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    import warnings
+
     import torch
     from stable_baselines3 import PPO
     from stable_baselines3.common.callbacks import (
@@ -94,8 +96,6 @@ def main(argv: list[str] | None = None) -> int:
     from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
     from usr_gym.sb3 import SB3VecEnv
-
-    import warnings
 
     # the adapter reports episodes itself (info["episode"]), so SB3's Monitor hint does not apply
     warnings.filterwarnings("ignore", message="Evaluation environment is not wrapped")

@@ -5,12 +5,12 @@ project default, and ``lam_in = q``), ``_core.lemma4_settling`` gives the exact 
 ``T(z0) = integral_0^|z0| dr / F(r)`` (quadrature) for ``z0`` log-spaced from 1e-6 to 1e6, and
 ``_core.fixed_time_bounds`` gives (16), the provable bound
 ``1/((l_1+l_2)^k (pk-1)) + 1/(l_1^k (1-qk))``, and Lemma 2's (7) and Lemma 3's (9) under the
-mapping of docs/parts/fixed_time.md. ``T`` increases with ``|z0|``, so the worst case is
+mapping of docs/model.md §4. ``T`` increases with ``|z0|``, so the worst case is
 ``T(1e6)``; a fixed-time bound must exceed it.
 
 Parameter sets: the controller's surface/reaching gains (RECONSTRUCTION §4's example), a set
 with ``a = 1`` (``xi = 1``) and ``k = 1`` where (16) fails analytically under ``lam_in = q``,
-two further sets from the grid of docs/parts/fixed_time.md, and the FTESO's third channel.
+two further sets from the grid of docs/model.md §4, and the FTESO's third channel.
 (The FTESO's first channel, ``q k = 0.95``, is left out: the Rust quadrature's tail below
 1e-12 then reaches ``exp(-800)``, which underflows, and it returns NaN.)
 """

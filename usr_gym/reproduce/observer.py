@@ -134,7 +134,7 @@ def report(ctx: Context) -> None:
             ["quantity", "value"],
             arows,
             notes=[
-                "See docs/parts/observer.md: the bound (21) is an estimate, orders of "
+                "See docs/model.md §5: the bound (21) is an estimate, orders of "
                 "magnitude above the simulated settling time."
             ],
         )
