@@ -9,8 +9,8 @@ export PYO3_PYTHON="$VIRTUAL_ENV/bin/python"
 echo "== lint"
 cargo fmt --all -- --check
 cargo clippy --workspace --all-targets -- -D warnings
-ruff check usr_gym tests training
-ruff format --check usr_gym tests training
+ruff check usr_gym tests training scripts
+ruff format --check usr_gym tests training scripts
 echo "== rust tests"
 cargo test -p usr_core --release
 echo "== python tests"
