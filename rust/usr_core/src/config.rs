@@ -151,6 +151,13 @@ impl Default for Config {
 impl Config {
     /// Parse a JSON document (a nested object; missing keys take their defaults) and validate it.
     pub fn from_json(text: &str) -> Result<Config> {
+        // A first pass over the untyped document: serde alone would read a section given as a
+        // list positionally (`"robot": [5]` -> `n_links = 5`) and reports a non-string where a
+        // named choice belongs only as "expected value".
+        if let Ok(doc) = serde_json::from_str::<serde_json::Value>(text) {
+            let defaults = serde_json::to_value(Config::default()).expect("config serialises");
+            check_shape(&doc, &defaults, "")?;
+        }
         let de = &mut serde_json::Deserializer::from_str(text);
         let cfg: Config = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
@@ -171,6 +178,18 @@ impl Config {
                     field,
                     message: msg,
                 }
+            } else if msg == "trailing characters" {
+                // serde_json's message for a fixed-length array given too many elements
+                let n = default_at(&field).and_then(|d| d.as_array().map(Vec::len));
+                config_err(
+                    field,
+                    match n {
+                        Some(n) => format!(
+                            "invalid length: too many elements, expected an array of length {n}"
+                        ),
+                        None => msg,
+                    },
+                )
             } else {
                 // unknown keys: name the offending key itself, not only its section
                 let field = match (msg.strip_prefix("unknown field `"), msg.find('`')) {
@@ -217,6 +236,97 @@ impl Config {
         self.metrics.validate("metrics")?;
         self.faults.validate("faults", self.robot.n_joints())?;
         Ok(())
+    }
+}
+
+/// The default value at a dotted key such as `path.waypoints[0]`, if there is one.
+fn default_at(field: &str) -> Option<serde_json::Value> {
+    let pointer: String = field
+        .split('.')
+        .flat_map(|part| part.split('['))
+        .map(|seg| format!("/{}", seg.trim_end_matches(']')))
+        .collect();
+    let defaults = serde_json::to_value(Config::default()).ok()?;
+    defaults.pointer(&pointer).cloned()
+}
+
+/// serde's wording for the kind of a JSON value (integer `3`, sequence, ...).
+fn describe(v: &serde_json::Value) -> String {
+    use serde_json::Value;
+    match v {
+        Value::Null => "null".into(),
+        Value::Bool(b) => format!("boolean `{b}`"),
+        Value::Number(n) if n.is_f64() => format!("floating point `{n}`"),
+        Value::Number(n) => format!("integer `{n}`"),
+        Value::String(s) => format!("string {s:?}"),
+        Value::Array(_) => "sequence".into(),
+        Value::Object(_) => "map".into(),
+    }
+}
+
+/// The allowed names of the named-choice key `field`, as serde lists them
+/// (one of `line`, `circle` / `zoh` or `predict`).
+fn choices(field: &str) -> String {
+    let mut doc = serde_json::Value::String("\u{1}".into());
+    for key in field.rsplit('.') {
+        let mut m = serde_json::Map::new();
+        m.insert(key.to_string(), doc);
+        doc = serde_json::Value::Object(m);
+    }
+    match serde_json::from_value::<Config>(doc) {
+        Err(e) => {
+            let msg = e.to_string();
+            match msg.split_once("expected ") {
+                Some((_, rest)) => rest.to_string(),
+                None => "a string (see docs/config.md)".into(),
+            }
+        }
+        Ok(_) => "a string (see docs/config.md)".into(),
+    }
+}
+
+/// Walk `doc` along the default configuration `defaults`: every section (an object in the
+/// defaults) must be an object, and every named choice (a string in the defaults) a string.
+/// Keys the defaults do not have are left to the typed pass, which names them.
+fn check_shape(doc: &serde_json::Value, defaults: &serde_json::Value, path: &str) -> Result<()> {
+    use serde_json::Value;
+    let name = || {
+        if path.is_empty() {
+            "config".to_string()
+        } else {
+            path.to_string()
+        }
+    };
+    match (defaults, doc) {
+        (Value::Object(dm), Value::Object(vm)) => {
+            for (k, v) in vm {
+                if let Some(d) = dm.get(k) {
+                    let sub = if path.is_empty() {
+                        k.clone()
+                    } else {
+                        format!("{path}.{k}")
+                    };
+                    check_shape(v, d, &sub)?;
+                }
+            }
+            Ok(())
+        }
+        (Value::Object(_), other) => Err(Error::Type {
+            field: name(),
+            message: format!(
+                "invalid type: {}, expected a section: a table of keys (a dict)",
+                describe(other)
+            ),
+        }),
+        (Value::String(_), other) if !other.is_string() => Err(Error::Type {
+            field: name(),
+            message: format!(
+                "invalid type: {}, expected a string, {}",
+                describe(other),
+                choices(path)
+            ),
+        }),
+        _ => Ok(()),
     }
 }
 
@@ -269,6 +379,39 @@ mod tests {
         assert!(e.to_string().starts_with("initial.case"), "{e}");
         let e = Config::from_json(r#"{"controller": {"surface": {"q": 0.95}}}"#).unwrap_err();
         assert!(e.to_string().starts_with("controller.surface.q"), "{e}");
+    }
+
+    #[test]
+    fn sections_must_be_tables_and_choices_strings() {
+        for doc in [
+            r#"{"robot": [5]}"#,
+            r#"{"robot": []}"#,
+            r#"{"controller": {"surface": [2.0]}}"#,
+        ] {
+            let e = Config::from_json(doc).unwrap_err();
+            assert!(matches!(e, Error::Type { .. }), "{doc}: {e:?}");
+            assert!(e.to_string().contains("expected a section"), "{e}");
+        }
+        let e = Config::from_json(r#"{"controller": {"kind": 3}}"#).unwrap_err();
+        assert!(matches!(e, Error::Type { .. }), "{e:?}");
+        let msg = e.to_string();
+        assert!(
+            msg.starts_with("controller.kind: invalid type: integer `3`"),
+            "{msg}"
+        );
+        assert!(
+            msg.contains("`fixed_time`") && msg.contains("`pd`"),
+            "{msg}"
+        );
+        let e = Config::from_json(r#"{"heading": {"kind": null}}"#).unwrap_err();
+        assert!(e.to_string().contains("`los` or `off`"), "{e}");
+        let e = Config::from_json(r#"{"path": {"waypoints": [[0, 0, 1], [1, 1]]}}"#).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "path.waypoints[0]: invalid length: too many elements, expected an array of length 2"
+        );
+        // a null optional value and a number where null is the default stay valid
+        Config::from_json(r#"{"heading": {"phi_0_max": 0.5}}"#).unwrap();
     }
 
     #[test]

@@ -22,6 +22,7 @@
 //! - [`robot`]: one robot's full control step composed from the above
 //! - [`batch`]: K robots stepped in parallel with per-robot random streams
 //! - [`record`]: time series of one robot (`simulate`)
+//! - [`observables`]: the named per-robot quantities exported to Python
 
 pub mod batch;
 pub mod config;
@@ -35,6 +36,7 @@ pub mod guidance;
 pub mod linalg;
 pub mod metrics;
 pub mod model;
+pub mod observables;
 pub mod observer;
 pub mod path;
 pub mod record;

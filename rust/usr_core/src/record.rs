@@ -2,6 +2,7 @@
 
 use crate::config::Config;
 use crate::error::{check_range, Error, Result};
+use crate::observables;
 use crate::path::Path;
 use crate::robot::Robot;
 use std::sync::Arc;
@@ -9,7 +10,7 @@ use std::sync::Arc;
 /// One recorded channel: `width` values per sample, row-major.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Channel {
-    /// Channel name (see [`CHANNELS`]).
+    /// Channel name (see [`channels`]).
     pub name: &'static str,
     /// Values per sample (1 for scalars, `N - 1` for joint vectors, `N` for links).
     pub width: usize,
@@ -17,50 +18,24 @@ pub struct Channel {
     pub data: Vec<f64>,
 }
 
-/// Names, widths ("1", "joints" or "links") and units of the recorded channels.
-pub const CHANNELS: [(&str, &str, &str); 32] = [
-    ("t", "1", "s"),
-    ("px", "1", "m"),
-    ("py", "1", "m"),
-    ("theta", "1", "rad"),
-    ("v_theta", "1", "rad/s"),
-    ("v_t", "1", "m/s"),
-    ("v_n", "1", "m/s"),
-    ("e_s", "1", "m, cross-track error (22)"),
-    ("e_theta", "1", "rad, heading error (23)"),
-    ("theta_ref", "1", "rad, LOS heading reference"),
-    ("delta", "1", "m, look-ahead distance (25)"),
-    ("y_int", "1", "s, LOS integral state (24)"),
-    ("phi_0", "1", "rad, joint offset of the heading law (26)"),
-    ("s", "1", "m, arc length of the virtual particle"),
-    ("gamma", "1", "rad, path tangent at the virtual particle"),
-    ("path_x", "1", "m, virtual particle x"),
-    ("path_y", "1", "m, virtual particle y"),
-    ("head_rel", "1", "rad, head link angle minus path tangent"),
-    ("event", "1", "1 when the step was an event, else 0"),
-    ("events", "1", "cumulative events"),
-    ("eta", "1", "rad^2, dynamic trigger variable (43)"),
-    ("phi", "joints", "rad"),
-    ("v_phi", "joints", "rad/s"),
-    ("phi_d", "joints", "rad, joint reference (28)"),
-    ("u", "joints", "N·m, held joint torque"),
-    ("d", "joints", "rad/s^2, true lumped disturbance"),
-    ("zhat_1", "joints", "rad, observer estimate of phi"),
-    ("zhat_2", "joints", "rad/s, observer estimate of phi'"),
-    ("zhat_3", "joints", "rad/s^2, observer estimate of d"),
-    (
-        "sliding",
-        "joints",
-        "sliding variable of the last control evaluation",
-    ),
-    ("link_x", "links", "m, link centre x"),
-    ("link_y", "links", "m, link centre y"),
-];
+/// Names, widths ("1", "joints" or "links") and units of the recorded channels: the scalar
+/// observables, the cumulative event count, the joint observables and the link centres.
+pub fn channels() -> Vec<(&'static str, &'static str, &'static str)> {
+    let mut c: Vec<_> = observables::SCALARS
+        .iter()
+        .map(|&(n, u)| (n, "1", u))
+        .collect();
+    c.push(("events", "1", "cumulative events"));
+    c.extend(observables::JOINTS.iter().map(|&(n, u)| (n, "joints", u)));
+    c.push(("link_x", "links", "m, link centre x"));
+    c.push(("link_y", "links", "m, link centre y"));
+    c
+}
 
 /// The result of [`simulate`].
 #[derive(Clone, Debug)]
 pub struct Trajectory {
-    /// Recorded channels in the order of [`CHANNELS`].
+    /// Recorded channels in the order of [`channels`].
     pub channels: Vec<Channel>,
     /// Number of samples.
     pub samples: usize,
@@ -92,10 +67,10 @@ pub fn simulate(cfg: &Config, duration: f64, record_every: usize, seed: u64) -> 
     let n = r.n_joints();
     let links = n + 1;
     let cap = steps / record_every + 1;
-    let mut channels: Vec<Channel> = CHANNELS
-        .iter()
+    let mut channels: Vec<Channel> = channels()
+        .into_iter()
         .map(|(name, w, _)| {
-            let width = match *w {
+            let width = match w {
                 "joints" => n,
                 "links" => links,
                 _ => 1,
@@ -112,54 +87,19 @@ pub fn simulate(cfg: &Config, duration: f64, record_every: usize, seed: u64) -> 
     let mut events = 0u64;
     let mut samples = 0usize;
     let mut record = |r: &mut Robot, events: u64, channels: &mut Vec<Channel>| {
-        let i = r.index();
-        let x = r.state().to_vec();
-        let g = *r.guidance_output();
-        let head_rel = r.head_relative();
-        r.link_positions(&mut lx, &mut ly);
-        let scalars = [
-            r.time(),
-            x[i.px()],
-            x[i.py()],
-            x[i.theta()],
-            x[i.v_theta()],
-            x[i.v_t()],
-            x[i.v_n()],
-            g.e_s,
-            g.e_theta,
-            g.theta_ref,
-            g.delta,
-            g.y_int,
-            g.phi_0,
-            g.s,
-            g.gamma,
-            g.path_x,
-            g.path_y,
-            head_rel,
-            if r.last_event() { 1.0 } else { 0.0 },
-            events as f64,
-            r.trigger.eta(),
-        ];
+        let scalars = observables::scalars(r);
+        let ns = scalars.len();
         for (c, v) in channels.iter_mut().zip(scalars) {
             c.data.push(v);
         }
-        let (z1, z2, z3) = r.estimates();
-        let vecs: [&[f64]; 11] = [
-            &x[i.phi()],
-            &x[i.v_phi()],
-            r.reference().0,
-            r.torques(),
-            r.disturbance(),
-            z1,
-            z2,
-            z3,
-            r.sliding(),
-            &lx,
-            &ly,
-        ];
-        for (c, v) in channels[scalars.len()..].iter_mut().zip(vecs) {
+        channels[ns].data.push(events as f64);
+        for (c, v) in channels[ns + 1..].iter_mut().zip(observables::joints(r)) {
             c.data.extend_from_slice(v);
         }
+        r.link_positions(&mut lx, &mut ly);
+        let nc = channels.len();
+        channels[nc - 2].data.extend_from_slice(&lx);
+        channels[nc - 1].data.extend_from_slice(&ly);
     };
     record(&mut r, 0, &mut channels);
     samples += 1;

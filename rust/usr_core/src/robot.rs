@@ -594,6 +594,11 @@ impl Robot {
         &self.x
     }
 
+    /// The dynamic trigger variable `eta` (rad^2, Eq. 43).
+    pub fn trigger_eta(&self) -> f64 {
+        self.trigger.eta()
+    }
+
     /// Gait phase `psi` (rad, in [0, 2 pi)).
     pub fn gait_phase(&self) -> f64 {
         self.psi

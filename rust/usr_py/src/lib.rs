@@ -72,7 +72,7 @@ fn metric_names() -> Vec<&'static str> {
 /// `(name, width, unit)` of the channels `simulate` records.
 #[pyfunction]
 fn channels() -> Vec<(&'static str, &'static str, &'static str)> {
-    usr_core::record::CHANNELS.to_vec()
+    usr_core::record::channels()
 }
 
 /// Simulate one robot; returns `(arrays, info)`.
@@ -95,7 +95,7 @@ fn simulate<'py>(
         .map_err(to_py_err)?;
     let arrays = PyDict::new(py);
     let samples = traj.samples;
-    for (ch, (_, kind, _)) in traj.channels.into_iter().zip(usr_core::record::CHANNELS) {
+    for (ch, (_, kind, _)) in traj.channels.into_iter().zip(usr_core::record::channels()) {
         if kind == "1" {
             arrays.set_item(ch.name, ch.data.into_pyarray(py))?;
         } else {
@@ -390,6 +390,7 @@ impl PyBatchSimulator {
         py: Python<'py>,
         curvature_horizon: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
+        use usr_core::observables;
         if !(curvature_horizon.is_finite() && curvature_horizon >= 0.0) {
             return Err(PyValueError::new_err(format!(
                 "curvature_horizon must be a finite number >= 0 (m), got {curvature_horizon}"
@@ -397,83 +398,26 @@ impl PyBatchSimulator {
         }
         let k = self.inner.len();
         let n = self.inner.max_joints();
-        let scal = [
-            "t",
-            "theta",
-            "px",
-            "py",
-            "v_theta",
-            "v_t",
-            "v_n",
-            "e_s",
-            "e_theta",
-            "theta_ref",
-            "phi_0",
-            "s",
-            "gamma",
-            "kappa",
-            "delta",
-            "head_rel",
-            "psi",
-            "progress",
-            "kappa_ahead",
-            "path_length",
-        ];
-        let vecs = [
-            "phi", "v_phi", "phi_d", "u", "d", "zhat_1", "zhat_2", "zhat_3",
-        ];
-        let mut sc: Vec<Vec<f64>> = vec![Vec::with_capacity(k); scal.len()];
-        let mut vc: Vec<Vec<f64>> = vec![Vec::with_capacity(k * n); vecs.len()];
+        let mut sc: Vec<Vec<f64>> = vec![Vec::with_capacity(k); observables::SCALARS.len()];
+        let mut vc: Vec<Vec<f64>> = vec![Vec::with_capacity(k * n); observables::JOINTS.len()];
+        let mut kappa_ahead = Vec::with_capacity(k);
         let mut diverged = Vec::with_capacity(k);
         let mut events = Vec::with_capacity(k);
         let mut n_joints = Vec::with_capacity(k);
         let mut failure = Vec::with_capacity(k);
         let mut failed_joint = Vec::with_capacity(k);
         for r in self.inner.robots_mut() {
-            let i = r.index();
-            let head_rel = r.head_relative();
-            let x = r.state();
-            let g = r.guidance_output();
-            let vals = [
-                r.time(),
-                x[i.theta()],
-                x[i.px()],
-                x[i.py()],
-                x[i.v_theta()],
-                x[i.v_t()],
-                x[i.v_n()],
-                g.e_s,
-                g.e_theta,
-                g.theta_ref,
-                g.phi_0,
-                g.s,
-                g.gamma,
-                g.kappa,
-                g.delta,
-                head_rel,
-                r.gait_phase(),
-                r.progress(),
-                r.path().curvature_ahead(g.s, curvature_horizon),
-                r.path().length(),
-            ];
-            for (c, v) in sc.iter_mut().zip(vals) {
+            for (c, v) in sc.iter_mut().zip(observables::scalars(r)) {
                 c.push(v);
             }
-            let (z1, z2, z3) = r.estimates();
-            let parts: [&[f64]; 8] = [
-                &x[i.phi()],
-                &x[i.v_phi()],
-                r.reference().0,
-                r.torques(),
-                r.disturbance(),
-                z1,
-                z2,
-                z3,
-            ];
-            for (c, v) in vc.iter_mut().zip(parts) {
+            for (c, v) in vc.iter_mut().zip(observables::joints(r)) {
                 c.extend_from_slice(v);
                 c.resize(c.len() + (n - v.len()), 0.0);
             }
+            kappa_ahead.push(
+                r.path()
+                    .curvature_ahead(r.guidance_output().s, curvature_horizon),
+            );
             diverged.push(r.diverged().is_some());
             events.push(r.events_total());
             n_joints.push(r.n_joints() as u64);
@@ -486,14 +430,15 @@ impl PyBatchSimulator {
             failed_joint.push(joint as u64);
         }
         let d = PyDict::new(py);
-        for (name, c) in scal.iter().zip(sc) {
+        for ((name, _), c) in observables::SCALARS.iter().zip(sc) {
             d.set_item(*name, c.into_pyarray(py))?;
         }
-        for (name, c) in vecs.iter().zip(vc) {
+        for ((name, _), c) in observables::JOINTS.iter().zip(vc) {
             let a = Array2::from_shape_vec((k, n), c)
                 .map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
             d.set_item(*name, a.into_pyarray(py))?;
         }
+        d.set_item("kappa_ahead", kappa_ahead.into_pyarray(py))?;
         d.set_item("diverged", diverged.into_pyarray(py))?;
         d.set_item("events", events.into_pyarray(py))?;
         d.set_item("n_joints", n_joints.into_pyarray(py))?;
