@@ -9,7 +9,7 @@ GAIT_MIN=${1:-18}
 TRIG_MIN=${2:-8}
 for seed in 0 1 2; do
   $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
-    --timesteps 2000000 --max-wall-minutes "$GAIT_MIN" --reward-weights '{"head": 10.0, "effort": 1.0}' \
+    --timesteps 2000000 --max-wall-minutes "$GAIT_MIN" --reward-weights '{"head": 10.0, "effort": 10.0}' \
     --out "runs/gait_s$seed" --no-progress-bar
 done
 for seed in 0 1 2; do
