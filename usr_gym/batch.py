@@ -116,6 +116,10 @@ class BatchSimulator:
             raise TypeError(f"{name}: values must be numbers ({e})") from None
         if v.ndim != 1:
             raise ValueError(f"{name}: values must be a scalar or 1-D, got shape {v.shape}")
+        bad = np.flatnonzero(~np.isfinite(v))
+        if len(bad):  # (the core would read NaN as True for a boolean key)
+            where = f" (robot {bad[0]})" if len(v) > 1 else ""
+            raise ValueError(f"{name}: must be a finite number, got {v[bad[0]]}{where}")
         self._sim.set_params(name, v)
 
     def get_params(self, name: str) -> np.ndarray:

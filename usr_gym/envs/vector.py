@@ -375,6 +375,7 @@ class PathFollowingVectorEnv(VectorEnv):
         )
         self.reward_weights = check_weights(reward_weights)
         self._amap = ActionMap(action_mode, action_ranges)
+        self._check_ranges_against_core()
         self.action_mode = action_mode
         self.max_episode_time = _positive("max_episode_time", max_episode_time)
         self.max_cross_track = _positive("max_cross_track", max_cross_track, allow_none=True)
@@ -437,6 +438,22 @@ class PathFollowingVectorEnv(VectorEnv):
         self._trail_start = np.zeros(k, dtype=np.int64)
         self._path_cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._last_state: dict[str, np.ndarray] | None = None
+
+    def _check_ranges_against_core(self) -> None:
+        """Every end of a controlled parameter's range must be a value the core accepts (so that
+        no action fails mid-episode with some parameters already applied)."""
+        for name in self._amap.names:
+            section, key = ACTION_PARAMS[name][0].split(".")
+            lo, hi = self._amap.ranges[name]
+            for end in (lo, hi):
+                cfg = {**self.base_config, section: {**self.base_config[section], key: end}}
+                try:
+                    validate_config(cfg)
+                except ValueError as e:
+                    raise ValueError(
+                        f"action_ranges[{name!r}] = ({lo}, {hi}) goes beyond the values the core "
+                        f"accepts: {e}"
+                    ) from None
 
     # ------------------------------------------------------------------ public helpers
     @property
@@ -741,8 +758,9 @@ class PathFollowingVectorEnv(VectorEnv):
             o += n
         obs[:, o : o + len(PARAM_NAMES)] = self._amap.normalise_all(self._params)
         obs[:, -1] = self._event_rate
-        obs = _finite(obs).astype(np.float32)
-        return np.clip(obs, self._obs_low, self._obs_high)
+        # clip in float64, then cast: a frozen robot's estimates may lie beyond float32's range
+        # (the bounds are float32 values, so this equals casting first and clipping after)
+        return np.clip(_finite(obs), self._obs_low, self._obs_high).astype(np.float32)
 
     # ------------------------------------------------------------------ render
     def render(self) -> tuple[np.ndarray, ...] | None:

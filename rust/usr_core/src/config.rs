@@ -241,11 +241,11 @@ impl Config {
 
 /// The default value at a dotted key such as `path.waypoints[0]`, if there is one.
 fn default_at(field: &str) -> Option<serde_json::Value> {
-    let pointer: String = field
-        .split('.')
-        .flat_map(|part| part.split('['))
-        .map(|seg| format!("/{}", seg.trim_end_matches(']')))
-        .collect();
+    let mut pointer = String::new();
+    for seg in field.split('.').flat_map(|part| part.split('[')) {
+        pointer.push('/');
+        pointer.push_str(seg.trim_end_matches(']'));
+    }
     let defaults = serde_json::to_value(Config::default()).ok()?;
     defaults.pointer(&pointer).cloned()
 }

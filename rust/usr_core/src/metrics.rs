@@ -209,7 +209,9 @@ impl Metrics {
         }
     }
 
-    /// The metrics in the order of [`METRIC_NAMES`]. All finite (zeros for an empty window).
+    /// The metrics in the order of [`METRIC_NAMES`]. All finite (zeros for an empty window): a
+    /// value that overflowed (a diverged robot's astronomically large but finite estimates,
+    /// squared) saturates at `f64::MAX`.
     pub fn values(&self) -> [f64; 17] {
         if self.n == 0 {
             return [0.0; 17];
@@ -256,6 +258,15 @@ impl Metrics {
             rms(self.sum_obs_d),
             self.invalid_steps as f64 / n,
         ]
+        .map(|v| {
+            if v.is_finite() {
+                v
+            } else if v < 0.0 {
+                -f64::MAX
+            } else {
+                f64::MAX
+            }
+        })
     }
 
     /// `(name, value)` pairs.

@@ -282,6 +282,9 @@ pub struct Observer {
     bu: Vec<f64>,
     /// Scratch for `(A D^T) zhat_1`.
     adt: Vec<f64>,
+    /// Set when a step's update was not finite (the estimates then keep their last finite
+    /// values); cleared by [`Observer::set_state`] / [`Observer::reset`].
+    overflowed: bool,
 }
 
 /// Inputs held over one step.
@@ -330,6 +333,7 @@ impl Observer {
             stage: vec![0.0; 3 * n],
             bu: vec![0.0; n],
             adt: vec![0.0; n],
+            overflowed: false,
         })
     }
 
@@ -361,6 +365,13 @@ impl Observer {
         self.x[..n].copy_from_slice(z1);
         self.x[n..2 * n].copy_from_slice(z2);
         self.x[2 * n..].copy_from_slice(z3);
+        self.overflowed = false;
+    }
+
+    /// False once a step's update overflowed to a non-finite value; the estimates then keep
+    /// their last finite values (the robot flags itself as diverged).
+    pub fn is_finite(&self) -> bool {
+        !self.overflowed
     }
 
     /// `zhat_1`, the joint-angle estimate (rad).
@@ -469,8 +480,17 @@ impl Observer {
             *s = x + dt * d;
         }
         self.rhs(&stage, &held, k4, &mut adt);
+        // commit only a finite update: an overflow leaves the last finite estimates in place
+        let mut finite = true;
         for i in 0..3 * n {
-            self.x[i] += dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            let v = self.x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            finite &= v.is_finite();
+            stage[i] = v;
+        }
+        if finite {
+            self.x.copy_from_slice(&stage);
+        } else {
+            self.overflowed = true;
         }
         self.k = k;
         self.stage = stage;

@@ -433,13 +433,21 @@ impl Robot {
             .check_divergence(&self.x, &self.cfg.divergence)
             .or_else(|| {
                 let finite = self.u.iter().all(|v| v.is_finite())
+                    && self.observer.is_finite()
                     && self.observer.zhat_1().iter().all(|v| v.is_finite())
                     && self.observer.zhat_2().iter().all(|v| v.is_finite())
                     && self.observer.zhat_3().iter().all(|v| v.is_finite());
                 (!finite).then_some("non-finite controller or observer state")
             });
         if let Some(r) = reason {
+            // frozen at the last finite state: the plant at the start of the step, the
+            // observer's last finite estimates; a torque that overflowed is reported as 0
             self.x.copy_from_slice(&self.x_prev);
+            for u in &mut self.u {
+                if !u.is_finite() {
+                    *u = 0.0;
+                }
+            }
             self.diverged = Some(r);
             return;
         }
