@@ -19,9 +19,10 @@ grid = list(
 )
 K = len(grid)
 sim = usr_gym.BatchSimulator({"path": {"kind": "random", "seed": 3}}, num_envs=K, seed=0)
-for name, col in zip(  # noqa: B905  (both have 5 entries)
+for name, col in zip(
     ["gait.alpha", "gait.omega", "gait.beta", "suppression.varsigma", "suppression.kappa"],
     zip(*grid, strict=True),
+    strict=True,
 ):
     sim.set_params(name, np.array(col))
 t0 = time.time()
