@@ -93,6 +93,11 @@ impl InitialParams {
 pub struct Config {
     /// s, integration step of the fixed-step RK4 (default 1 ms), allowed [1e-5, 0.01].
     pub dt: f64,
+    /// Vectorised math (default true): the fixed-time ESO's `psi` (20) through
+    /// [`crate::fastmath`]'s `exp`/`ln` (below 1 ulp each; `pow` within about 1e-14 relative of libm)
+    /// and the gait's sines by angle addition (within about 1e-15 per joint of libm). `false` runs the
+    /// straightforward libm path everywhere (the reference the tests compare against).
+    pub fast_math: bool,
     /// Robot geometry and hydrodynamics (Table 4).
     pub robot: RobotParams,
     /// Constant ocean current (m/s).
@@ -129,6 +134,7 @@ impl Default for Config {
     fn default() -> Self {
         Self {
             dt: 1e-3,
+            fast_math: true,
             robot: RobotParams::default(),
             current: CurrentParams::default(),
             gait: GaitParams::default(),

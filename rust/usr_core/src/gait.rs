@@ -130,9 +130,19 @@ pub struct Gait {
     beta_eff: f64,
     /// Whether the effective values equal the targets (no smoothing work to do).
     settled: bool,
+    /// Sines of `psi + j beta` by angle addition from one `sin_cos` of each (true, default), or
+    /// one libm `sin_cos` per joint (false, the reference path). See [`Gait::reference`].
+    fast_math: bool,
 }
 
 impl Gait {
+    /// Choose the angle-addition sines (default) or one libm `sin_cos` per joint.
+    #[must_use]
+    pub fn with_fast_math(mut self, on: bool) -> Self {
+        self.fast_math = on;
+        self
+    }
+
     /// Gait for `n_joints = N - 1` joints.
     pub fn new(n_joints: usize, gait: &GaitParams, sup: &SuppressionParams) -> Self {
         let mut g = Self {
@@ -142,6 +152,7 @@ impl Gait {
             weights_eff: vec![1.0; n_joints],
             alpha_eff: gait.alpha,
             beta_eff: gait.beta,
+            fast_math: true,
             settled: true,
         };
         g.set_params(gait, sup);
@@ -248,6 +259,12 @@ impl Gait {
     /// `phi_0` (rad, the heading offset of Eq. 26) is treated as constant over the step: its
     /// derivatives are taken as zero, and so is `omega'`. All outputs have length n, in rad,
     /// rad/s and rad/s^2.
+    ///
+    /// With `fast_math` the sines come from one `sin_cos(psi)` and one `sin_cos(beta)` by the
+    /// angle-addition recurrence `s_(j+1) = s_j cos beta + c_j sin beta`,
+    /// `c_(j+1) = c_j cos beta - s_j sin beta`: its rounding error grows by about 1e-15 per
+    /// joint (tested against libm, whose own argument `psi + j beta` is rounded to the same
+    /// order).
     pub fn reference(
         &self,
         psi: f64,
@@ -262,9 +279,21 @@ impl Gait {
         debug_assert_eq!(pd_ddot.len(), n);
         let omega = self.params.omega;
         let (alpha, beta) = (self.alpha_eff, self.beta_eff);
+        let (sb, cb) = if self.fast_math {
+            beta.sin_cos()
+        } else {
+            (0.0, 0.0)
+        };
+        let (mut sj, mut cj) = psi.sin_cos();
         for j in 0..n {
             let w = self.weights_eff[j];
-            let (s, c) = (psi + j as f64 * beta).sin_cos();
+            let (s, c) = if self.fast_math {
+                let sc = (sj, cj);
+                (sj, cj) = (sj * cb + cj * sb, cj * cb - sj * sb);
+                sc
+            } else {
+                (psi + j as f64 * beta).sin_cos()
+            };
             pd[j] = if self.sup.suppress_offset {
                 w * (alpha * s + phi_0)
             } else {
@@ -428,6 +457,26 @@ mod tests {
         let (later, _, _) = refs(&g, gp.omega * (t + dt), 0.0);
         for j in 0..8 {
             assert!((later[j] - now[j + 1]).abs() < 1e-14);
+        }
+    }
+
+    proptest! {
+        /// The angle-addition sines against one libm `sin_cos` per joint.
+        #[test]
+        fn recurrence_matches_libm(n in 1usize..64, psi in 0.0f64..6.3, beta in 0.0f64..6.3,
+                                   phi_0 in -0.1f64..0.1) {
+            let gp = GaitParams { beta, alpha: 0.3, omega: 2.0, ..GaitParams::default() };
+            let sup = SuppressionParams::default();
+            let fast = Gait::new(n, &gp, &sup);
+            let libm = Gait::new(n, &gp, &sup).with_fast_math(false);
+            let (a, b) = (refs(&fast, psi, phi_0), refs(&libm, psi, phi_0));
+            // libm's own argument psi + j beta is rounded to ulp(j beta): the same order
+            let tol = 1e-15 * (n as f64 + 4.0);
+            for (x, y, scale) in [(&a.0, &b.0, 0.3), (&a.1, &b.1, 0.6), (&a.2, &b.2, 1.2)] {
+                for (u, v) in x.iter().zip(y.iter()) {
+                    prop_assert!((u - v).abs() < tol * scale, "{} vs {}", u, v);
+                }
+            }
         }
     }
 

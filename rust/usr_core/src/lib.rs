@@ -29,6 +29,7 @@ pub mod config;
 pub mod controller;
 pub mod disturbance;
 pub mod error;
+pub mod fastmath;
 pub mod faults;
 pub mod fixed_time;
 pub mod gait;

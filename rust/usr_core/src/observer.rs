@@ -23,6 +23,7 @@
 //! Default gains and their justification: docs/model.md (observer section).
 
 use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
+use crate::fastmath::{self, Avx2, Lanes4, Scalar};
 use crate::fixed_time::{sign, FtGains, LamInRule};
 use crate::linalg::{adt_mul, ddt_mul};
 use nalgebra::{Matrix3, SMatrix, SVector};
@@ -285,9 +286,13 @@ pub struct Observer {
     /// Set when a step's update was not finite (the estimates then keep their last finite
     /// values); cleared by [`Observer::set_state`] / [`Observer::reset`].
     overflowed: bool,
+    /// Evaluate `psi` (20) with the vectorised [`crate::fastmath`] functions (true) or with
+    /// libm `powf`/`exp` (false, the straightforward reference path).
+    fast_math: bool,
 }
 
 /// Inputs held over one step.
+#[derive(Clone, Copy)]
 struct Held<'a> {
     y: &'a [f64],
     bu: &'a [f64],
@@ -334,7 +339,16 @@ impl Observer {
             bu: vec![0.0; n],
             adt: vec![0.0; n],
             overflowed: false,
+            fast_math: true,
         })
+    }
+
+    /// Choose the vectorised `psi` (default) or the libm reference path (see
+    /// [`crate::fastmath`]).
+    #[must_use]
+    pub fn with_fast_math(mut self, on: bool) -> Self {
+        self.fast_math = on;
+        self
     }
 
     /// Which observer this is.
@@ -411,13 +425,72 @@ impl Observer {
     }
 
     /// Right-hand side of (19) (or (18) for `linear`) at the stacked estimate `x`, into `out`.
-    fn rhs(&self, x: &[f64], h: &Held, out: &mut [f64], adt: &mut [f64]) {
+    #[inline(always)]
+    fn rhs<M: Lanes4>(&self, x: &[f64], h: &Held, out: &mut [f64], adt: &mut [f64]) {
         let n = self.n;
         let (z1, rest) = x.split_at(n);
         let (z2, z3) = rest.split_at(n);
         adt_mul(z1, adt);
         let m = self.model;
         let cp_vt = m.c_p_over_m * h.v_t;
+        let (o1, rest) = out.split_at_mut(n);
+        let (o2, o3) = rest.split_at_mut(n);
+        let fast = self.fast_math && self.k_1 == 1.0;
+        if h.correct && self.kind == ObserverKind::FixedTime && fast {
+            // blocks of 4 joints through the 4-lane exp/ln of `M` (padding lanes carry e = 0
+            // and are not stored)
+            let y = &h.y[..n];
+            let xi_c1 = self.xi.c == 1.0;
+            let (xa, xb, xc) = (self.xi.a, self.xi.b, self.xi.c);
+            let mut base = 0;
+            while base < n {
+                let cnt = 4.min(n - base);
+                let mut e = [0.0; 4];
+                for l in 0..cnt {
+                    e[l] = z1[base + l] - y[base + l];
+                }
+                let r = e.map(f64::abs);
+                let outer = r.map(|v| v >= 1.0);
+                let lr = M::ln4(r);
+                let rc = if xi_c1 {
+                    r
+                } else {
+                    M::exp4(lr.map(|v| xc * v))
+                };
+                let mut arg = [0.0; 4];
+                for l in 0..4 {
+                    arg[l] = -xb * if outer[l] { rc[l] } else { r[l] };
+                }
+                let ex = M::exp4(arg);
+                let xi = ex.map(|v| xa + (1.0 - xa) * v);
+                let mut p = [[0.0; 4]; 3];
+                for (c, pc) in self.channels.iter().zip(p.iter_mut()) {
+                    let mut a1 = [0.0; 4];
+                    for l in 0..4 {
+                        a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
+                    }
+                    let t1 = M::exp4(a1);
+                    let t2 = M::exp4(lr.map(|v| c.lam * v));
+                    for l in 0..4 {
+                        let mag = if outer[l] {
+                            xi[l] * c.outer_gain * t1[l]
+                        } else {
+                            xi[l] * (c.l_1 * t1[l] + c.l_2 * t2[l])
+                        };
+                        pc[l] = if e[l] == 0.0 { 0.0 } else { mag.copysign(e[l]) };
+                    }
+                }
+                for l in 0..cnt {
+                    let j = base + l;
+                    let model = -m.c_n_over_m * z2[j] + cp_vt * adt[j] + h.bu[j];
+                    o1[j] = z2[j] - p[0][l];
+                    o2[j] = z3[j] + model - p[1][l];
+                    o3[j] = -(p[2][l] + self.eta * sign(e[l]));
+                }
+                base += 4;
+            }
+            return;
+        }
         for j in 0..n {
             let model = -m.c_n_over_m * z2[j] + cp_vt * adt[j] + h.bu[j];
             let (c1, c2, c3) = if h.correct {
@@ -433,9 +506,9 @@ impl Observer {
             } else {
                 (0.0, 0.0, 0.0)
             };
-            out[j] = z2[j] - c1;
-            out[n + j] = z3[j] + model - c2;
-            out[2 * n + j] = -c3;
+            o1[j] = z2[j] - c1;
+            o2[j] = z3[j] + model - c2;
+            o3[j] = -c3;
         }
     }
 
@@ -467,26 +540,12 @@ impl Observer {
             correct,
         };
         let [k1, k2, k3, k4] = &mut k;
-        self.rhs(&self.x, &held, k1, &mut adt);
-        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
-            *s = x + 0.5 * dt * d;
-        }
-        self.rhs(&stage, &held, k2, &mut adt);
-        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k2.iter())) {
-            *s = x + 0.5 * dt * d;
-        }
-        self.rhs(&stage, &held, k3, &mut adt);
-        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k3.iter())) {
-            *s = x + dt * d;
-        }
-        self.rhs(&stage, &held, k4, &mut adt);
-        // commit only a finite update: an overflow leaves the last finite estimates in place
-        let mut finite = true;
-        for i in 0..3 * n {
-            let v = self.x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-            finite &= v.is_finite();
-            stage[i] = v;
-        }
+        let finite = if fastmath::avx2_available() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            unsafe { self.rk4_stages_avx2(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt) }
+        } else {
+            self.rk4_stages::<Scalar>(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt)
+        };
         if finite {
             self.x.copy_from_slice(&stage);
         } else {
@@ -496,6 +555,66 @@ impl Observer {
         self.stage = stage;
         self.adt = adt;
         self.bu = bu;
+    }
+
+    /// [`Observer::rk4_stages`] compiled for AVX2 (same bits, see [`crate::fastmath`]).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rk4_stages_avx2(
+        &self,
+        held: &Held,
+        dt: f64,
+        k1: &mut [f64],
+        k2: &mut [f64],
+        k3: &mut [f64],
+        k4: &mut [f64],
+        stage: &mut [f64],
+        adt: &mut [f64],
+    ) -> bool {
+        self.rk4_stages::<Avx2>(held, dt, k1, k2, k3, k4, stage, adt)
+    }
+
+    /// The four RK4 stages of [`Observer::step`]; writes the update into `stage` and returns
+    /// whether it is finite.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn rk4_stages<M: Lanes4>(
+        &self,
+        held: &Held,
+        dt: f64,
+        k1: &mut [f64],
+        k2: &mut [f64],
+        k3: &mut [f64],
+        k4: &mut [f64],
+        stage: &mut [f64],
+        adt: &mut [f64],
+    ) -> bool {
+        let n = self.n;
+        self.rhs::<M>(&self.x, held, k1, adt);
+        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
+            *s = x + 0.5 * dt * d;
+        }
+        self.rhs::<M>(stage, held, k2, adt);
+        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k2.iter())) {
+            *s = x + 0.5 * dt * d;
+        }
+        self.rhs::<M>(stage, held, k3, adt);
+        for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k3.iter())) {
+            *s = x + dt * d;
+        }
+        self.rhs::<M>(stage, held, k4, adt);
+        // commit only a finite update: an overflow leaves the last finite estimates in place
+        let mut finite = true;
+        for i in 0..3 * n {
+            let v = self.x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            finite &= v.is_finite();
+            stage[i] = v;
+        }
+        finite
     }
 }
 
@@ -1021,6 +1140,50 @@ mod tests {
                 let want = p.channel(i).apply(e);
                 proptest::prop_assert!((v - want).abs() <= 1e-12 * want.abs().max(1e-300), "{} vs {}", v, want);
             }
+        }
+
+        /// The vectorised `psi` (fast_math) against the libm path, over one RK4 step from
+        /// random estimates and measurements, for joint counts that fill and do not fill the
+        /// 4-lane blocks, errors on both sides of |e| = 1 and exactly 0; and the AVX2 and the
+        /// portable build of the fast path agree to the last bit.
+        #[test]
+        fn fast_psi_matches_libm_and_avx2_matches_portable(
+            n in 1usize..12,
+            seed in 0u64..1_000_000,
+            scale in -6.0f64..1.5,
+            c_1 in proptest::sample::select(vec![1.0, 0.7]),
+        ) {
+            let p = ObserverParams { c_1, ..ObserverParams::default() };
+            let fast = Observer::new(n, &p, model()).unwrap();
+            let libm = fast.clone().with_fast_math(false);
+            let mut rng = seed;
+            let mut next = || {
+                rng = rng.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+                (rng >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+            };
+            let z: Vec<f64> = (0..3 * n).map(|_| next()).collect();
+            let y: Vec<f64> = (0..n)
+                .map(|j| if j == 0 { z[0] } else { z[j] + next() * 10f64.powf(scale) })
+                .collect();
+            let u: Vec<f64> = (0..n).map(|_| next()).collect();
+            let run = |o: &Observer| {
+                let mut o = o.clone();
+                o.set_state(&z[..n], &z[n..2 * n], &z[2 * n..]);
+                o.step(&y, &u, V_T, 1e-3, true);
+                [o.zhat_1().to_vec(), o.zhat_2().to_vec(), o.zhat_3().to_vec()].concat()
+            };
+            let (a, b) = (run(&fast), run(&libm));
+            for (x, w) in a.iter().zip(&b) {
+                proptest::prop_assert!((x - w).abs() <= 1e-12 * w.abs().max(1.0), "{} vs {}", x, w);
+            }
+            crate::fastmath::set_force_portable(true);
+            let c = run(&fast);
+            crate::fastmath::set_force_portable(false);
+            let d = run(&fast);
+            proptest::prop_assert_eq!(
+                c.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                d.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
         }
 
         #[test]

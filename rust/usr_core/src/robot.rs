@@ -171,7 +171,8 @@ impl Robot {
                 c_p_over_m: c_p / m,
                 inv_m: 1.0 / m,
             },
-        )?;
+        )?
+        .with_fast_math(c.fast_math);
         let controller = Controller::new(
             n,
             &c.controller,
@@ -191,7 +192,7 @@ impl Robot {
         );
         let mut r = Robot {
             scratch: ModelScratch::new(c.robot.n_links),
-            gait: Gait::new(n, &c.gait, &c.suppression),
+            gait: Gait::new(n, &c.gait, &c.suppression).with_fast_math(c.fast_math),
             guidance,
             observer,
             controller,
@@ -768,6 +769,46 @@ mod tests {
         let steps = (seconds / r.cfg.dt).round() as usize;
         r.step_n(steps);
         r
+    }
+
+    /// The optimised numerics against the straightforward path on the default scenario
+    /// (FTESO + NTSM, dynamic trigger, composite disturbance): `fast_math = false` runs libm
+    /// everywhere; the two stay within a documented tolerance over 10 s of closed loop, and the
+    /// AVX2 and the portable build of the fast path agree to the last bit.
+    #[test]
+    fn fast_math_matches_libm_path_and_avx2_matches_portable() {
+        let steps = 10_000;
+        let fast = {
+            let mut r = robot(Config::default());
+            r.step_n(steps);
+            r
+        };
+        let libm = {
+            let mut r = robot(Config {
+                fast_math: false,
+                ..Config::default()
+            });
+            r.step_n(steps);
+            r
+        };
+        assert!(fast.diverged.is_none() && libm.diverged.is_none());
+        let worst = fast
+            .state()
+            .iter()
+            .zip(libm.state())
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-9, "fast vs libm state differ by {worst}");
+        assert_eq!(fast.events_total, libm.events_total);
+        crate::fastmath::set_force_portable(true);
+        let portable = {
+            let mut r = robot(Config::default());
+            r.step_n(steps);
+            r
+        };
+        crate::fastmath::set_force_portable(false);
+        let bits = |r: &Robot| r.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&fast), bits(&portable));
     }
 
     #[test]

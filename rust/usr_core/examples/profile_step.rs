@@ -1,0 +1,28 @@
+//! Step a batch for profiling: `cargo run -p usr_core --release --example profile_step -- paper 64 5000`.
+use usr_core::batch::Batch;
+use usr_core::config::Config;
+use usr_core::controller::ControllerKind;
+use usr_core::disturbance::DisturbanceKind;
+use usr_core::observer::ObserverKind;
+use usr_core::trigger::TriggerKind;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let mut c = Config::default();
+    if args.get(1).map(String::as_str) == Some("pd") {
+        c.controller.kind = ControllerKind::Pd;
+        c.observer.kind = ObserverKind::None;
+        c.disturbance.kind = DisturbanceKind::None;
+        c.trigger.kind = TriggerKind::Time;
+    }
+    if args.get(4).map(String::as_str) == Some("libm") {
+        c.fast_math = false;
+    }
+    let k: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(64);
+    let n: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(5000);
+    let mut b = Batch::new(c, k, 0, Some(1)).unwrap();
+    let t0 = std::time::Instant::now();
+    b.step(n);
+    let dt = t0.elapsed().as_secs_f64();
+    println!("{:.3} M robot-steps/s", (k * n) as f64 / dt / 1e6);
+}
