@@ -2,6 +2,7 @@
 //!
 //! `pd`: model + feedback-linearising PD, true state, no disturbance, time triggering.
 //! `paper`: fixed-time ESO + NTSM + dynamic triggering + composite disturbance (the default).
+//! `paper_libm`: the same with `fast_math = false` (libm `powf`/`sin_cos`, the reference path).
 //! Run: `cargo bench -p usr_core --bench step`.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
@@ -25,7 +26,15 @@ fn pd_config() -> Config {
 fn bench(c: &mut Criterion) {
     let steps = 100;
     let mut g = c.benchmark_group("robot_steps");
-    for (name, cfg) in [("pd", pd_config()), ("paper", Config::default())] {
+    let libm = Config {
+        fast_math: false,
+        ..Config::default()
+    };
+    for (name, cfg) in [
+        ("pd", pd_config()),
+        ("paper", Config::default()),
+        ("paper_libm", libm),
+    ] {
         for (k, threads) in [(1usize, 1usize), (1024, 1), (1024, 2)] {
             let mut b = Batch::new(cfg.clone(), k, 0, Some(threads)).unwrap();
             g.throughput(Throughput::Elements((k * steps) as u64));

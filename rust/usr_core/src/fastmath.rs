@@ -8,8 +8,8 @@
 //! instead of six `powf` and one `exp` per joint) or [`Scalar`] (straight-line code, no
 //! branches, shared with the AVX2 path operation for operation).
 //!
-//! * Algorithms: fdlibm's `e_exp.c` (Cody-Waite reduction by `ln 2`, the degree-5 Remez
-//!   rational form) and `e_log.c` (reduction to `[sqrt(1/2), sqrt(2))`, the degree-14 odd
+//! * Algorithms: `exp` by fdlibm's Cody-Waite reduction by `ln 2` (as in `e_exp.c`) and the
+//!   degree-13 Taylor polynomial on `|r| <= ln(2)/2` (no division; Estrin's scheme); `ln` as fdlibm's `e_log.c` (reduction to `[sqrt(1/2), sqrt(2))`, the degree-14 odd
 //!   Remez polynomial in `s = f / (2 + f)`), the public-domain reference behind most libms.
 //!   Error against the correctly rounded result: below 1 ulp for both (tested against the
 //!   system libm on wide random inputs: `exp`, `ln` within 1 ulp; `pow = exp(a ln x)` within a
@@ -33,11 +33,23 @@ const INV_LN2: f64 = std::f64::consts::LOG2_E;
 /// (round half to even) and leaves that integer in the low mantissa bits.
 const ROUND_MAGIC: f64 = 6_755_399_441_055_744.0;
 
-const P1: f64 = 1.666_666_666_666_660_190_37e-01;
-const P2: f64 = -2.777_777_777_701_559_338_42e-03;
-const P3: f64 = 6.613_756_321_437_934_361_17e-05;
-const P4: f64 = -1.653_390_220_546_525_153_90e-06;
-const P5: f64 = 4.138_136_797_057_238_460_39e-08;
+/// `1/k!`, k = 2..13, rounded to double: the Taylor polynomial of `e^r` on the reduced range
+/// `|r| <= ln(2)/2` (truncation error `r^14/14! < 4.3e-18`). A polynomial, not fdlibm's
+/// rational form: no division, which is slow on the vector units (13+ cycles per `vdivpd`).
+const EXP_C: [f64; 12] = [
+    0.5,
+    0.166_666_666_666_666_66,
+    0.041_666_666_666_666_664,
+    0.008_333_333_333_333_333,
+    0.001_388_888_888_888_889,
+    0.000_198_412_698_412_698_4,
+    2.480_158_730_158_73e-05,
+    2.755_731_922_398_589_3e-06,
+    2.755_731_922_398_589e-07,
+    2.505_210_838_544_172e-08,
+    2.087_675_698_786_81e-09,
+    1.605_904_383_682_161_3e-10,
+];
 
 const LG1: f64 = 6.666_666_666_666_735_130e-01;
 const LG2: f64 = 3.999_999_999_940_941_908e-01;
@@ -57,12 +69,15 @@ pub fn exp(x: f64) -> f64 {
     let k = t - ROUND_MAGIC;
     #[allow(clippy::cast_possible_wrap)]
     let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
-    let hi = xc - k * LN2_HI;
-    let lo = k * LN2_LO;
-    let r = hi - lo;
-    let rr = r * r;
-    let c = r - rr * (P1 + rr * (P2 + rr * (P3 + rr * (P4 + rr * P5))));
-    let y = 1.0 - ((lo - (r * c) / (2.0 - c)) - hi);
+    let r = (xc - k * LN2_HI) - k * LN2_LO;
+    // e^r = 1 + r + r^2 q(r), q = 1/2! + r/3! + ... + r^11/13! by Estrin's scheme (a short
+    // dependency chain: the step is latency-bound)
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let a = [0, 2, 4, 6, 8, 10].map(|i| EXP_C[i] + r * EXP_C[i + 1]);
+    let b = [a[0] + r2 * a[1], a[2] + r2 * a[3], a[4] + r2 * a[5]];
+    let q = (b[0] + r4 * b[1]) + (r4 * r4) * b[2];
+    let y = 1.0 + (r + r2 * q);
     // 2^(k-1) * 2 keeps the exponent field in range for k = 1024 (x near ln(MAX))
     #[allow(clippy::cast_sign_loss)]
     let scale = f64::from_bits((ki.wrapping_add(1022) as u64) << 52);
@@ -177,13 +192,33 @@ impl Lanes4 for Avx2 {
     }
 }
 
+/// [`Avx2::exp4`] for callers that are themselves compiled with AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn avx2_exp4(x: [f64; 4]) -> [f64; 4] {
+    avx2::exp4(x)
+}
+
+/// [`Avx2::ln4`] for callers that are themselves compiled with AVX2.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+pub unsafe fn avx2_ln4(x: [f64; 4]) -> [f64; 4] {
+    avx2::ln4(x)
+}
+
 /// AVX2 versions of [`exp`] and [`ln`]: the same IEEE operations in the same order.
 #[cfg(target_arch = "x86_64")]
 #[allow(clippy::cast_possible_wrap)]
 mod avx2 {
-    use super::{
-        INV_LN2, LG1, LG2, LG3, LG4, LG5, LG6, LG7, LN2_HI, LN2_LO, P1, P2, P3, P4, P5, ROUND_MAGIC,
-    };
+    use super::{EXP_C, INV_LN2, LG1, LG2, LG3, LG4, LG5, LG6, LG7, LN2_HI, LN2_LO, ROUND_MAGIC};
     use std::arch::x86_64::{
         __m256d, _mm256_add_epi64, _mm256_add_pd, _mm256_and_pd, _mm256_and_si256,
         _mm256_blendv_pd, _mm256_castpd_si256, _mm256_castsi256_pd, _mm256_cmp_pd, _mm256_div_pd,
@@ -214,17 +249,24 @@ mod avx2 {
             _mm256_castpd_si256(t),
             _mm256_set1_epi64x(ROUND_MAGIC.to_bits() as i64),
         );
-        let hi = _mm256_sub_pd(xc, _mm256_mul_pd(k, s(LN2_HI)));
-        let lo = _mm256_mul_pd(k, s(LN2_LO));
-        let r = _mm256_sub_pd(hi, lo);
-        let rr = _mm256_mul_pd(r, r);
-        let mut p = _mm256_add_pd(s(P4), _mm256_mul_pd(rr, s(P5)));
-        p = _mm256_add_pd(s(P3), _mm256_mul_pd(rr, p));
-        p = _mm256_add_pd(s(P2), _mm256_mul_pd(rr, p));
-        p = _mm256_add_pd(s(P1), _mm256_mul_pd(rr, p));
-        let c = _mm256_sub_pd(r, _mm256_mul_pd(rr, p));
-        let rc = _mm256_div_pd(_mm256_mul_pd(r, c), _mm256_sub_pd(s(2.0), c));
-        let y = _mm256_sub_pd(s(1.0), _mm256_sub_pd(_mm256_sub_pd(lo, rc), hi));
+        let r = _mm256_sub_pd(
+            _mm256_sub_pd(xc, _mm256_mul_pd(k, s(LN2_HI))),
+            _mm256_mul_pd(k, s(LN2_LO)),
+        );
+        let r2 = _mm256_mul_pd(r, r);
+        let r4 = _mm256_mul_pd(r2, r2);
+        let a = [0, 2, 4, 6, 8, 10]
+            .map(|i| _mm256_add_pd(s(EXP_C[i]), _mm256_mul_pd(r, s(EXP_C[i + 1]))));
+        let b = [
+            _mm256_add_pd(a[0], _mm256_mul_pd(r2, a[1])),
+            _mm256_add_pd(a[2], _mm256_mul_pd(r2, a[3])),
+            _mm256_add_pd(a[4], _mm256_mul_pd(r2, a[5])),
+        ];
+        let q = _mm256_add_pd(
+            _mm256_add_pd(b[0], _mm256_mul_pd(r4, b[1])),
+            _mm256_mul_pd(_mm256_mul_pd(r4, r4), b[2]),
+        );
+        let y = _mm256_add_pd(s(1.0), _mm256_add_pd(r, _mm256_mul_pd(r2, q)));
         let scale = _mm256_castsi256_pd(_mm256_slli_epi64::<52>(_mm256_add_epi64(
             ki,
             _mm256_set1_epi64x(1022),

@@ -426,7 +426,7 @@ impl Observer {
 
     /// Right-hand side of (19) (or (18) for `linear`) at the stacked estimate `x`, into `out`.
     #[inline(always)]
-    fn rhs<M: Lanes4>(&self, x: &[f64], h: &Held, out: &mut [f64], adt: &mut [f64]) {
+    fn rhs<M: PsiKernel>(&self, x: &[f64], h: &Held, out: &mut [f64], adt: &mut [f64]) {
         let n = self.n;
         let (z1, rest) = x.split_at(n);
         let (z2, z3) = rest.split_at(n);
@@ -437,11 +437,16 @@ impl Observer {
         let (o2, o3) = rest.split_at_mut(n);
         let fast = self.fast_math && self.k_1 == 1.0;
         if h.correct && self.kind == ObserverKind::FixedTime && fast {
-            // blocks of 4 joints through the 4-lane exp/ln of `M` (padding lanes carry e = 0
-            // and are not stored)
+            // blocks of 4 joints through the 4-lane kernel `M` (padding lanes carry e = 0 and
+            // are not stored)
             let y = &h.y[..n];
-            let xi_c1 = self.xi.c == 1.0;
-            let (xa, xb, xc) = (self.xi.a, self.xi.b, self.xi.c);
+            let consts = Psi4Consts {
+                xi_c1: self.xi.c == 1.0,
+                xa: self.xi.a,
+                xb: self.xi.b,
+                xc: self.xi.c,
+                channels: self.channels,
+            };
             let mut base = 0;
             while base < n {
                 let cnt = 4.min(n - base);
@@ -449,37 +454,7 @@ impl Observer {
                 for l in 0..cnt {
                     e[l] = z1[base + l] - y[base + l];
                 }
-                let r = e.map(f64::abs);
-                let outer = r.map(|v| v >= 1.0);
-                let lr = M::ln4(r);
-                let rc = if xi_c1 {
-                    r
-                } else {
-                    M::exp4(lr.map(|v| xc * v))
-                };
-                let mut arg = [0.0; 4];
-                for l in 0..4 {
-                    arg[l] = -xb * if outer[l] { rc[l] } else { r[l] };
-                }
-                let ex = M::exp4(arg);
-                let xi = ex.map(|v| xa + (1.0 - xa) * v);
-                let mut p = [[0.0; 4]; 3];
-                for (c, pc) in self.channels.iter().zip(p.iter_mut()) {
-                    let mut a1 = [0.0; 4];
-                    for l in 0..4 {
-                        a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
-                    }
-                    let t1 = M::exp4(a1);
-                    let t2 = M::exp4(lr.map(|v| c.lam * v));
-                    for l in 0..4 {
-                        let mag = if outer[l] {
-                            xi[l] * c.outer_gain * t1[l]
-                        } else {
-                            xi[l] * (c.l_1 * t1[l] + c.l_2 * t2[l])
-                        };
-                        pc[l] = if e[l] == 0.0 { 0.0 } else { mag.copysign(e[l]) };
-                    }
-                }
+                let p = M::psi4(e, &consts);
                 for l in 0..cnt {
                     let j = base + l;
                     let model = -m.c_n_over_m * z2[j] + cp_vt * adt[j] + h.bu[j];
@@ -582,7 +557,7 @@ impl Observer {
     /// whether it is finite.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
-    fn rk4_stages<M: Lanes4>(
+    fn rk4_stages<M: PsiKernel>(
         &self,
         held: &Held,
         dt: f64,
@@ -616,6 +591,145 @@ impl Observer {
         }
         finite
     }
+}
+
+/// Constants of `psi` (20) for the 4-lane kernel.
+#[derive(Clone, Copy, Debug)]
+struct Psi4Consts {
+    /// `c_1 == 1` (then `|e|^c_1 = |e|` exactly, no `exp`).
+    xi_c1: bool,
+    xa: f64,
+    xb: f64,
+    xc: f64,
+    channels: [Channel; 3],
+}
+
+/// `(psi_1, psi_2, psi_3)` of (20) for four joint errors at once (`k_1 = 1`): one `ln |e|`, one
+/// `exp` for `xi_1` (two if `c_1 != 1`) and two per channel, `|e|^a = exp(a ln |e|)`. The
+/// portable ([`Scalar`]) and the AVX2 ([`Avx2`]) implementation perform the same IEEE
+/// operations in the same order (identical bits, tested).
+trait PsiKernel: Lanes4 {
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3];
+}
+
+impl PsiKernel for Scalar {
+    #[inline(always)]
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+        let r = e.map(f64::abs);
+        let outer = r.map(|v| v >= 1.0);
+        let lr = Self::ln4(r);
+        let rc = if k.xi_c1 {
+            r
+        } else {
+            Self::exp4(lr.map(|v| k.xc * v))
+        };
+        let mut arg = [0.0; 4];
+        for l in 0..4 {
+            arg[l] = -k.xb * if outer[l] { rc[l] } else { r[l] };
+        }
+        let ex = Self::exp4(arg);
+        let xi = ex.map(|v| k.xa + (1.0 - k.xa) * v);
+        let mut p = [[0.0; 4]; 3];
+        for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
+            let mut a1 = [0.0; 4];
+            for l in 0..4 {
+                a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
+            }
+            let t1 = Self::exp4(a1);
+            let t2 = Self::exp4(lr.map(|v| c.lam * v));
+            for l in 0..4 {
+                let mag = if outer[l] {
+                    xi[l] * c.outer_gain * t1[l]
+                } else {
+                    xi[l] * (c.l_1 * t1[l] + c.l_2 * t2[l])
+                };
+                pc[l] = if e[l] == 0.0 { 0.0 } else { mag.copysign(e[l]) };
+            }
+        }
+        p
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl PsiKernel for Avx2 {
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+        Scalar::psi4(e, k)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl PsiKernel for Avx2 {
+    #[inline(always)]
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+        // SAFETY: `Avx2` is only used after `fastmath::avx2_available()`.
+        unsafe { psi4_avx2(e, k) }
+    }
+}
+
+/// The AVX2 build of [`Scalar`]'s `psi4`, operation for operation.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_and_pd, _mm256_andnot_pd, _mm256_blendv_pd, _mm256_cmp_pd,
+        _mm256_loadu_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set1_pd, _mm256_setzero_pd,
+        _mm256_storeu_pd, _CMP_EQ_OQ, _CMP_GE_OQ,
+    };
+    let ld = |v: [f64; 4]| -> __m256d { _mm256_loadu_pd(v.as_ptr()) };
+    let st = |v: __m256d| -> [f64; 4] {
+        let mut o = [0.0; 4];
+        _mm256_storeu_pd(o.as_mut_ptr(), v);
+        o
+    };
+    let ev = ld(e);
+    let sign = _mm256_set1_pd(-0.0);
+    let r = _mm256_andnot_pd(sign, ev);
+    let outer = _mm256_cmp_pd::<_CMP_GE_OQ>(r, _mm256_set1_pd(1.0));
+    let zero_e = _mm256_cmp_pd::<_CMP_EQ_OQ>(ev, _mm256_setzero_pd());
+    let lr = ld(fastmath::avx2_ln4(st(r)));
+    let rc = if k.xi_c1 {
+        r
+    } else {
+        ld(fastmath::avx2_exp4(st(_mm256_mul_pd(
+            _mm256_set1_pd(k.xc),
+            lr,
+        ))))
+    };
+    let arg = _mm256_mul_pd(_mm256_set1_pd(-k.xb), _mm256_blendv_pd(r, rc, outer));
+    let ex = ld(fastmath::avx2_exp4(st(arg)));
+    let xi = _mm256_add_pd(
+        _mm256_set1_pd(k.xa),
+        _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex),
+    );
+    let esign = _mm256_and_pd(sign, ev);
+    let mut p = [[0.0; 4]; 3];
+    for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
+        let a1 = _mm256_mul_pd(
+            _mm256_blendv_pd(_mm256_set1_pd(c.q), _mm256_set1_pd(c.pk), outer),
+            lr,
+        );
+        let t1 = ld(fastmath::avx2_exp4(st(a1)));
+        let t2 = ld(fastmath::avx2_exp4(st(_mm256_mul_pd(
+            _mm256_set1_pd(c.lam),
+            lr,
+        ))));
+        let mag_out = _mm256_mul_pd(_mm256_mul_pd(xi, _mm256_set1_pd(c.outer_gain)), t1);
+        let mag_in = _mm256_mul_pd(
+            xi,
+            _mm256_add_pd(
+                _mm256_mul_pd(_mm256_set1_pd(c.l_1), t1),
+                _mm256_mul_pd(_mm256_set1_pd(c.l_2), t2),
+            ),
+        );
+        let mag = _mm256_blendv_pd(mag_in, mag_out, outer);
+        let signed = _mm256_or_pd(_mm256_andnot_pd(sign, mag), esign);
+        *pc = st(_mm256_blendv_pd(signed, _mm256_setzero_pd(), zero_e));
+    }
+    p
 }
 
 /// Setup-time analysis of the FTESO (Appendix A.2, (A.7)-(A.18)).
