@@ -94,9 +94,10 @@ pub struct Config {
     /// s, integration step of the fixed-step RK4 (default 1 ms), allowed [1e-5, 0.01].
     pub dt: f64,
     /// Vectorised math (default true): the fixed-time ESO's `psi` (20) through
-    /// [`crate::fastmath`]'s `exp`/`ln` (below 1 ulp each; `pow` within about 1e-14 relative of libm)
-    /// and the gait's sines by angle addition (within about 1e-15 per joint of libm). `false` runs the
-    /// straightforward libm path everywhere (the reference the tests compare against).
+    /// [`crate::fastmath`]'s `exp`/`ln` (below 1 ulp each; `pow` within about 1e-14 relative of
+    /// libm), the closed-form `(D D^T)^-1` solve, and the gait's sines by angle addition (within
+    /// about 1e-15 per joint of libm). `false` runs the straightforward path everywhere (libm,
+    /// Thomas sweep): the reference the tests compare against.
     pub fast_math: bool,
     /// Robot geometry and hydrodynamics (Table 4).
     pub robot: RobotParams,

@@ -200,6 +200,14 @@ pub struct Controller {
 
 impl Controller {
     /// Build for `n >= 1` joints; validates `params` (errors name `controller.*`) and `model`.
+    /// Use the closed-form `(D D^T)^-1` (true) or the Thomas sweep (false) to map the desired
+    /// joint accelerations to torques (the `fast_math` key; see [`DdtSolver::solve`]).
+    #[must_use]
+    pub fn with_fast_math(mut self, on: bool) -> Self {
+        self.solver = self.solver.with_closed_form(on);
+        self
+    }
+
     pub fn new(n: usize, params: &ControllerParams, model: JointModel) -> Result<Controller> {
         if n == 0 {
             return Err(Error::Invalid(

@@ -51,6 +51,13 @@ pub struct DdtSolver {
     cprime: Vec<f64>,
     /// Reciprocal of the modified diagonal `1 / (2 + c'_(i-1))`.
     inv_diag: Vec<f64>,
+    /// Use the closed-form inverse ([`DdtSolver::solve`]) instead of the Thomas sweep.
+    closed_form: bool,
+    /// `i + 1` and `n - i` (0-based `i`): the weights of the closed form's prefix sums.
+    w_fwd: Vec<f64>,
+    w_bwd: Vec<f64>,
+    /// `1 / (n + 1)`.
+    inv_np1: f64,
 }
 
 impl DdtSolver {
@@ -67,7 +74,28 @@ impl DdtSolver {
             cprime[i] = -inv_diag[i];
             prev = cprime[i];
         }
-        Self { cprime, inv_diag }
+        Self {
+            cprime,
+            inv_diag,
+            closed_form: false,
+            w_fwd: (0..n).map(|i| (i + 1) as f64).collect(),
+            w_bwd: (0..n).map(|i| (n - i) as f64).collect(),
+            inv_np1: 1.0 / (n + 1) as f64,
+        }
+    }
+
+    /// Choose the closed-form inverse (true) or the Thomas sweep (false, the default and the
+    /// straightforward path) for [`DdtSolver::solve`]. The two agree to rounding (a few
+    /// `n eps |x|`; tested against a dense LU solve).
+    #[must_use]
+    pub fn with_closed_form(mut self, on: bool) -> Self {
+        self.closed_form = on;
+        self
+    }
+
+    /// Whether [`DdtSolver::solve`] uses the closed form.
+    pub fn is_closed_form(&self) -> bool {
+        self.closed_form
     }
 
     /// Length of the vectors this solver handles.
@@ -81,8 +109,43 @@ impl DdtSolver {
     }
 
     /// Solve `(D D^T) out = rhs`. `out` may not alias `rhs`.
+    ///
+    /// Thomas sweep, or (with [`DdtSolver::with_closed_form`]) the closed-form inverse of the
+    /// discrete Laplacian, `((D D^T)^-1)_(ij) = min(i,j) (n+1-max(i,j)) / (n+1)` (1-based):
+    /// `w_i = ((n+1-i) P_i + i S_i) / (n+1)` with the prefix sum `P_i = sum_(j<=i) j x_j` and
+    /// the suffix sum `S_i = sum_(j>i) (n+1-j) x_j`. Both are O(n), but the Thomas sweep is two
+    /// chains of dependent multiply-adds (latency-bound: a quarter of the PD workload's time,
+    /// perf), the closed form two independent chains of additions.
     #[inline]
     pub fn solve(&self, rhs: &[f64], out: &mut [f64]) {
+        if self.closed_form {
+            self.solve_closed_form(rhs, out);
+        } else {
+            self.solve_thomas(rhs, out);
+        }
+    }
+
+    #[inline]
+    fn solve_closed_form(&self, rhs: &[f64], out: &mut [f64]) {
+        let n = self.w_fwd.len();
+        debug_assert_eq!(rhs.len(), n);
+        debug_assert_eq!(out.len(), n);
+        let (rhs, out) = (&rhs[..n], &mut out[..n]);
+        let (wf, wb) = (&self.w_fwd[..n], &self.w_bwd[..n]);
+        let mut p = 0.0;
+        for i in 0..n {
+            p += wf[i] * rhs[i];
+            out[i] = p;
+        }
+        let mut sfx = 0.0;
+        for i in (0..n).rev() {
+            out[i] = (wb[i] * out[i] + wf[i] * sfx) * self.inv_np1;
+            sfx += wb[i] * rhs[i];
+        }
+    }
+
+    #[inline]
+    fn solve_thomas(&self, rhs: &[f64], out: &mut [f64]) {
         let n = self.cprime.len();
         debug_assert_eq!(rhs.len(), n);
         debug_assert_eq!(out.len(), n);
@@ -155,6 +218,10 @@ mod tests {
             solver.solve(&x, &mut out);
             let want = ddt.clone().lu().solve(&xv).unwrap();
             for i in 0..n { prop_assert!((out[i] - want[i]).abs() < 1e-10); }
+            let closed = DdtSolver::new(n).with_closed_form(true);
+            let mut out2 = vec![0.0; n];
+            closed.solve(&x, &mut out2);
+            for i in 0..n { prop_assert!((out2[i] - want[i]).abs() < 1e-10 * (1.0 + want[i].abs())); }
             let dbar = d.transpose() * ddt.try_inverse().unwrap();
             let want = &dbar * &xv;
             let mut scratch = vec![0.0; n];

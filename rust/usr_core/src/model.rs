@@ -313,10 +313,19 @@ impl Model {
         }
     }
 
+    /// Use the closed-form `(D D^T)^-1` (true) or the Thomas sweep (false) in every solve
+    /// (see [`DdtSolver::solve`]; the `fast_math` key).
+    #[must_use]
+    pub fn with_fast_math(mut self, on: bool) -> Self {
+        self.solver = self.solver.with_closed_form(on);
+        self
+    }
+
     /// Replace the parameters (rebuilds the solver if `n_links` changed; allocates then).
     pub fn set_params(&mut self, params: RobotParams) {
         if params.n_links != self.params.n_links {
-            self.solver = DdtSolver::new(params.n_joints());
+            let fast = self.solver.is_closed_form();
+            self.solver = DdtSolver::new(params.n_joints()).with_closed_form(fast);
         }
         self.params = params;
     }

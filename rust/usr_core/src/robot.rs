@@ -159,7 +159,7 @@ impl Robot {
     pub fn new(cfg: Arc<Config>, path: Arc<Path>, seed: u64, index: u64) -> Result<Robot> {
         let c = &*cfg;
         let n = c.robot.n_joints();
-        let model = Model::new(c.robot.clone(), c.current.clone());
+        let model = Model::new(c.robot.clone(), c.current.clone()).with_fast_math(c.fast_math);
         let idx = model.index();
         let m = c.robot.m;
         let c_p = c.robot.c_p();
@@ -181,7 +181,8 @@ impl Robot {
                 c_n: c.robot.c_n,
                 c_p,
             },
-        )?;
+        )?
+        .with_fast_math(c.fast_math);
         let trigger = Trigger::new(n, &c.trigger)?;
         let guidance = Guidance::new(
             &c.guidance,
