@@ -266,6 +266,8 @@ pub struct ModelScratch {
     k4: Vec<f64>,
     xtmp: Vec<f64>,
     dtmp: Vec<f64>,
+    /// `(D D^T) u`, computed once per step (u is held over it).
+    du: Vec<f64>,
 }
 
 impl ModelScratch {
@@ -287,6 +289,7 @@ impl ModelScratch {
             k4: vec![0.0; len],
             xtmp: vec![0.0; len],
             dtmp: vec![0.0; n],
+            du: vec![0.0; n],
         }
     }
 }
@@ -398,13 +401,15 @@ impl Model {
         d: &mut [f64],
         s: &mut ModelScratch,
     ) {
-        self.rhs_inner(x, u, w, lin, dx, d, &mut s.rhs);
+        ddt_mul(u, &mut s.du);
+        self.rhs_inner(x, &s.du, w, lin, dx, d, &mut s.rhs);
     }
 
+    /// `du = (D D^T) u`, computed by the caller once per step.
     fn rhs_inner(
         &self,
         x: &[f64],
-        u: &[f64],
+        du: &[f64],
         w: &[f64],
         lin: LinearDisturbance,
         dx: &mut [f64],
@@ -415,7 +420,7 @@ impl Model {
         let n = ix.n;
         debug_assert_eq!(x.len(), ix.len());
         debug_assert_eq!(dx.len(), ix.len());
-        debug_assert_eq!(u.len(), n);
+        debug_assert_eq!(du.len(), n);
         debug_assert_eq!(w.len(), n);
         debug_assert_eq!(d.len(), n);
         debug_assert_eq!(self.solver.len(), n);
@@ -438,12 +443,11 @@ impl Model {
 
         // joint accelerations
         adt_mul(phi, &mut s.a); // (A D^T) phi
-        ddt_mul(u, &mut s.b); // (D D^T) u
         let (cn_m, cp_m, inv_m) = (p.c_n / p.m, cp / p.m, 1.0 / p.m);
         let inv_1ka = 1.0 / (1.0 - lin.k_a);
         let acc = &mut dx[ix.v_phi()];
         for j in 0..n {
-            let f = -cn_m * vphi[j] + cp_m * vt * s.a[j] + inv_m * s.b[j];
+            let f = -cn_m * vphi[j] + cp_m * vt * s.a[j] + inv_m * du[j];
             let lin_part = w[j] + lin.k_v * vphi[j] + lin.k_x * phi[j];
             let a = (f + lin_part) * inv_1ka;
             acc[j] = a;
@@ -482,20 +486,22 @@ impl Model {
             k4,
             xtmp,
             dtmp,
+            du,
         } = s;
-        self.rhs_inner(x, u, w, lin, k1, d, rhs);
+        ddt_mul(u, du);
+        self.rhs_inner(x, du, w, lin, k1, d, rhs);
         for i in 0..len {
             xtmp[i] = x[i] + 0.5 * dt * k1[i];
         }
-        self.rhs_inner(xtmp, u, w, lin, k2, dtmp, rhs);
+        self.rhs_inner(xtmp, du, w, lin, k2, dtmp, rhs);
         for i in 0..len {
             xtmp[i] = x[i] + 0.5 * dt * k2[i];
         }
-        self.rhs_inner(xtmp, u, w, lin, k3, dtmp, rhs);
+        self.rhs_inner(xtmp, du, w, lin, k3, dtmp, rhs);
         for i in 0..len {
             xtmp[i] = x[i] + dt * k3[i];
         }
-        self.rhs_inner(xtmp, u, w, lin, k4, dtmp, rhs);
+        self.rhs_inner(xtmp, du, w, lin, k4, dtmp, rhs);
         let h6 = dt / 6.0;
         for i in 0..len {
             x[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
