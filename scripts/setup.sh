@@ -17,7 +17,10 @@ python -m pip install --disable-pip-version-check -q --upgrade pip
 python -m pip install --disable-pip-version-check -q "maturin>=1.9.4,<2" "numpy>=1.24" \
   "pytest>=8" "hypothesis>=6" "ruff>=0.6" "matplotlib>=3.7" \
   "gymnasium>=1.0" "stable-baselines3>=2.3" "torch>=2.2" "tensorboard>=2.14" "tqdm>=4.66" \
-  "rich>=13" "moviepy>=1.0" ${USR_GYM_EXTRA_PIP:-}
+  "rich>=13" "moviepy>=1.0" \
+  "ray[tune]>=2.52,<3" "dm-tree" "lz4" "ormsgpack>=1.7" "scipy" ${USR_GYM_EXTRA_PIP:-}
+# Ray: Tune + RLlib (RLlib ships in the ray wheel; "ray[rllib]" would pin gymnasium==1.2.2 and
+# downgrade it, so its other dependencies are listed instead: docs/ray.md)
 # build the extension (release) and install the package in editable mode
 maturin develop --release -q 2>&1 | grep -v -E '^\s*$' | tail -n 3 || { echo "maturin develop failed" >&2; exit 1; }
 python -c "import usr_gym, sys; print('usr_gym', usr_gym.__version__, 'ready in', sys.prefix)"
