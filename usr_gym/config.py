@@ -2,9 +2,10 @@
 
 Sections: ``robot``, ``current``, ``gait``, ``suppression``, ``path``, ``guidance``, ``heading``,
 ``observer``, ``controller``, ``trigger``, ``disturbance``, ``initial``, ``divergence``,
-``metrics`` and the top-level ``dt``. Missing keys take their defaults (the paper's values where
-it gives them); unknown keys, wrong types and out-of-range values raise ``ValueError`` /
-``TypeError`` naming the dotted key. ``docs/config.md`` lists every key with its unit.
+``metrics``, ``faults`` and the top-level ``dt`` and ``fast_math``. Missing keys take their
+defaults (the paper's values where it gives them); unknown keys, wrong types and out-of-range
+values raise ``ValueError`` / ``TypeError`` naming the dotted key. ``docs/config.md`` lists
+every key with its unit.
 """
 
 from __future__ import annotations
