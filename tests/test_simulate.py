@@ -160,3 +160,15 @@ def test_shipped_config_files_load():
     root = Path(__file__).resolve().parent.parent / "configs"
     assert usr_gym.load_config(root / "default.toml") == usr_gym.default_config()
     assert usr_gym.load_config(root / "ref1.toml")["controller"]["kind"] == "ref1"
+
+
+def test_fast_math_matches_the_libm_path_through_the_binding():
+    """`fast_math = false` (libm powf / sin_cos, Thomas solve) is the reference path; the
+    vectorised default agrees with it to rounding over 5 s of the default closed loop."""
+    fast = usr_gym.simulate({}, duration=5.0, record_every=100)
+    ref = usr_gym.simulate({"fast_math": False}, duration=5.0, record_every=100)
+    for key in ("px", "py", "theta", "phi", "v_t", "u", "e_s"):
+        np.testing.assert_allclose(fast[key], ref[key], rtol=0, atol=1e-8, err_msg=key)
+    assert not np.array_equal(fast["u"], ref["u"])  # the two really are different numerics
+    with pytest.raises(TypeError, match="fast_math"):
+        usr_gym.simulate({"fast_math": 1}, duration=0.01)
