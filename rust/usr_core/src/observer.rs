@@ -446,6 +446,11 @@ impl Observer {
                 xb: self.xi.b,
                 xc: self.xi.c,
                 channels: self.channels,
+                lam: match self.xi.lam_in_rule {
+                    LamInRule::FiveQMinusTwoOverK => LamShortcut::FiveQMinusTwo,
+                    LamInRule::Q => LamShortcut::Same,
+                    _ => LamShortcut::None,
+                },
             };
             let mut base = 0;
             while base < n {
@@ -602,10 +607,26 @@ struct Psi4Consts {
     xb: f64,
     xc: f64,
     channels: [Channel; 3],
+    /// How `|e|^lam_i` follows from `t = |e|^q_i` for `|e| < 1` (the `lam_in_rule` with `k_1 = 1`).
+    lam: LamShortcut,
+}
+
+/// `|e|^lam` from `t = |e|^q` without another `exp`, where the rule allows it (`k_1 = 1`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum LamShortcut {
+    /// `lam = 5 q - 2` (rule `5q-2/k`): `|e|^lam = t^5 / e^2`; 0 below `|e| = 1e-100`, where
+    /// the term is below 1e-225 and vanishes against `l_1 t` in double precision anyway.
+    FiveQMinusTwo,
+    /// `lam = q` (rule `q`): `|e|^lam = t`.
+    Same,
+    /// Any other rule: `exp(lam ln |e|)`.
+    None,
 }
 
 /// `(psi_1, psi_2, psi_3)` of (20) for four joint errors at once (`k_1 = 1`): one `ln |e|`, one
-/// `exp` for `xi_1` (two if `c_1 != 1`) and two per channel, `|e|^a = exp(a ln |e|)`. The
+/// `exp` for `xi_1` (two if `c_1 != 1`) and one per channel, `|e|^a = exp(a ln |e|)`, with
+/// `|e|^lam` from `|e|^q` where the `lam_in_rule` allows it ([`LamShortcut`]; else one more
+/// `exp` per channel). The
 /// portable ([`Scalar`]) and the AVX2 ([`Avx2`]) implementation perform the same IEEE
 /// operations in the same order (identical bits, tested).
 trait PsiKernel: Lanes4 {
@@ -629,6 +650,10 @@ impl PsiKernel for Scalar {
         }
         let ex = Self::exp4(arg);
         let xi = ex.map(|v| k.xa + (1.0 - k.xa) * v);
+        let rinv2 = r.map(|v| {
+            let ri = 1.0 / v;
+            ri * ri
+        });
         let mut p = [[0.0; 4]; 3];
         for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
             let mut a1 = [0.0; 4];
@@ -636,7 +661,19 @@ impl PsiKernel for Scalar {
                 a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
             }
             let t1 = Self::exp4(a1);
-            let t2 = Self::exp4(lr.map(|v| c.lam * v));
+            let t2 = match k.lam {
+                LamShortcut::FiveQMinusTwo => {
+                    let mut t2 = [0.0; 4];
+                    for l in 0..4 {
+                        let t12 = t1[l] * t1[l];
+                        let t15 = (t12 * t12) * t1[l];
+                        t2[l] = if r[l] < 1e-100 { 0.0 } else { t15 * rinv2[l] };
+                    }
+                    t2
+                }
+                LamShortcut::Same => t1,
+                LamShortcut::None => Self::exp4(lr.map(|v| c.lam * v)),
+            };
             for l in 0..4 {
                 let mag = if outer[l] {
                     xi[l] * c.outer_gain * t1[l]
@@ -676,8 +713,8 @@ impl PsiKernel for Avx2 {
 unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
     use std::arch::x86_64::{
         __m256d, _mm256_add_pd, _mm256_and_pd, _mm256_andnot_pd, _mm256_blendv_pd, _mm256_cmp_pd,
-        _mm256_loadu_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set1_pd, _mm256_setzero_pd,
-        _mm256_storeu_pd, _CMP_EQ_OQ, _CMP_GE_OQ,
+        _mm256_div_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set1_pd,
+        _mm256_setzero_pd, _mm256_storeu_pd, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_LT_OQ,
     };
     let ld = |v: [f64; 4]| -> __m256d { _mm256_loadu_pd(v.as_ptr()) };
     let st = |v: __m256d| -> [f64; 4] {
@@ -706,6 +743,9 @@ unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
         _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex),
     );
     let esign = _mm256_and_pd(sign, ev);
+    let rinv = _mm256_div_pd(_mm256_set1_pd(1.0), r);
+    let rinv2 = _mm256_mul_pd(rinv, rinv);
+    let tiny = _mm256_cmp_pd::<_CMP_LT_OQ>(r, _mm256_set1_pd(1e-100));
     let mut p = [[0.0; 4]; 3];
     for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
         let a1 = _mm256_mul_pd(
@@ -713,10 +753,18 @@ unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
             lr,
         );
         let t1 = ld(fastmath::avx2_exp4(st(a1)));
-        let t2 = ld(fastmath::avx2_exp4(st(_mm256_mul_pd(
-            _mm256_set1_pd(c.lam),
-            lr,
-        ))));
+        let t2 = match k.lam {
+            LamShortcut::FiveQMinusTwo => {
+                let t12 = _mm256_mul_pd(t1, t1);
+                let t15 = _mm256_mul_pd(_mm256_mul_pd(t12, t12), t1);
+                _mm256_blendv_pd(_mm256_mul_pd(t15, rinv2), _mm256_setzero_pd(), tiny)
+            }
+            LamShortcut::Same => t1,
+            LamShortcut::None => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(
+                _mm256_set1_pd(c.lam),
+                lr,
+            )))),
+        };
         let mag_out = _mm256_mul_pd(_mm256_mul_pd(xi, _mm256_set1_pd(c.outer_gain)), t1);
         let mag_in = _mm256_mul_pd(
             xi,
@@ -1266,8 +1314,11 @@ mod tests {
             seed in 0u64..1_000_000,
             scale in -6.0f64..1.5,
             c_1 in proptest::sample::select(vec![1.0, 0.7]),
+            rule in 0usize..3,
         ) {
-            let p = ObserverParams { c_1, ..ObserverParams::default() };
+            // the three `lam` paths of the kernel: 5q-2 from |e|^q, lam = q, and a plain exp
+            let lam_in_rule = [LamInRule::FiveQMinusTwoOverK, LamInRule::Q, LamInRule::Explicit][rule];
+            let p = ObserverParams { c_1, lam_in_rule, lam_in: [1.5, 1.4, 1.3], ..ObserverParams::default() };
             let fast = Observer::new(n, &p, model()).unwrap();
             let libm = fast.clone().with_fast_math(false);
             let mut rng = seed;
