@@ -125,6 +125,23 @@ impl DdtSolver {
         }
     }
 
+    /// The last component of [`DdtSolver::solve`] alone, in O(n) and with the same bits, when the
+    /// closed form is on (`None` otherwise). With the closed form it is `P_n / (n + 1)`.
+    #[inline]
+    pub fn closed_form_last(&self, rhs: &[f64]) -> Option<f64> {
+        if !self.closed_form {
+            return None;
+        }
+        let n = self.w_fwd.len();
+        let (rhs, wf) = (&rhs[..n], &self.w_fwd[..n]);
+        let mut p = 0.0;
+        for i in 0..n {
+            p += wf[i] * rhs[i];
+        }
+        // the first step of the backward pass of `solve_closed_form` (suffix sum 0)
+        Some((self.w_bwd[n - 1] * p + wf[n - 1] * 0.0) * self.inv_np1)
+    }
+
     #[inline]
     fn solve_closed_form(&self, rhs: &[f64], out: &mut [f64]) {
         let n = self.w_fwd.len();

@@ -193,6 +193,22 @@ fn check_pos_range(field: &str, value: f64, hi: f64) -> Result<()> {
     }
 }
 
+/// `sin_cos(theta + delta)` from `(sin theta, cos theta)` by angle addition, with `sin delta`
+/// and `cos delta` by their Taylor series to `delta^5` / `delta^6` (truncation below 3e-25 for
+/// `|delta| <= 1e-3`, i.e. far below one ulp). `None` for larger (or non-finite) offsets: the
+/// caller then uses libm. Used by `fast_math` for the RK4 stage headings, whose offsets are
+/// `dt theta'` (about 1e-4 rad).
+#[inline]
+fn small_angle_add((s, c): (f64, f64), delta: f64) -> Option<(f64, f64)> {
+    if delta.abs() > 1e-3 || !delta.is_finite() {
+        return None;
+    }
+    let d2 = delta * delta;
+    let sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0));
+    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+    Some((s * cd + c * sd, c * cd - s * sd))
+}
+
 /// Positions in the flat state vector, `n = N - 1`:
 /// `[phi (0..n), theta, px, py, v_phi (n+3..2n+3), v_theta, v_t, v_n]`, length `2 N + 4`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -302,6 +318,9 @@ pub struct Model {
     /// Ocean current.
     pub current: CurrentParams,
     solver: DdtSolver,
+    /// `fast_math`: closed-form solves, and the heading's sine and cosine at the RK4 stages by
+    /// small-angle addition from the step start's (see [`Model::rk4_step`]).
+    fast_math: bool,
 }
 
 impl Model {
@@ -313,6 +332,7 @@ impl Model {
             params,
             current,
             solver,
+            fast_math: false,
         }
     }
 
@@ -321,6 +341,7 @@ impl Model {
     #[must_use]
     pub fn with_fast_math(mut self, on: bool) -> Self {
         self.solver = self.solver.with_closed_form(on);
+        self.fast_math = on;
         self
     }
 
@@ -402,13 +423,15 @@ impl Model {
         s: &mut ModelScratch,
     ) {
         ddt_mul(u, &mut s.du);
-        self.rhs_inner(x, &s.du, w, lin, dx, d, &mut s.rhs);
+        let sc = x[self.index().theta()].sin_cos();
+        self.rhs_inner(x, sc, &s.du, w, lin, dx, d, &mut s.rhs);
     }
 
-    /// `du = (D D^T) u`, computed by the caller once per step.
+    /// `du = (D D^T) u`, computed by the caller once per step; `(sn, cs)` = `sin_cos(theta)`.
     fn rhs_inner(
         &self,
         x: &[f64],
+        (sn, cs): (f64, f64),
         du: &[f64],
         w: &[f64],
         lin: LinearDisturbance,
@@ -429,7 +452,6 @@ impl Model {
         let cp = p.c_p();
         let phi = &x[ix.phi()];
         let vphi = &x[ix.v_phi()];
-        let theta = x[ix.theta()];
         let vth = x[ix.v_theta()];
         let vt = x[ix.v_t()];
         let vn = x[ix.v_n()];
@@ -437,7 +459,6 @@ impl Model {
         // kinematics
         dx[ix.phi()].copy_from_slice(vphi);
         dx[ix.theta()] = vth;
-        let (sn, cs) = theta.sin_cos();
         dx[ix.px()] = vt * cs - vn * sn + self.current.u_x;
         dx[ix.py()] = vt * sn + vn * cs + self.current.u_y;
 
@@ -489,19 +510,32 @@ impl Model {
             du,
         } = s;
         ddt_mul(u, du);
-        self.rhs_inner(x, du, w, lin, k1, d, rhs);
+        let it = self.index().theta();
+        let sc0 = x[it].sin_cos();
+        // sin_cos of the stage heading: libm, or (fast_math) by adding the small stage offset
+        let stage_sc = |xt: &[f64], delta: f64| {
+            if self.fast_math {
+                small_angle_add(sc0, delta).unwrap_or_else(|| xt[it].sin_cos())
+            } else {
+                xt[it].sin_cos()
+            }
+        };
+        self.rhs_inner(x, sc0, du, w, lin, k1, d, rhs);
         for i in 0..len {
             xtmp[i] = x[i] + 0.5 * dt * k1[i];
         }
-        self.rhs_inner(xtmp, du, w, lin, k2, dtmp, rhs);
+        let sc = stage_sc(xtmp, 0.5 * dt * k1[it]);
+        self.rhs_inner(xtmp, sc, du, w, lin, k2, dtmp, rhs);
         for i in 0..len {
             xtmp[i] = x[i] + 0.5 * dt * k2[i];
         }
-        self.rhs_inner(xtmp, du, w, lin, k3, dtmp, rhs);
+        let sc = stage_sc(xtmp, 0.5 * dt * k2[it]);
+        self.rhs_inner(xtmp, sc, du, w, lin, k3, dtmp, rhs);
         for i in 0..len {
             xtmp[i] = x[i] + dt * k3[i];
         }
-        self.rhs_inner(xtmp, du, w, lin, k4, dtmp, rhs);
+        let sc = stage_sc(xtmp, dt * k3[it]);
+        self.rhs_inner(xtmp, sc, du, w, lin, k4, dtmp, rhs);
         let h6 = dt / 6.0;
         for i in 0..len {
             x[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
@@ -520,8 +554,14 @@ impl Model {
         }
     }
 
-    /// Angle of the head link (index `N - 1`), the camera's heading (rad).
+    /// Angle of the head link (index `N - 1`), the camera's heading (rad). With the closed-form
+    /// solve only the last link is computed (same bits as [`Model::link_angles`]).
     pub fn head_angle(&self, x: &[f64], s: &mut ModelScratch) -> f64 {
+        let ix = self.index();
+        if let Some(w) = self.solver.closed_form_last(&x[ix.phi()]) {
+            // (D^T w)_N = 0 - w_(N-1), then + theta, as in `dbar_mul` and `link_angles`
+            return (0.0 - w) + x[ix.theta()];
+        }
         let mut links = std::mem::take(&mut s.rhs.links2);
         self.link_angles(x, &mut links, s);
         let h = links[self.params.n_links - 1];
@@ -736,8 +776,23 @@ mod tests {
         }
 
         #[test]
-        fn link_geometry(n_links in 2usize..14, seed in 0u64..10_000) {
-            let m = Model::new(RobotParams { n_links, ..RobotParams::default() }, CurrentParams::default());
+        fn small_angle_addition_matches_libm(theta in -10.0f64..10.0, delta in -2e-3f64..2e-3) {
+            match small_angle_add(theta.sin_cos(), delta) {
+                Some((sn, cs)) => {
+                    // libm's argument theta + delta is itself rounded to ulp(theta) / 2
+                    let (ws, wc) = (theta + delta).sin_cos();
+                    let tol = f64::EPSILON * (theta.abs() + 2.0);
+                    prop_assert!((sn - ws).abs() < tol && (cs - wc).abs() < tol,
+                                 "{} {} vs {} {}", sn, cs, ws, wc);
+                }
+                None => prop_assert!(delta.abs() > 1e-3),
+            }
+        }
+
+        #[test]
+        fn link_geometry(n_links in 2usize..14, seed in 0u64..10_000, fast in proptest::bool::ANY) {
+            let m = Model::new(RobotParams { n_links, ..RobotParams::default() }, CurrentParams::default())
+                .with_fast_math(fast);
             let ix = m.index();
             let n = ix.n;
             let x: Vec<f64> = (0..ix.len()).map(|k| 2.0 * pseudo(k, seed)).collect();
