@@ -77,7 +77,7 @@ def test_flop_count():
     for nl in (2, 5, 10, 20, 40, 64):
         n = nl - 1
         for fast, arith, sin_cos, total in (
-            (True, 171 * n + 234, 6, 171 * n + 475),
+            (True, 171 * n + 300, 3, 171 * n + 421),
             (False, 147 * n + 224, n + 4, 187 * n + 385),
         ):
             c = pd_flops_per_step(nl, fast)
@@ -85,7 +85,7 @@ def test_flop_count():
             assert c["sin_cos"] == sin_cos
             assert c["total"] == total
     c = pd_flops_per_step(10)
-    assert (c["arith"], c["sin_cos"], c["total"]) == (1773, 6, 2014)
+    assert (c["arith"], c["sin_cos"], c["total"]) == (1839, 3, 1960)
     c = pd_flops_per_step(10, fast_math=False)
     assert (c["arith"], c["sin_cos"], c["total"]) == (1547, 13, 2068)
     zen1 = {"vendor_id": "AuthenticAMD", "cpu_family": 23, "model": 1, "mhz": 2000.0}

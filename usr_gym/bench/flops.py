@@ -3,10 +3,12 @@
 Counted by reading the Rust core as it is written (``rust/usr_core/src/model.rs`` ``rk4_step``
 and ``rhs_inner``, ``gait.rs`` ``Gait::reference``, ``controller.rs`` ``Controller::compute``
 with ``controller/pd.rs``, ``linalg.rs``, and the phase update in ``robot.rs`` ``Robot::step``;
-read on 2026-12-13, extension built 19:44 UTC). The core has two code paths, chosen by the
+read on 2026-12-13, extension built 20:07 UTC). The core has two code paths, chosen by the
 top-level config key ``fast_math`` (default true): the ``(D D^T)^-1`` solve as a closed-form
-prefix/suffix sum or as a Thomas sweep, and the gait's sines by angle addition from two
-``sin_cos`` or one libm ``sin_cos`` per joint. Both are counted.
+prefix/suffix sum or as a Thomas sweep, the gait's sines by angle addition from two
+``sin_cos`` or one libm ``sin_cos`` per joint, and the heading's ``sin_cos`` at the three later
+RK4 stages by angle addition of the small stage offset (Taylor series) or by libm. Both paths
+are counted.
 
 Rules: every add, sub, mul and div counts 1 (the core uses no FMA: it is built without
 fast-math); a negation is free; an integer-to-float conversion is free; a scalar product that
@@ -21,7 +23,7 @@ executed. ``n = N - 1`` joints, state length ``L = 2 n + 6``; ``S`` = one solve 
 One right-hand side of Eq. 1 (``rhs_inner``; ``(D D^T) u`` is computed once per step by
 ``rk4_step``, since ``u`` is held):
 
-- kinematics ``px'``, ``py'``: 8 (and 1 sin_cos of ``theta``);
+- kinematics ``px'``, ``py'``: 8 (the ``sin_cos`` of the stage heading comes from ``rk4_step``);
 - ``(A D^T) phi`` (``adt_mul``, one sub per joint): n;
 - constants ``c_p``, ``c_n/m``, ``c_p/m``, ``1/m``, ``1/(1 - k_a)``: 8;
 - joint accelerations (undisturbed part 5, disturbance 4, ``/(1 - k_a)`` 2, ``d`` 2): 13 n + 1;
@@ -29,11 +31,14 @@ One right-hand side of Eq. 1 (``rhs_inner``; ``(D D^T) u`` is computed once per 
 - ``(D D^T)^-1 v_phi``: S;
 - ``phi^T (A D^T) w`` (``adt_quad``): 3 n;
 - ``g``, ``v_theta'``, ``v_t'``, ``v_n'``: 3 + 5 + 8 + 4;
-- total: **18 n + 37 + S** and 1 sin_cos.
+- total: **18 n + 37 + S**.
 
 RK4 (``rk4_step``): ``(D D^T) u`` (``2 x_i - x_(i-1) - x_(i+1)``, 3 n), 4 right-hand sides, the
 three stage states ``x + c dt k`` (``2 L`` each plus 2 for ``0.5 dt``) and the update
-``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` (``7 L + 1``): ``101 n + 229 + 4 S`` flops, 4 sin_cos.
+``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` (``7 L + 1``): ``101 n + 229 + 4 S`` flops; the heading's
+sin_cos at the 4 stages: 4 libm sin_cos, or (fast) 1 sin_cos and 3 x 22 flops (the stage offset
+1, ``delta^2`` 1, the Taylor series of ``sin delta`` 6 and ``cos delta`` 8, the angle addition
+6).
 
 Gait reference (``Gait::reference``, Eq. 28 with its two derivatives): per joint ``phi_d`` (3),
 ``phi_d'`` (3), ``phi_d''`` (4), plus the sine's argument ``psi + j beta`` (2) and one sin_cos
@@ -46,12 +51,12 @@ joint ``e``, ``e'``, ``U`` and the composite error (13 n), the solve S: ``14 n +
 
 Totals per robot-step:
 
-- ``fast_math = true`` (default): **171 n + 234 flops, 6 sin_cos, 1 fmod** (N = 10: 1773);
+- ``fast_math = true`` (default): **171 n + 300 flops, 3 sin_cos, 1 fmod** (N = 10: 1839);
 - ``fast_math = false``: **147 n + 224 flops, n + 4 sin_cos, 1 fmod** (N = 10: 1547, 13).
 
 Charged flop-equivalents: a ``sin_cos`` is two libm calls (Rust's ``f64::sin_cos`` is
 ``(sin, cos)``), each a range reduction plus a degree-~13 polynomial: 20 flops each, **40 per
-sin_cos**; the fmod is charged 1. So ``flops_per_step`` = ``171 n + 475`` (fast; N = 10: 2014)
+sin_cos**; the fmod is charged 1. So ``flops_per_step`` = ``171 n + 421`` (fast; N = 10: 1960)
 or ``187 n + 385`` (libm; N = 10: 2068) flop-equivalents.
 
 Not counted (the core does it every step of this workload too, so the achieved rate is a lower
@@ -90,21 +95,23 @@ def pd_flops_per_step(n_links: int, fast_math: bool = True) -> dict[str, Any]:
     length = 2 * n + 6
     solve = 8 * n if fast_math else 4 * n - 2
     rhs = 18 * n + 37 + solve
+    stage_heading = 3 * 22 if fast_math else 0
     parts = {
         "rk4_ddt_u": 3 * n,
         "rk4_rhs_x4": 4 * rhs,
         "rk4_stages_and_update": 13 * length + 3,
+        "rk4_stage_heading": stage_heading,
         "gait_reference": (16 if fast_math else 12) * n,
         "phase_and_time": 3,
         "pd_law_and_solve": 14 * n + 2 + solve,
     }
     arith = sum(parts.values())
-    assert arith == (171 * n + 234 if fast_math else 147 * n + 224)
-    sin_cos = 6 if fast_math else n + 4
+    assert arith == (171 * n + 300 if fast_math else 147 * n + 224)
+    sin_cos = 3 if fast_math else n + 4
     fmod = 1
     total = arith + FLOPS_PER_SIN_COS * sin_cos + FLOPS_PER_FMOD * fmod
     if fast_math:
-        formulas = ("171 n + 234, 6 sin_cos, 1 fmod", "171 n + 475")
+        formulas = ("171 n + 300, 3 sin_cos, 1 fmod", "171 n + 421")
     else:
         formulas = ("147 n + 224, n + 4 sin_cos, 1 fmod", "187 n + 385")
     return {

@@ -156,6 +156,21 @@ impl Metrics {
 
     /// Add one step.
     pub fn record(&mut self, s: &Sample<'_>) {
+        let j = JointSums::new(s, &mut self.prev_u);
+        self.apply(s, &j);
+    }
+
+    /// [`Metrics::record`] of the same step into two windows (`sa` into `a`, `sb` into `b`: the
+    /// samples differ only in their window time `t`), with one pass over the joints. Gives the
+    /// same bits as two `record` calls: both windows see the same previous torque.
+    pub fn record_both(a: &mut Metrics, sa: &Sample<'_>, b: &mut Metrics, sb: &Sample<'_>) {
+        let j = JointSums::new(sa, &mut a.prev_u);
+        b.prev_u.copy_from_slice(&a.prev_u);
+        a.apply(sa, &j);
+        b.apply(sb, &j);
+    }
+
+    fn apply(&mut self, s: &Sample<'_>, j: &JointSums) {
         self.n += 1;
         self.t = s.t;
         let ae = s.e_s.abs();
@@ -175,35 +190,16 @@ impl Metrics {
         self.sum_head2 += s.head_rel * s.head_rel;
         self.min_head = self.min_head.min(s.head_rel);
         self.max_head = self.max_head.max(s.head_rel);
-        let mut je = 0.0;
-        let mut u2 = 0.0;
-        let mut tv = 0.0;
-        let mut o1 = 0.0;
-        let mut o2 = 0.0;
-        let mut o3 = 0.0;
-        for i in 0..s.phi.len() {
-            let e = s.phi[i] - s.phi_d[i];
-            je += e * e;
-            u2 += s.u[i] * s.u[i];
-            tv += (s.u[i] - self.prev_u[i]).abs();
-            self.prev_u[i] = s.u[i];
-            let a = s.obs_phi[i] - s.zhat_1[i];
-            let b = s.obs_vphi[i] - s.zhat_2[i];
-            let c = s.d[i] - s.zhat_3[i];
-            o1 += a * a;
-            o2 += b * b;
-            o3 += c * c;
-        }
         if self.have_prev_u {
-            self.tv_u += tv;
+            self.tv_u += j.tv;
         }
         self.have_prev_u = true;
         let nj = s.phi.len().max(1) as f64;
-        self.sum_joint_e2 += je / nj;
-        self.sum_u2 += u2 / nj;
-        self.sum_obs_phi += o1 / nj;
-        self.sum_obs_vphi += o2 / nj;
-        self.sum_obs_d += o3 / nj;
+        self.sum_joint_e2 += j.je / nj;
+        self.sum_u2 += j.u2 / nj;
+        self.sum_obs_phi += j.o1 / nj;
+        self.sum_obs_vphi += j.o2 / nj;
+        self.sum_obs_d += j.o3 / nj;
         if s.invalid {
             self.invalid_steps += 1;
         }
@@ -272,6 +268,46 @@ impl Metrics {
     /// `(name, value)` pairs.
     pub fn named(&self) -> Vec<(&'static str, f64)> {
         METRIC_NAMES.iter().copied().zip(self.values()).collect()
+    }
+}
+
+/// The per-joint sums of one step's sample (shared by the metric windows).
+struct JointSums {
+    je: f64,
+    u2: f64,
+    tv: f64,
+    o1: f64,
+    o2: f64,
+    o3: f64,
+}
+
+impl JointSums {
+    /// Sums over the joints; `prev_u` (the previous step's torques) is read for the total
+    /// variation and then set to this step's torques.
+    #[inline]
+    fn new(s: &Sample<'_>, prev_u: &mut [f64]) -> JointSums {
+        let mut j = JointSums {
+            je: 0.0,
+            u2: 0.0,
+            tv: 0.0,
+            o1: 0.0,
+            o2: 0.0,
+            o3: 0.0,
+        };
+        for i in 0..s.phi.len() {
+            let e = s.phi[i] - s.phi_d[i];
+            j.je += e * e;
+            j.u2 += s.u[i] * s.u[i];
+            j.tv += (s.u[i] - prev_u[i]).abs();
+            prev_u[i] = s.u[i];
+            let a = s.obs_phi[i] - s.zhat_1[i];
+            let b = s.obs_vphi[i] - s.zhat_2[i];
+            let c = s.d[i] - s.zhat_3[i];
+            j.o1 += a * a;
+            j.o2 += b * b;
+            j.o3 += c * c;
+        }
+        j
     }
 }
 

@@ -484,11 +484,16 @@ impl Robot {
             obs_vphi: &self.x[i.v_phi()],
             invalid,
         };
-        self.metrics.record(&sample);
-        self.interval_metrics.record(&Sample {
+        let interval = Sample {
             t: self.t - self.interval_t0,
             ..sample
-        });
+        };
+        Metrics::record_both(
+            &mut self.metrics,
+            &sample,
+            &mut self.interval_metrics,
+            &interval,
+        );
     }
 
     /// Validate a change of `section.key` to `value` without applying it.
