@@ -299,7 +299,6 @@ impl JointSums {
             j.je += e * e;
             j.u2 += s.u[i] * s.u[i];
             j.tv += (s.u[i] - prev_u[i]).abs();
-            prev_u[i] = s.u[i];
             let a = s.obs_phi[i] - s.zhat_1[i];
             let b = s.obs_vphi[i] - s.zhat_2[i];
             let c = s.d[i] - s.zhat_3[i];
@@ -307,6 +306,7 @@ impl JointSums {
             j.o2 += b * b;
             j.o3 += c * c;
         }
+        prev_u.copy_from_slice(s.u);
         j
     }
 }
