@@ -285,6 +285,7 @@ impl JointSums {
     /// Sums over the joints; `prev_u` (the previous step's torques) is read for the total
     /// variation and then set to this step's torques.
     #[inline]
+    #[allow(clippy::needless_range_loop)] // eight slices indexed together
     fn new(s: &Sample<'_>, prev_u: &mut [f64]) -> JointSums {
         let mut j = JointSums {
             je: 0.0,
