@@ -77,3 +77,38 @@ def test_train_save_reload_evaluate(tmp_path):
     for f in ["learning_curve.png", "trajectories.png", "parameters.png"]:
         assert (out / f).stat().st_size > 1000, f
     assert "All criteria met for every seed" in r.stdout
+
+
+def test_init_params_sets_the_initial_policy_mean():
+    import importlib.util
+
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    from usr_gym.baselines import paper_params
+    from usr_gym.envs import ACTION_PARAMS, ActionMap
+    from usr_gym.sb3 import SB3VecEnv
+
+    spec = importlib.util.spec_from_file_location("train_ppo", ROOT / "training" / "train_ppo.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    env = SB3VecEnv(num_envs=1, max_episode_time=2.0, num_threads=1)
+    model = PPO("MlpPolicy", env, n_steps=8, batch_size=8, seed=0, device="cpu")
+    amap = ActionMap("gait+suppression")
+    obs = env.reset()
+
+    def mean_params():
+        act, _ = model.predict(obs, deterministic=True)
+        return dict(zip(amap.names, amap.to_physical(np.asarray(act[0])), strict=True))
+
+    def close(got, want):
+        for k, v in want.items():
+            lo, hi = ACTION_PARAMS[k][1:3]
+            assert abs(got[k] - v) < 0.03 * (hi - lo), (k, got[k], v)
+
+    mod.init_policy_mean(model, "gait+suppression", None, "paper")
+    close(mean_params(), {k: paper_params()[k] for k in amap.names})
+    mod.init_policy_mean(model, "gait+suppression", None, '{"alpha": 0.1}')
+    mid = amap.to_physical(np.zeros(amap.dim))
+    close(mean_params(), {"alpha": 0.1, **{k: mid[i] for i, k in list(enumerate(amap.names))[1:]}})
+    env.close()

@@ -141,13 +141,18 @@ def main(argv: list[str] | None = None) -> int:
         all_ok &= ok
         lines.append(f"## {r.name}: {'met' if ok else 'NOT met'}")
         lines += [f"- [{'x' if v else ' '}] {k}" for k, v in checks.items()]
+        # not a criterion: the same episodes paired, which removes the scenario variance
+        diff = np.asarray(eps["return"]) - np.asarray(rows[0][2]["return"])
+        lines.append(f"- (info) paired return difference to the paper's: {fmt(*mean_ci(diff))}")
         lines.append("")
     seed_means = [summarise(eps)["return"][0] for _, _, eps in trained]
     if len(seed_means) > 1:
         m, h = mean_ci(np.asarray(seed_means))
+        apart = m - h > base["return"][0] + base["return"][1]
         lines.append(
             f"Across the {len(seed_means)} training seeds: return {fmt(m, h)} "
-            f"(paper parameters {fmt(*base['return'])})."
+            f"(paper parameters {fmt(*base['return'])}); 95% CIs non-overlapping "
+            f"(seed-level CI above the paper's): {apart}."
         )
     lines.append(f"\nAll criteria met for every seed: {all_ok}")
     (out / "verdict.md").write_text("\n".join(lines) + "\n")

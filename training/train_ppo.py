@@ -38,6 +38,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     a("--decision-interval", type=float, default=0.5, help="s of simulated time per RL step")
     a("--max-episode-time", type=float, default=60.0, help="s of simulated time per episode")
     a("--reward-weights", type=json.loads, default=None, help='JSON, e.g. {"head": 2.0}')
+    a("--reward", default="weighted", help="weighted | criteria (see usr_gym.envs.rewards)")
+    a("--reward-reference", type=json.loads, default=None, help="criteria reward: JSON references")
+    a("--criteria-shape", default="linear", help="criteria reward: linear | hinge")
     a("--env-kwargs", type=json.loads, default={}, help="JSON of further env keyword arguments")
     # training
     a("--timesteps", type=int, default=200_000, help="total env steps (decisions)")
@@ -56,6 +59,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     a("--ent-coef", type=float, default=0.0)
     a("--log-std-init", type=float, default=-1.0, help="initial log std of the Gaussian policy")
     a("--net-arch", default="64,64", help="hidden layer sizes of policy and value nets")
+    a(
+        "--init-params",
+        default=None,
+        help='start the policy mean at these parameters: "paper" or JSON, e.g. {"alpha": 0.08}'
+        " (others at the middle of their ranges); default: the middle of every range",
+    )
     a("--no-normalize", action="store_true", help="do not wrap in VecNormalize")
     # outputs
     a("--out", type=Path, default=Path("runs/ppo"))
@@ -77,8 +86,29 @@ def env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     }
     if args.reward_weights:
         kw["reward_weights"] = args.reward_weights
+    if args.reward != "weighted":
+        kw["reward"] = args.reward
+        kw["criteria_shape"] = args.criteria_shape
+        if args.reward_reference:
+            kw["reward_reference"] = args.reward_reference
     kw.update(args.env_kwargs)
     return kw
+
+
+def init_policy_mean(model: Any, mode: str, ranges: Any, spec: str) -> None:
+    """Set the bias of the policy's action layer so that its mean action is ``spec``'s
+    parameters (the layer's weights start near 0, so the mean is then about the bias)."""
+    import torch
+
+    from usr_gym.baselines import paper_params
+    from usr_gym.envs import ActionMap
+
+    amap = ActionMap(mode, ranges)
+    given = paper_params() if spec == "paper" else json.loads(spec)
+    mid = amap.to_physical(np.zeros(amap.dim))
+    phys = np.array([given.get(n, mid[i]) for i, n in enumerate(amap.names)], dtype=float)
+    with torch.no_grad():
+        model.policy.action_net.bias.copy_(torch.as_tensor(amap.to_action(phys)))
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -185,6 +215,8 @@ def main(argv: list[str] | None = None) -> int:
         device="cpu",
         verbose=0,
     )
+    if args.init_params:
+        init_policy_mean(model, args.action_mode, kw.get("action_ranges"), args.init_params)
     per_call = args.n_envs
     callbacks = CallbackList(
         [

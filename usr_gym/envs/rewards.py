@@ -18,6 +18,34 @@ a robot that follows the path earns about ``10 * 0.062 = 0.62`` per step from pr
 about 0.04 for the rest once converged (0.6 per step, ~120 per 240-step episode); at the start
 it is 0.3 m off the path and its torques are large (7 N·m RMS), which costs about 0.3 + 0.5.
 Every signed term is reported in ``info`` as ``reward_<term>``; the reward is their sum.
+
+The ``"criteria"`` reward (``reward="criteria"``)
+--------------------------------------------------
+Encodes the issue-5 criteria directly: more speed along the path than the paper's parameters
+with no worse *episode* cross-track RMSE, head swing, events and effort. The references are the
+paper's measured episode levels (:data:`DEFAULT_CRITERIA_REFERENCE`, measured by
+``training/reference_levels.py`` on training seeds; override with ``reward_reference=``). With
+``N_t`` the decisions so far and ``M_t`` a metric over the episode so far (the core's episode
+window, the same numbers the evaluation reports), each constrained metric has the potential
+
+``G(t) = phi(N_t * (q(M_t) - 1))``, with ``q = (M / ref)^2`` for ``rmse_e_s``,
+``head_swing_rms`` and ``torque_rms`` (their squares are means over the episode's samples) and
+``q = M / ref`` for the event rate (events per integration step);
+
+and the step's terms are
+
+``progress = w_progress * speed_along_path / ref_speed`` and
+``<term> = -w_<term> * (G(t) - G(t-1))``.
+
+The terms telescope: an episode's return is
+``w_progress * N * speed / ref_speed - sum_m w_m * phi(N * (q(M_m) - 1))`` with the *episode*
+metrics, i.e. the criteria themselves, while every step still gets its share. ``phi`` is the
+identity (``criteria_shape="linear"``, the default: the Lagrangian of "metric no worse than the
+reference", so a policy also gains by staying below it) or ``max(0, .)``
+(``criteria_shape="hinge"``: only the excess above the reference costs). The linear shape is the
+default because the criteria compare *means over episodes*: a per-episode hinge leaves slack in
+easy episodes that a policy may spend, pushing the mean above the reference. Default weights
+(:data:`DEFAULT_CRITERIA_WEIGHTS`): progress 1, cross_track 1, head 1, effort 1, events 0.
 """
 
 from __future__ import annotations
@@ -27,7 +55,19 @@ from collections.abc import Mapping
 
 import numpy as np
 
-__all__ = ["DEFAULT_REWARD_WEIGHTS", "REWARD_TERMS", "check_weights", "reward_terms"]
+__all__ = [
+    "CRITERIA_SHAPES",
+    "DEFAULT_CRITERIA_REFERENCE",
+    "DEFAULT_CRITERIA_WEIGHTS",
+    "DEFAULT_REWARD_WEIGHTS",
+    "REWARD_KINDS",
+    "REWARD_TERMS",
+    "check_reference",
+    "check_weights",
+    "criteria_potentials",
+    "criteria_terms",
+    "reward_terms",
+]
 
 REWARD_TERMS: tuple[str, ...] = ("progress", "cross_track", "head", "events", "effort")
 
@@ -40,9 +80,105 @@ DEFAULT_REWARD_WEIGHTS: dict[str, float] = {
 }
 
 
-def check_weights(weights: Mapping[str, float] | None) -> dict[str, float]:
-    """The defaults updated with ``weights`` (finite numbers; unknown names raise)."""
-    out = dict(DEFAULT_REWARD_WEIGHTS)
+REWARD_KINDS: tuple[str, ...] = ("weighted", "criteria")
+"""``reward=`` options of the env: the weighted sum above, or the criteria reward."""
+
+CRITERIA_SHAPES: tuple[str, ...] = ("linear", "hinge")
+
+DEFAULT_CRITERIA_WEIGHTS: dict[str, float] = {
+    "progress": 1.0,
+    "cross_track": 1.0,
+    "head": 1.0,
+    "events": 0.0,
+    "effort": 1.0,
+}
+
+DEFAULT_CRITERIA_REFERENCE: dict[str, float] = {
+    "speed_along_path": 0.05994,
+    "rmse_e_s": 0.1247,
+    "head_swing_rms": 0.4786,
+    "event_rate": 0.04486,
+    "torque_rms": 1.001,
+}
+"""The paper's parameters on the default task (random paths, composite disturbance, Table 3
+initial cases, fixed-time controller, 60 s episodes): mean episode metrics over 48 training
+seeds 0..47 (``python training/reference_levels.py --episodes 48``); ``event_rate`` is events per
+integration step.
+"""
+
+# the criteria term of each constrained metric, and whether q squares the ratio
+_CRITERIA_METRICS: dict[str, tuple[str, bool]] = {
+    "cross_track": ("rmse_e_s", True),
+    "head": ("head_swing_rms", True),
+    "events": ("event_rate", False),
+    "effort": ("torque_rms", True),
+}
+
+
+def check_reference(reference: Mapping[str, float] | None) -> dict[str, float]:
+    """:data:`DEFAULT_CRITERIA_REFERENCE` updated with ``reference`` (positive finite)."""
+    out = dict(DEFAULT_CRITERIA_REFERENCE)
+    if reference is None:
+        return out
+    if not isinstance(reference, Mapping):
+        raise TypeError(f"reward_reference must be a dict, got {type(reference).__name__}")
+    for k, v in reference.items():
+        if k not in out:
+            raise ValueError(f"reward_reference: unknown metric {k!r}; allowed: {list(out)}")
+        if isinstance(v, bool):
+            raise TypeError(f"reward_reference[{k!r}] must be a number, got {v!r}")
+        try:
+            f = float(v)
+        except (TypeError, ValueError):
+            raise TypeError(f"reward_reference[{k!r}] must be a number, got {v!r}") from None
+        if not (math.isfinite(f) and f > 0):
+            raise ValueError(f"reward_reference[{k!r}] must be finite and > 0, got {f}")
+        out[k] = f
+    return out
+
+
+def criteria_potentials(
+    reference: Mapping[str, float],
+    *,
+    shape: str,
+    n_steps: np.ndarray,
+    episode: Mapping[str, np.ndarray],
+) -> np.ndarray:
+    """``G(t)`` of the constrained metrics, shape ``(K, 4)`` in the order cross_track, head,
+    events, effort; ``episode`` holds the metrics over the episode so far (``event_rate`` per
+    integration step) and ``n_steps`` the decisions so far."""
+    n = np.asarray(n_steps, dtype=np.float64)
+    cols = []
+    for metric, squared in _CRITERIA_METRICS.values():
+        q = np.asarray(episode[metric], dtype=np.float64) / reference[metric]
+        g = n * ((q * q if squared else q) - 1.0)
+        cols.append(np.maximum(g, 0.0) if shape == "hinge" else g)
+    return np.stack(cols, axis=-1)
+
+
+def criteria_terms(
+    weights: Mapping[str, float],
+    reference: Mapping[str, float],
+    *,
+    speed_along_path: np.ndarray,
+    potentials: np.ndarray,
+    previous: np.ndarray,
+) -> dict[str, np.ndarray]:
+    """The signed terms ``reward_<term>`` of the criteria reward (see the module docs)."""
+    out = {
+        "reward_progress": weights["progress"] * speed_along_path / reference["speed_along_path"]
+    }
+    for j, term in enumerate(_CRITERIA_METRICS):
+        out[f"reward_{term}"] = -weights[term] * (potentials[:, j] - previous[:, j])
+    return out
+
+
+def check_weights(
+    weights: Mapping[str, float] | None, defaults: Mapping[str, float] | None = None
+) -> dict[str, float]:
+    """The defaults (:data:`DEFAULT_REWARD_WEIGHTS` unless given) updated with ``weights``
+    (finite numbers; unknown names raise)."""
+    out = dict(DEFAULT_REWARD_WEIGHTS if defaults is None else defaults)
     if weights is None:
         return out
     if not isinstance(weights, Mapping):

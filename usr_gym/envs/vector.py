@@ -18,7 +18,17 @@ from gymnasium.vector.utils import batch_space
 from ..batch import BatchSimulator
 from ..config import load_config, validate_config
 from .actions import ACTION_PARAMS, PARAM_NAMES, ActionMap, check_actions
-from .rewards import check_weights, reward_terms, total_reward
+from .rewards import (
+    CRITERIA_SHAPES,
+    DEFAULT_CRITERIA_WEIGHTS,
+    REWARD_KINDS,
+    check_reference,
+    check_weights,
+    criteria_potentials,
+    criteria_terms,
+    reward_terms,
+    total_reward,
+)
 from .scenario import ScenarioOptions, sample_scenario
 
 __all__ = ["OBS_LIMIT", "PathFollowingVectorEnv", "observation_names"]
@@ -281,6 +291,9 @@ class PathFollowingVectorEnv(VectorEnv):
     | `max_episode_time`  | 120.0                | s, truncation                                |
     | `max_cross_track`   | 3.0                  | m, termination (None: never)                 |
     | `reward_weights`    | None                 | dict overriding the reward weights           |
+    | `reward`            | "weighted"           | "weighted" or "criteria" (see `rewards`)     |
+    | `reward_reference`  | None                 | criteria reward: dict overriding references  |
+    | `criteria_shape`    | "linear"             | criteria reward: "linear" or "hinge"         |
     | `path`              | `"random"`           | random, line, sinusoid, circle, waypoints,   |
     |                     |                      | config; or a sequence to draw from           |
     | `disturbance`       | `"composite"`        | none, external, state, composite, config     |
@@ -319,6 +332,9 @@ class PathFollowingVectorEnv(VectorEnv):
         max_episode_time: float = 120.0,
         max_cross_track: float | None = 3.0,
         reward_weights: Mapping[str, float] | None = None,
+        reward: str = "weighted",
+        reward_reference: Mapping[str, float] | None = None,
+        criteria_shape: str = "linear",
         path: str | Sequence[str] = "random",
         disturbance: str | Sequence[str] = "composite",
         current: float = 0.0,
@@ -373,7 +389,18 @@ class PathFollowingVectorEnv(VectorEnv):
             torque_limit=torque_limit,
             joint_failure=joint_failure,
         )
-        self.reward_weights = check_weights(reward_weights)
+        if reward not in REWARD_KINDS:
+            raise ValueError(f"reward must be one of {list(REWARD_KINDS)}, got {reward!r}")
+        if criteria_shape not in CRITERIA_SHAPES:
+            raise ValueError(
+                f"criteria_shape must be one of {list(CRITERIA_SHAPES)}, got {criteria_shape!r}"
+            )
+        self.reward = reward
+        self.criteria_shape = criteria_shape
+        self.reward_weights = check_weights(
+            reward_weights, DEFAULT_CRITERIA_WEIGHTS if reward == "criteria" else None
+        )
+        self.reward_reference = check_reference(reward_reference)
         self._amap = ActionMap(action_mode, action_ranges)
         self._check_ranges_against_core()
         self.action_mode = action_mode
@@ -430,6 +457,7 @@ class PathFollowingVectorEnv(VectorEnv):
         self._event_rate = np.zeros(k)
         self._ep_return = np.zeros(k)
         self._ep_len = np.zeros(k, dtype=np.int64)
+        self._crit_prev = np.zeros((k, 4))
         self._autoreset = np.zeros(k, dtype=bool)
         self._needs_reset = True
         # centre-of-mass trail (render mode only): one (K, 2) row per step and reset
@@ -589,6 +617,7 @@ class PathFollowingVectorEnv(VectorEnv):
         self._event_rate[idx] = 0.0
         self._ep_return[idx] = 0.0
         self._ep_len[idx] = 0
+        self._crit_prev[idx] = 0.0
         st = self.sim.state(self.curvature_horizon)
         self._record_trail(st, idx)
         scen: dict[str, np.ndarray] = {}
@@ -650,21 +679,44 @@ class PathFollowingVectorEnv(VectorEnv):
             _finite(m[name])
             for name in ("speed_along_path", "rmse_e_s", "head_swing_rms", "torque_rms", "max_e_s")
         )
-        terms = reward_terms(
-            self.reward_weights,
-            speed_along_path=speed,
-            rmse_e_s=rmse,
-            head_swing_rms=head,
-            event_rate=event_rate,
-            torque_rms=torque,
-        )
+        self._ep_len += live
+        if self.reward == "criteria":
+            em_now = self.sim.metrics("episode")
+            samples = np.maximum(np.rint(st["t"] / self.dt), 1.0)
+            potentials = criteria_potentials(
+                self.reward_reference,
+                shape=self.criteria_shape,
+                n_steps=self._ep_len,
+                episode={
+                    "rmse_e_s": _finite(em_now["rmse_e_s"]),
+                    "head_swing_rms": _finite(em_now["head_swing_rms"]),
+                    "torque_rms": _finite(em_now["torque_rms"]),
+                    "event_rate": np.clip(events / samples, 0.0, 1.0),
+                },
+            )
+            terms = criteria_terms(
+                self.reward_weights,
+                self.reward_reference,
+                speed_along_path=speed,
+                potentials=potentials,
+                previous=self._crit_prev,
+            )
+            self._crit_prev = np.where(live[:, None], potentials, self._crit_prev)
+        else:
+            terms = reward_terms(
+                self.reward_weights,
+                speed_along_path=speed,
+                rmse_e_s=rmse,
+                head_swing_rms=head,
+                event_rate=event_rate,
+                torque_rms=torque,
+            )
         reward = total_reward(terms)
         diverged = st["diverged"].copy()
         max_e = np.maximum(max_e, np.abs(st["e_s"]))
         off_track = max_e > self.max_cross_track
         success = self._open & (st["s"] >= st["path_length"] - 1e-9)
         terminated = diverged | off_track | success
-        self._ep_len += live
         truncated = st["t"] >= self.max_episode_time - 0.5 * self.dt
         if self.max_episode_steps is not None:
             truncated |= self._ep_len >= self.max_episode_steps
