@@ -81,25 +81,29 @@ class Settings:
 
 
 # ---------------------------------------------------------------------------------- timing
-def _timed(fn: Callable[[int], Any], n: int) -> float:
-    t0 = time.perf_counter()
+def _timed(fn: Callable[[int], Any], n: int) -> tuple[float, float]:
+    """(wall seconds, process CPU seconds of all threads) of ``fn(n)``."""
+    c0, t0 = time.process_time(), time.perf_counter()
     fn(n)
-    return time.perf_counter() - t0
+    return time.perf_counter() - t0, time.process_time() - c0
 
 
 def measure(fn: Callable[[int], Any], s: Settings) -> dict[str, Any]:
     """Time ``fn(n)`` (n units of work) with n chosen so that one call takes about
-    ``s.seconds``; best of ``s.repeats`` calls."""
+    ``s.seconds``; best of ``s.repeats`` calls. Also returns the process CPU time of the best
+    call (``cpu_s``): CPU / wall below the thread count means the threads were not all served
+    (other load on the machine)."""
     goal = s.seconds
     n = 1
-    t = _timed(fn, n)
+    t, _ = _timed(fn, n)
     while t < goal / 8:
         grow = 16.0 if t <= 0 else min(16.0, max(2.0, 1.5 * goal / 8 / t))
         n = math.ceil(n * grow)
-        t = _timed(fn, n)
+        t, _ = _timed(fn, n)
     n = max(1, round(n * goal / t))
-    times = [_timed(fn, n) for _ in range(s.repeats)]
-    return {"n": n, "best_s": min(times), "times_s": times}
+    runs = [_timed(fn, n) for _ in range(s.repeats)]
+    best = min(runs)
+    return {"n": n, "best_s": best[0], "times_s": [r[0] for r in runs], "cpu_s": best[1]}
 
 
 def _log(msg: str) -> None:
@@ -143,6 +147,8 @@ def _sim_rate(cfg: Any, k: int, threads: int, s: Settings) -> dict[str, Any]:
         "times_s": m["times_s"],
         "robot_steps_per_s": rate,
         "ns_per_robot_step": 1e9 / rate,
+        "cpu_s": m["cpu_s"],
+        "cores_used": m["cpu_s"] / m["best_s"],
         "diverged": sum(r is not None for r in sim.diverged_reasons()),
     }
 
@@ -786,6 +792,7 @@ def to_markdown(res: Mapping[str, Any]) -> str:
         hdr += [f"{t} thr: ns/robot-step" for t in ths]
         if len(ths) > 1:
             hdr.append(f"speed-up {ths[-1]}/{ths[0]}")
+        hdr.append("cores used (" + " / ".join(f"{t} thr" for t in ths) + ")")
         body = []
         for wl in WORKLOADS:
             for k in sorted({r["K"] for r in rs["rows"] if r["workload"] == wl}):
@@ -796,10 +803,16 @@ def to_markdown(res: Mapping[str, Any]) -> str:
                 if len(ths) > 1:
                     sp = _find(rs["speedup"], workload=wl, K=k)
                     line.append(f"{sp['speedup']:.2f}x" if sp else "–")
+                line.append(" / ".join(f"{r['cores_used']:.2f}" if r else "–" for r in rr))
                 body.append(line)
         out += [_table(hdr, body), ""]
         div = sum(r["diverged"] for r in rs["rows"])
-        out += [f"Diverged robots during timing: {div}.", ""]
+        out += [
+            f"Diverged robots during timing: {div}. Cores used = process CPU time / wall time of "
+            "the best timed call: below the thread count, the threads were not all served (other "
+            "load on the machine), and the 2-thread rate and speed-up are understated.",
+            "",
+        ]
         out += ["Cost per robot-step across K (linearity):", ""]
         body = [
             [
