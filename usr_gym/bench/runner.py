@@ -43,6 +43,8 @@ class Settings:
     seconds: float = 0.5
     """Wall time of one timed measurement (each is repeated ``repeats`` times, best taken)."""
     repeats: int = 3
+    max_extra_repeats: int = 6
+    """Extra timed calls allowed while the best call did not get its cores (machine busy)."""
     warmup_steps: int = 100
     ks: tuple[int, ...] = (1, 64, 1024, 8192, 16384)
     threads: tuple[int, ...] = (1, 2)
@@ -68,6 +70,7 @@ class Settings:
             quick=True,
             seconds=seconds or 0.02,
             repeats=1,
+            max_extra_repeats=0,
             ks=(1, 4, 16),
             main_k=16,
             lin_min_k=4,
@@ -88,11 +91,14 @@ def _timed(fn: Callable[[int], Any], n: int) -> tuple[float, float]:
     return time.perf_counter() - t0, time.process_time() - c0
 
 
-def measure(fn: Callable[[int], Any], s: Settings) -> dict[str, Any]:
+def measure(
+    fn: Callable[[int], Any], s: Settings, expect_cores: float | None = None
+) -> dict[str, Any]:
     """Time ``fn(n)`` (n units of work) with n chosen so that one call takes about
     ``s.seconds``; best of ``s.repeats`` calls. Also returns the process CPU time of the best
     call (``cpu_s``): CPU / wall below the thread count means the threads were not all served
-    (other load on the machine)."""
+    (other load on the machine). With ``expect_cores``, up to ``s.max_extra_repeats`` more calls
+    are made while the best call used less than 90 % of that many cores (``extra_repeats``)."""
     goal = s.seconds
     n = 1
     t, _ = _timed(fn, n)
@@ -102,8 +108,22 @@ def measure(fn: Callable[[int], Any], s: Settings) -> dict[str, Any]:
         t, _ = _timed(fn, n)
     n = max(1, round(n * goal / t))
     runs = [_timed(fn, n) for _ in range(s.repeats)]
+    extra = 0
+    while (
+        expect_cores is not None
+        and extra < s.max_extra_repeats
+        and min(runs)[1] < 0.9 * expect_cores * min(runs)[0]
+    ):
+        runs.append(_timed(fn, n))
+        extra += 1
     best = min(runs)
-    return {"n": n, "best_s": best[0], "times_s": [r[0] for r in runs], "cpu_s": best[1]}
+    return {
+        "n": n,
+        "best_s": best[0],
+        "times_s": [r[0] for r in runs],
+        "cpu_s": best[1],
+        "extra_repeats": extra,
+    }
 
 
 def _log(msg: str) -> None:
@@ -133,7 +153,7 @@ def _merge(base: Mapping[str, Any] | None, extra: Mapping[str, Any]) -> dict[str
 def _sim_rate(cfg: Any, k: int, threads: int, s: Settings) -> dict[str, Any]:
     sim = usr_gym.BatchSimulator(cfg, num_envs=k, seed=0, num_threads=threads)
     sim.step(s.warmup_steps)
-    m = measure(sim.step, s)
+    m = measure(sim.step, s, expect_cores=min(sim.num_threads, k))
     rate = k * m["n"] / m["best_s"]
     return {
         "K": k,
@@ -149,6 +169,7 @@ def _sim_rate(cfg: Any, k: int, threads: int, s: Settings) -> dict[str, Any]:
         "ns_per_robot_step": 1e9 / rate,
         "cpu_s": m["cpu_s"],
         "cores_used": m["cpu_s"] / m["best_s"],
+        "extra_repeats": m["extra_repeats"],
         "diverged": sum(r is not None for r in sim.diverged_reasons()),
     }
 
@@ -260,13 +281,15 @@ def section_numpy_anchor(s: Settings) -> dict[str, Any]:
                     continue
                 nb = NumpyPdBatch(cfg, k)
                 nb.step(2)
-                m = measure(nb.step, s)
+                m = measure(nb.step, s, expect_cores=1.0)
                 rate = k * m["n"] / m["best_s"]
                 variants[label] = {
                     "blas_threads": eff,
                     "steps_timed": m["n"],
                     "best_s": m["best_s"],
                     "times_s": m["times_s"],
+                    "cores_used": m["cpu_s"] / m["best_s"],
+                    "extra_repeats": m["extra_repeats"],
                     "robot_steps_per_s": rate,
                 }
         best = max(variants, key=lambda v: variants[v]["robot_steps_per_s"])
@@ -768,7 +791,9 @@ def to_markdown(res: Mapping[str, Any]) -> str:
         "Load average at start "
         f"{res['load_average_start']}, at end {res['load_average_end']}. Wall time "
         f"{res['elapsed_s']:.0f} s. Each rate is the best of {res['settings']['repeats']} "
-        f"timings of about {res['settings']['seconds']} s.",
+        f"timings of about {res['settings']['seconds']} s (BatchSimulator and numpy: up to "
+        f"{res['settings']['max_extra_repeats']} more while the best timing did not get its "
+        "cores, i.e. other load was running).",
         "",
         "## Targets",
         "",
