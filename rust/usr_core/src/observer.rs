@@ -650,10 +650,15 @@ impl PsiKernel for Scalar {
         }
         let ex = Self::exp4(arg);
         let xi = ex.map(|v| k.xa + (1.0 - k.xa) * v);
-        let rinv2 = r.map(|v| {
-            let ri = 1.0 / v;
-            ri * ri
-        });
+        // 1 / e^2, only where the lam shortcut needs it
+        let rinv2 = if k.lam == LamShortcut::FiveQMinusTwo {
+            r.map(|v| {
+                let ri = 1.0 / v;
+                ri * ri
+            })
+        } else {
+            [0.0; 4]
+        };
         let mut p = [[0.0; 4]; 3];
         for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
             let mut a1 = [0.0; 4];
@@ -743,8 +748,13 @@ unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
         _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex),
     );
     let esign = _mm256_and_pd(sign, ev);
-    let rinv = _mm256_div_pd(_mm256_set1_pd(1.0), r);
-    let rinv2 = _mm256_mul_pd(rinv, rinv);
+    // 1 / e^2, only where the lam shortcut needs it
+    let rinv2 = if k.lam == LamShortcut::FiveQMinusTwo {
+        let rinv = _mm256_div_pd(_mm256_set1_pd(1.0), r);
+        _mm256_mul_pd(rinv, rinv)
+    } else {
+        _mm256_setzero_pd()
+    };
     let tiny = _mm256_cmp_pd::<_CMP_LT_OQ>(r, _mm256_set1_pd(1e-100));
     let mut p = [[0.0; 4]; 3];
     for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
