@@ -467,7 +467,7 @@ def ppo_trainable(config: dict[str, Any], spec: dict[str, Any], train_ppo: Any) 
     """Ray Tune function trainable of the ppo mode: train, then evaluate on held-out seeds."""
     from ray import tune
 
-    from usr_gym.evaluate import evaluate, load_sb3_policy
+    from usr_gym.evaluate import load_sb3_policy
 
     trial_dir = tune.get_context().get_trial_dir()
     out = Path(trial_dir if trial_dir else os.getcwd()).resolve() / "ppo"
@@ -479,26 +479,14 @@ def ppo_trainable(config: dict[str, Any], spec: dict[str, Any], train_ppo: Any) 
     train_s = time.perf_counter() - t0
     args = train_ppo.parse_args(argv)
     kw = train_ppo.env_kwargs(args)
-    controller = kw.pop("controller")
-    kw["num_threads"] = spec["cpus_per_trial"]
     vn = None if args.no_normalize else out / "vecnormalize.pkl"
     policy = load_sb3_policy(out / "model.zip", vn)
-    res = evaluate(
-        policy,
-        [controller],
-        episodes=spec["eval_episodes"],
-        seed=spec["eval_seed"],
-        num_envs=min(16, spec["eval_episodes"]),
-        env_kwargs=kw,
-        record_trajectory=False,
-    )
-    s = res["controllers"][controller]["summary"]
+    ev = heldout_eval(policy, spec, kw, spec["cpus_per_trial"])
     timing = json.loads((out / "timing.json").read_text())
     row: dict[str, Any] = {
         "seed": int(config["seed"]),
         **{k: v for k, v in config.get("hp", {}).items()},
-        **{f"eval_{k}": float(s[k]["mean"]) for k in PPO_METRICS},
-        "eval_return_ci95": float(s["return"]["ci95"]),
+        **ev,
         "timesteps": int(timing["timesteps"]),
         "train_s": train_s,
         "env_steps_per_s": float(timing["env_steps_per_second"]),
@@ -508,16 +496,17 @@ def ppo_trainable(config: dict[str, Any], spec: dict[str, Any], train_ppo: Any) 
     tune.report(row)
 
 
-def paper_baseline(spec: Mapping[str, Any], train_ppo: Any) -> dict[str, float]:
-    """The paper's constant parameters on the same held-out episodes as the trials."""
+def heldout_eval(
+    policy: Any, spec: Mapping[str, Any], kw: dict[str, Any], num_threads: int
+) -> dict[str, float]:
+    """Mean PPO_METRICS (and the return's CI) of ``policy`` on the held-out episodes."""
     from usr_gym.evaluate import evaluate
 
-    args = train_ppo.parse_args(ppo_argv({"seed": 0}, spec, Path("unused")))
-    kw = train_ppo.env_kwargs(args)
+    kw = dict(kw)
     controller = kw.pop("controller")
-    kw["num_threads"] = 1
+    kw["num_threads"] = num_threads
     res = evaluate(
-        "paper",
+        policy,
         [controller],
         episodes=spec["eval_episodes"],
         seed=spec["eval_seed"],
@@ -529,6 +518,12 @@ def paper_baseline(spec: Mapping[str, Any], train_ppo: Any) -> dict[str, float]:
     out = {f"eval_{k}": float(s[k]["mean"]) for k in PPO_METRICS}
     out["eval_return_ci95"] = float(s["return"]["ci95"])
     return out
+
+
+def paper_baseline(spec: Mapping[str, Any], train_ppo: Any) -> dict[str, float]:
+    """The paper's constant parameters on the same held-out episodes as the trials."""
+    args = train_ppo.parse_args(ppo_argv({"seed": 0}, spec, Path("unused")))
+    return heldout_eval("paper", spec, train_ppo.env_kwargs(args), 1)
 
 
 # --------------------------------------------------------------------------------------------
