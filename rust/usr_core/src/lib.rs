@@ -7,6 +7,7 @@
 //!
 //! Module map (one concept each):
 //! - [`model`]: Eq. 1, the control-oriented USR model, link geometry, validity check
+//! - [`lane`]: `f64` and `F64x4` (four robots), one arithmetic code path for both
 //! - [`linalg`]: the tridiagonal products and solves Eq. 1 needs (`A D^T`, `D D^T`)
 //! - [`gait`]: Eq. 2, 27, 28, the lateral-undulation gait and the head suppression function
 //! - [`path`]: desired paths and the nearest-point virtual particle
@@ -34,6 +35,7 @@ pub mod faults;
 pub mod fixed_time;
 pub mod gait;
 pub mod guidance;
+pub mod lane;
 pub mod linalg;
 pub mod metrics;
 pub mod model;

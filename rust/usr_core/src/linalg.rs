@@ -4,43 +4,49 @@
 //! Then `A D^T` is tridiagonal with 0 on the diagonal, -1 below and +1 above it, and `D D^T` is
 //! tridiagonal with 2 on the diagonal and -1 beside it. Nothing here forms a dense matrix: every
 //! product is O(N) and the solve with `D D^T` is a Thomas sweep with precomputed coefficients.
-//! Joint vectors have length `n = N - 1`, link vectors length `N`.
+//! Joint vectors have length `n = N - 1`, link vectors length `N`. The kernels are generic over
+//! [`Real`]: one robot (`f64`) or a pack of four ([`crate::lane::F64x4`]), same bits per lane.
+
+use crate::lane::Real;
 
 /// `out = (A D^T) x`, i.e. `out_i = x_(i+1) - x_(i-1)` (missing neighbours are zero).
-#[inline]
-pub fn adt_mul(x: &[f64], out: &mut [f64]) {
+#[inline(always)]
+pub fn adt_mul<V: Real>(x: &[V], out: &mut [V]) {
     let n = x.len();
     debug_assert_eq!(out.len(), n);
+    let zero = V::splat(0.0);
     for i in 0..n {
-        let below = if i > 0 { x[i - 1] } else { 0.0 };
-        let above = if i + 1 < n { x[i + 1] } else { 0.0 };
+        let below = if i > 0 { x[i - 1] } else { zero };
+        let above = if i + 1 < n { x[i + 1] } else { zero };
         out[i] = above - below;
     }
 }
 
 /// `x^T (A D^T) y` without forming the product vector.
-#[inline]
-pub fn adt_quad(x: &[f64], y: &[f64]) -> f64 {
+#[inline(always)]
+pub fn adt_quad<V: Real>(x: &[V], y: &[V]) -> V {
     let n = x.len();
     debug_assert_eq!(y.len(), n);
-    let mut acc = 0.0;
+    let zero = V::splat(0.0);
+    let mut acc = zero;
     for i in 0..n {
-        let below = if i > 0 { y[i - 1] } else { 0.0 };
-        let above = if i + 1 < n { y[i + 1] } else { 0.0 };
-        acc += x[i] * (above - below);
+        let below = if i > 0 { y[i - 1] } else { zero };
+        let above = if i + 1 < n { y[i + 1] } else { zero };
+        acc = acc + x[i] * (above - below);
     }
     acc
 }
 
 /// `out = (D D^T) x`, i.e. `out_i = 2 x_i - x_(i-1) - x_(i+1)`.
-#[inline]
-pub fn ddt_mul(x: &[f64], out: &mut [f64]) {
+#[inline(always)]
+pub fn ddt_mul<V: Real>(x: &[V], out: &mut [V]) {
     let n = x.len();
     debug_assert_eq!(out.len(), n);
+    let zero = V::splat(0.0);
     for i in 0..n {
-        let below = if i > 0 { x[i - 1] } else { 0.0 };
-        let above = if i + 1 < n { x[i + 1] } else { 0.0 };
-        out[i] = 2.0 * x[i] - below - above;
+        let below = if i > 0 { x[i - 1] } else { zero };
+        let above = if i + 1 < n { x[i + 1] } else { zero };
+        out[i] = V::splat(2.0) * x[i] - below - above;
     }
 }
 
@@ -116,8 +122,8 @@ impl DdtSolver {
     /// the suffix sum `S_i = sum_(j>i) (n+1-j) x_j`. Both are O(n), but the Thomas sweep is two
     /// chains of dependent multiply-adds (latency-bound: a quarter of the PD workload's time,
     /// perf), the closed form two independent chains of additions.
-    #[inline]
-    pub fn solve(&self, rhs: &[f64], out: &mut [f64]) {
+    #[inline(always)]
+    pub fn solve<V: Real>(&self, rhs: &[V], out: &mut [V]) {
         if self.closed_form {
             self.solve_closed_form(rhs, out);
         } else {
@@ -142,40 +148,42 @@ impl DdtSolver {
         Some((self.w_bwd[n - 1] * p + wf[n - 1] * 0.0) * self.inv_np1)
     }
 
-    #[inline]
-    fn solve_closed_form(&self, rhs: &[f64], out: &mut [f64]) {
+    #[inline(always)]
+    fn solve_closed_form<V: Real>(&self, rhs: &[V], out: &mut [V]) {
         let n = self.w_fwd.len();
         debug_assert_eq!(rhs.len(), n);
         debug_assert_eq!(out.len(), n);
         let (rhs, out) = (&rhs[..n], &mut out[..n]);
         let (wf, wb) = (&self.w_fwd[..n], &self.w_bwd[..n]);
-        let mut p = 0.0;
+        let mut p = V::splat(0.0);
         for i in 0..n {
-            p += wf[i] * rhs[i];
+            p = p + V::splat(wf[i]) * rhs[i];
             out[i] = p;
         }
-        let mut sfx = 0.0;
+        let mut sfx = V::splat(0.0);
+        let inv_np1 = V::splat(self.inv_np1);
         for i in (0..n).rev() {
-            out[i] = (wb[i] * out[i] + wf[i] * sfx) * self.inv_np1;
-            sfx += wb[i] * rhs[i];
+            out[i] = (V::splat(wb[i]) * out[i] + V::splat(wf[i]) * sfx) * inv_np1;
+            sfx = sfx + V::splat(wb[i]) * rhs[i];
         }
     }
 
-    #[inline]
-    fn solve_thomas(&self, rhs: &[f64], out: &mut [f64]) {
+    #[inline(always)]
+    fn solve_thomas<V: Real>(&self, rhs: &[V], out: &mut [V]) {
         let n = self.cprime.len();
         debug_assert_eq!(rhs.len(), n);
         debug_assert_eq!(out.len(), n);
+        let zero = V::splat(0.0);
         // forward sweep: d'_i = (r_i - a_i d'_(i-1)) / diag_i with a_i = -1
-        let mut prev = 0.0;
+        let mut prev = zero;
         for i in 0..n {
-            let d = (rhs[i] + if i > 0 { prev } else { 0.0 }) * self.inv_diag[i];
+            let d = (rhs[i] + if i > 0 { prev } else { zero }) * V::splat(self.inv_diag[i]);
             out[i] = d;
             prev = d;
         }
         // back substitution: w_i = d'_i - c'_i w_(i+1)
         for i in (0..n.saturating_sub(1)).rev() {
-            out[i] -= self.cprime[i] * out[i + 1];
+            out[i] = out[i] - V::splat(self.cprime[i]) * out[i + 1];
         }
     }
 

@@ -25,6 +25,8 @@
 
 use crate::disturbance::LinearDisturbance;
 use crate::error::{check_range, config_err, Result};
+use crate::fastmath;
+use crate::lane::{self, F64x4, Real, PACK};
 use crate::linalg::{adt_mul, adt_quad, ddt_mul, DdtSolver};
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -262,52 +264,304 @@ impl StateIndex {
 
 /// Buffers used inside one right-hand-side evaluation.
 #[derive(Clone, Debug)]
-struct RhsScratch {
+struct RhsScratch<V> {
     /// joint-length temporaries
-    a: Vec<f64>,
-    b: Vec<f64>,
+    a: Vec<V>,
+    b: Vec<V>,
     /// link-length temporaries
-    links: Vec<f64>,
-    links2: Vec<f64>,
+    links: Vec<V>,
+    links2: Vec<V>,
 }
 
 /// All buffers [`Model::rhs`], [`Model::rk4_step`] and the geometry functions need, allocated
-/// once per robot.
+/// once per robot (`V = f64`) or per pack of four robots (`V = F64x4`, [`Model::rk4_step_pack`]).
 #[derive(Clone, Debug)]
-pub struct ModelScratch {
-    rhs: RhsScratch,
-    k1: Vec<f64>,
-    k2: Vec<f64>,
-    k3: Vec<f64>,
-    k4: Vec<f64>,
-    xtmp: Vec<f64>,
-    dtmp: Vec<f64>,
+pub struct ModelScratch<V = f64> {
+    rhs: RhsScratch<V>,
+    k1: Vec<V>,
+    k2: Vec<V>,
+    k3: Vec<V>,
+    k4: Vec<V>,
+    xtmp: Vec<V>,
+    dtmp: Vec<V>,
     /// `(D D^T) u`, computed once per step (u is held over it).
-    du: Vec<f64>,
+    du: Vec<V>,
 }
 
-impl ModelScratch {
-    /// Buffers for a robot of `n_links` links.
+impl<V: Real> ModelScratch<V> {
+    /// Buffers for a robot (or pack) of `n_links` links.
     pub fn new(n_links: usize) -> Self {
         assert!(n_links >= 2, "a snake robot has at least 2 links");
         let n = n_links - 1;
         let len = 2 * n_links + 4;
+        let z = V::splat(0.0);
         Self {
             rhs: RhsScratch {
-                a: vec![0.0; n],
-                b: vec![0.0; n],
-                links: vec![0.0; n_links],
-                links2: vec![0.0; n_links],
+                a: vec![z; n],
+                b: vec![z; n],
+                links: vec![z; n_links],
+                links2: vec![z; n_links],
             },
-            k1: vec![0.0; len],
-            k2: vec![0.0; len],
-            k3: vec![0.0; len],
-            k4: vec![0.0; len],
-            xtmp: vec![0.0; len],
-            dtmp: vec![0.0; n],
-            du: vec![0.0; n],
+            k1: vec![z; len],
+            k2: vec![z; len],
+            k3: vec![z; len],
+            k4: vec![z; len],
+            xtmp: vec![z; len],
+            dtmp: vec![z; n],
+            du: vec![z; n],
         }
     }
+}
+
+/// The coefficients of Eq. 1's right-hand side, per robot (`f64`) or per pack lane (`F64x4`),
+/// each formed by the same IEEE operations from [`RobotParams`] and [`CurrentParams`].
+#[derive(Clone, Copy, Debug)]
+struct RhsCoeffs<V> {
+    /// `c_n / m`
+    cn_m: V,
+    /// `c_p / m`
+    cp_m: V,
+    /// `1 / m`
+    inv_m: V,
+    /// `2 c_p / (N m)`
+    g: V,
+    /// `-(c_t / m)`
+    neg_ct_m: V,
+    /// `c_p / (N m)`
+    cp_nm: V,
+    /// `-lambda_1`
+    neg_lam1: V,
+    /// `lambda_2 / (N - 1)`
+    lam2_n: V,
+    u_x: V,
+    u_y: V,
+}
+
+impl RhsCoeffs<f64> {
+    fn of(p: &RobotParams, current: &CurrentParams) -> Self {
+        let nl = p.n_links as f64;
+        let cp = p.c_p();
+        RhsCoeffs {
+            cn_m: p.c_n / p.m,
+            cp_m: cp / p.m,
+            inv_m: 1.0 / p.m,
+            g: 2.0 * cp / (nl * p.m),
+            neg_ct_m: -(p.c_t / p.m),
+            cp_nm: cp / (nl * p.m),
+            neg_lam1: -p.lambda_1,
+            lam2_n: p.lambda_2 / (p.n_joints() as f64),
+            u_x: current.u_x,
+            u_y: current.u_y,
+        }
+    }
+}
+
+impl RhsCoeffs<F64x4> {
+    fn pack(m: [&Model; PACK]) -> Self {
+        let c = m.map(|m| RhsCoeffs::of(&m.params, &m.current));
+        let f = |g: fn(&RhsCoeffs<f64>) -> f64| F64x4(c.each_ref().map(g));
+        RhsCoeffs {
+            cn_m: f(|c| c.cn_m),
+            cp_m: f(|c| c.cp_m),
+            inv_m: f(|c| c.inv_m),
+            g: f(|c| c.g),
+            neg_ct_m: f(|c| c.neg_ct_m),
+            cp_nm: f(|c| c.cp_nm),
+            neg_lam1: f(|c| c.neg_lam1),
+            lam2_n: f(|c| c.lam2_n),
+            u_x: f(|c| c.u_x),
+            u_y: f(|c| c.u_y),
+        }
+    }
+}
+
+/// [`LinearDisturbance`] per robot or per pack lane.
+#[derive(Clone, Copy, Debug)]
+struct LinCoeffs<V> {
+    k_v: V,
+    k_x: V,
+    k_a: V,
+}
+
+impl From<LinearDisturbance> for LinCoeffs<f64> {
+    fn from(l: LinearDisturbance) -> Self {
+        LinCoeffs {
+            k_v: l.k_v,
+            k_x: l.k_x,
+            k_a: l.k_a,
+        }
+    }
+}
+
+impl From<[LinearDisturbance; PACK]> for LinCoeffs<F64x4> {
+    fn from(l: [LinearDisturbance; PACK]) -> Self {
+        LinCoeffs {
+            k_v: F64x4(l.map(|l| l.k_v)),
+            k_x: F64x4(l.map(|l| l.k_x)),
+            k_a: F64x4(l.map(|l| l.k_a)),
+        }
+    }
+}
+
+/// Eq. 1 right-hand side, written once for one robot and for a pack (see [`crate::lane`]).
+/// `du = (D D^T) u`, computed by the caller once per step; `(sn, cs)` = `sin_cos(theta)`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rhs_generic<V: Real>(
+    solver: &DdtSolver,
+    c: &RhsCoeffs<V>,
+    ix: StateIndex,
+    x: &[V],
+    (sn, cs): (V, V),
+    du: &[V],
+    w: &[V],
+    lin: &LinCoeffs<V>,
+    dx: &mut [V],
+    d: &mut [V],
+    s: &mut RhsScratch<V>,
+) {
+    let n = ix.n;
+    debug_assert_eq!(x.len(), ix.len());
+    debug_assert_eq!(dx.len(), ix.len());
+    debug_assert_eq!(du.len(), n);
+    debug_assert_eq!(w.len(), n);
+    debug_assert_eq!(d.len(), n);
+    debug_assert_eq!(solver.len(), n);
+    let phi = &x[ix.phi()];
+    let vphi = &x[ix.v_phi()];
+    let vth = x[ix.v_theta()];
+    let vt = x[ix.v_t()];
+    let vn = x[ix.v_n()];
+
+    // kinematics
+    dx[ix.phi()].copy_from_slice(vphi);
+    dx[ix.theta()] = vth;
+    dx[ix.px()] = vt * cs - vn * sn + c.u_x;
+    dx[ix.py()] = vt * sn + vn * cs + c.u_y;
+
+    // joint accelerations
+    adt_mul(phi, &mut s.a); // (A D^T) phi
+    let one = V::splat(1.0);
+    let inv_1ka = one / (one - lin.k_a);
+    let neg_cn_m = -c.cn_m;
+    let cp_m_vt = c.cp_m * vt;
+    let acc = &mut dx[ix.v_phi()];
+    for j in 0..n {
+        let f = neg_cn_m * vphi[j] + cp_m_vt * s.a[j] + c.inv_m * du[j];
+        let lin_part = w[j] + lin.k_v * vphi[j] + lin.k_x * phi[j];
+        let a = (f + lin_part) * inv_1ka;
+        acc[j] = a;
+        d[j] = lin_part + lin.k_a * a;
+    }
+
+    // body velocities
+    let esum = lane::sum(phi);
+    solver.solve(vphi, &mut s.b); // (D D^T)^-1 v_phi
+    let quad = adt_quad(phi, &s.b); // phi^T (A D^T)(D D^T)^-1 v_phi = phi^T A Dbar v_phi
+    dx[ix.v_theta()] = c.neg_lam1 * vth + c.lam2_n * vt * esum;
+    dx[ix.v_t()] = c.neg_ct_m * vt + c.g * vn * esum - c.cp_nm * quad;
+    dx[ix.v_n()] = neg_cn_m * vn + c.g * vt * esum;
+}
+
+/// One classical RK4 step (see [`Model::rk4_step`]), written once for one robot and a pack.
+/// `fast`: the stage headings' sine and cosine by small-angle addition (per lane).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rk4_generic<V: Real>(
+    solver: &DdtSolver,
+    fast: bool,
+    c: &RhsCoeffs<V>,
+    ix: StateIndex,
+    x: &mut [V],
+    u: &[V],
+    w: &[V],
+    lin: &LinCoeffs<V>,
+    dt: V,
+    d: &mut [V],
+    s: &mut ModelScratch<V>,
+) {
+    let len = x.len();
+    debug_assert_eq!(len, ix.len());
+    let ModelScratch {
+        rhs,
+        k1,
+        k2,
+        k3,
+        k4,
+        xtmp,
+        dtmp,
+        du,
+    } = s;
+    ddt_mul(u, du);
+    let it = ix.theta();
+    let z = V::splat(0.0);
+    let mut sc0 = (z, z);
+    for l in 0..V::LANES {
+        let (sn, cs) = x[it].lane(l).sin_cos();
+        sc0.0.set_lane(l, sn);
+        sc0.1.set_lane(l, cs);
+    }
+    // sin_cos of the stage heading: libm, or (fast_math) by adding the small stage offset
+    let stage_sc = |xt: &[V], delta: V| {
+        let mut out = (z, z);
+        for l in 0..V::LANES {
+            let th = xt[it].lane(l);
+            let (sn, cs) = if fast {
+                small_angle_add((sc0.0.lane(l), sc0.1.lane(l)), delta.lane(l))
+                    .unwrap_or_else(|| th.sin_cos())
+            } else {
+                th.sin_cos()
+            };
+            out.0.set_lane(l, sn);
+            out.1.set_lane(l, cs);
+        }
+        out
+    };
+    let half_dt = V::splat(0.5) * dt;
+    rhs_generic(solver, c, ix, x, sc0, du, w, lin, k1, d, rhs);
+    for i in 0..len {
+        xtmp[i] = x[i] + half_dt * k1[i];
+    }
+    let sc = stage_sc(xtmp, half_dt * k1[it]);
+    rhs_generic(solver, c, ix, xtmp, sc, du, w, lin, k2, dtmp, rhs);
+    for i in 0..len {
+        xtmp[i] = x[i] + half_dt * k2[i];
+    }
+    let sc = stage_sc(xtmp, half_dt * k2[it]);
+    rhs_generic(solver, c, ix, xtmp, sc, du, w, lin, k3, dtmp, rhs);
+    for i in 0..len {
+        xtmp[i] = x[i] + dt * k3[i];
+    }
+    let sc = stage_sc(xtmp, dt * k3[it]);
+    rhs_generic(solver, c, ix, xtmp, sc, du, w, lin, k4, dtmp, rhs);
+    let h6 = dt / V::splat(6.0);
+    let two = V::splat(2.0);
+    for i in 0..len {
+        x[i] = x[i] + h6 * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+    }
+}
+
+/// [`rk4_generic`] for a pack, compiled for AVX2 (same bits as the portable build).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn rk4_pack_avx2(
+    solver: &DdtSolver,
+    fast: bool,
+    c: &RhsCoeffs<F64x4>,
+    ix: StateIndex,
+    x: &mut [F64x4],
+    u: &[F64x4],
+    w: &[F64x4],
+    lin: &LinCoeffs<F64x4>,
+    dt: F64x4,
+    d: &mut [F64x4],
+    s: &mut ModelScratch<F64x4>,
+) {
+    rk4_generic(solver, fast, c, ix, x, u, w, lin, dt, d, s);
 }
 
 /// Eq. 1 for one robot: parameters plus the precomputed `D D^T` solver.
@@ -423,66 +677,22 @@ impl Model {
         s: &mut ModelScratch,
     ) {
         ddt_mul(u, &mut s.du);
-        let sc = x[self.index().theta()].sin_cos();
-        self.rhs_inner(x, sc, &s.du, w, lin, dx, d, &mut s.rhs);
-    }
-
-    /// `du = (D D^T) u`, computed by the caller once per step; `(sn, cs)` = `sin_cos(theta)`.
-    fn rhs_inner(
-        &self,
-        x: &[f64],
-        (sn, cs): (f64, f64),
-        du: &[f64],
-        w: &[f64],
-        lin: LinearDisturbance,
-        dx: &mut [f64],
-        d: &mut [f64],
-        s: &mut RhsScratch,
-    ) {
         let ix = self.index();
-        let n = ix.n;
-        debug_assert_eq!(x.len(), ix.len());
-        debug_assert_eq!(dx.len(), ix.len());
-        debug_assert_eq!(du.len(), n);
-        debug_assert_eq!(w.len(), n);
-        debug_assert_eq!(d.len(), n);
-        debug_assert_eq!(self.solver.len(), n);
-        let p = &self.params;
-        let nl = p.n_links as f64;
-        let cp = p.c_p();
-        let phi = &x[ix.phi()];
-        let vphi = &x[ix.v_phi()];
-        let vth = x[ix.v_theta()];
-        let vt = x[ix.v_t()];
-        let vn = x[ix.v_n()];
-
-        // kinematics
-        dx[ix.phi()].copy_from_slice(vphi);
-        dx[ix.theta()] = vth;
-        dx[ix.px()] = vt * cs - vn * sn + self.current.u_x;
-        dx[ix.py()] = vt * sn + vn * cs + self.current.u_y;
-
-        // joint accelerations
-        adt_mul(phi, &mut s.a); // (A D^T) phi
-        let (cn_m, cp_m, inv_m) = (p.c_n / p.m, cp / p.m, 1.0 / p.m);
-        let inv_1ka = 1.0 / (1.0 - lin.k_a);
-        let acc = &mut dx[ix.v_phi()];
-        for j in 0..n {
-            let f = -cn_m * vphi[j] + cp_m * vt * s.a[j] + inv_m * du[j];
-            let lin_part = w[j] + lin.k_v * vphi[j] + lin.k_x * phi[j];
-            let a = (f + lin_part) * inv_1ka;
-            acc[j] = a;
-            d[j] = lin_part + lin.k_a * a;
-        }
-
-        // body velocities
-        let esum: f64 = phi.iter().sum();
-        self.solver.solve(vphi, &mut s.b); // (D D^T)^-1 v_phi
-        let quad = adt_quad(phi, &s.b); // phi^T (A D^T)(D D^T)^-1 v_phi = phi^T A Dbar v_phi
-        let g = 2.0 * cp / (nl * p.m);
-        dx[ix.v_theta()] = -p.lambda_1 * vth + p.lambda_2 / (n as f64) * vt * esum;
-        dx[ix.v_t()] = -(p.c_t / p.m) * vt + g * vn * esum - cp / (nl * p.m) * quad;
-        dx[ix.v_n()] = -cn_m * vn + g * vt * esum;
+        let sc = x[ix.theta()].sin_cos();
+        let c = RhsCoeffs::of(&self.params, &self.current);
+        rhs_generic(
+            &self.solver,
+            &c,
+            ix,
+            x,
+            sc,
+            &s.du,
+            w,
+            &lin.into(),
+            dx,
+            d,
+            &mut s.rhs,
+        );
     }
 
     /// One classical RK4 step of length `dt` (s) with `u`, `w`, `lin` held constant over the
@@ -497,49 +707,57 @@ impl Model {
         d: &mut [f64],
         s: &mut ModelScratch,
     ) {
-        let len = x.len();
-        debug_assert_eq!(len, self.index().len());
-        let ModelScratch {
-            rhs,
-            k1,
-            k2,
-            k3,
-            k4,
-            xtmp,
-            dtmp,
-            du,
-        } = s;
-        ddt_mul(u, du);
-        let it = self.index().theta();
-        let sc0 = x[it].sin_cos();
-        // sin_cos of the stage heading: libm, or (fast_math) by adding the small stage offset
-        let stage_sc = |xt: &[f64], delta: f64| {
-            if self.fast_math {
-                small_angle_add(sc0, delta).unwrap_or_else(|| xt[it].sin_cos())
-            } else {
-                xt[it].sin_cos()
-            }
-        };
-        self.rhs_inner(x, sc0, du, w, lin, k1, d, rhs);
-        for i in 0..len {
-            xtmp[i] = x[i] + 0.5 * dt * k1[i];
+        let c = RhsCoeffs::of(&self.params, &self.current);
+        rk4_generic(
+            &self.solver,
+            self.fast_math,
+            &c,
+            self.index(),
+            x,
+            u,
+            w,
+            &lin.into(),
+            dt,
+            d,
+            s,
+        );
+    }
+
+    /// Whether `self` and `other` can share a pack in [`Model::rk4_step_pack`] (same number of
+    /// links and the same `fast_math`; every other parameter may differ per lane).
+    pub fn packs_with(&self, other: &Model) -> bool {
+        self.params.n_links == other.params.n_links && self.fast_math == other.fast_math
+    }
+
+    /// [`Model::rk4_step`] for four robots at once, robot `l` in lane `l` of every argument
+    /// (struct-of-arrays: `x[i]` holds state component `i` of the four robots). Each lane gets
+    /// the same bits as [`Model::rk4_step`] of its model would (tested); AVX2 where the CPU has
+    /// it. All four models must [`Model::packs_with`] each other.
+    pub fn rk4_step_pack(
+        models: [&Model; PACK],
+        x: &mut [F64x4],
+        u: &[F64x4],
+        w: &[F64x4],
+        lin: [LinearDisturbance; PACK],
+        dt: F64x4,
+        d: &mut [F64x4],
+        s: &mut ModelScratch<F64x4>,
+    ) {
+        let m0 = models[0];
+        assert!(
+            models.iter().all(|m| m0.packs_with(m)),
+            "pack models differ in n_links or fast_math"
+        );
+        let c = RhsCoeffs::pack(models);
+        let lin = LinCoeffs::from(lin);
+        let ix = m0.index();
+        #[cfg(target_arch = "x86_64")]
+        if fastmath::avx2_available() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            unsafe { rk4_pack_avx2(&m0.solver, m0.fast_math, &c, ix, x, u, w, &lin, dt, d, s) };
+            return;
         }
-        let sc = stage_sc(xtmp, 0.5 * dt * k1[it]);
-        self.rhs_inner(xtmp, sc, du, w, lin, k2, dtmp, rhs);
-        for i in 0..len {
-            xtmp[i] = x[i] + 0.5 * dt * k2[i];
-        }
-        let sc = stage_sc(xtmp, 0.5 * dt * k2[it]);
-        self.rhs_inner(xtmp, sc, du, w, lin, k3, dtmp, rhs);
-        for i in 0..len {
-            xtmp[i] = x[i] + dt * k3[i];
-        }
-        let sc = stage_sc(xtmp, dt * k3[it]);
-        self.rhs_inner(xtmp, sc, du, w, lin, k4, dtmp, rhs);
-        let h6 = dt / 6.0;
-        for i in 0..len {
-            x[i] += h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
-        }
+        rk4_generic(&m0.solver, m0.fast_math, &c, ix, x, u, w, &lin, dt, d, s);
     }
 
     /// Absolute link angles `theta_links = theta + Dbar phi` (rad, length N); their mean is
