@@ -1,9 +1,11 @@
 //! K robots stepped in parallel.
 //!
-//! Each robot owns its whole closed loop ([`Robot`]) with its state contiguous in memory, and the
+//! Each robot owns its closed loop ([`Robot`]) with its state contiguous in memory, and the
 //! robots are independent between calls, so one [`Batch::step`] call runs every robot through all
 //! `n_steps` on one worker thread (one chunk of robots per task): no synchronisation inside the
-//! loop, and cache-resident state. Results are bit-identical for any thread count and batch size:
+//! loop, and cache-resident state. Within a chunk, robots go four at a time through
+//! [`crate::pack`]: the plant of Eq. 1 of the four is integrated in struct-of-arrays layout with
+//! one vectorised RK4 step (same bits as alone). Results are bit-identical for any thread count and batch size:
 //! robot `i`'s random stream depends only on `(seed, i)`, and no reduction crosses robots.
 //!
 //! The worker pool is the batch's own (not rayon's global pool), with `num_threads` threads.
@@ -12,15 +14,18 @@
 
 use crate::config::Config;
 use crate::error::{Error, Result};
+use crate::lane::PACK;
+use crate::pack;
 use crate::path::Path;
 use crate::robot::{ParamChange, Robot, RobotSnapshot};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// Largest number of robots per rayon task: small enough to balance 2-16 threads, large enough
-/// to amortise the task overhead (a robot's step of 500 inner steps takes milliseconds).
-const CHUNK: usize = 8;
+/// Largest number of robots per rayon task (a multiple of [`PACK`]): small enough to balance
+/// 2-16 threads, large enough to amortise the task overhead (a robot's step of 500 inner steps
+/// takes milliseconds).
+const CHUNK: usize = 2 * PACK;
 
 /// The saved state of a whole batch (see [`Batch::save_state`]).
 #[derive(Serialize, Deserialize)]
@@ -176,19 +181,20 @@ impl Batch {
     /// Advance every robot by `n_steps` steps of `dt` (diverged robots stay where they are).
     pub fn step(&mut self, n_steps: usize) {
         let k = self.robots.len();
-        if self.num_threads <= 1 || k == 1 {
-            for r in &mut self.robots {
-                r.step_n(n_steps);
-            }
+        if self.num_threads <= 1 || k <= PACK {
+            pack::step_robots(&mut self.robots, n_steps);
             return;
         }
-        // small batches still use every thread: at most CHUNK robots per task
-        let chunk = k.div_ceil(self.num_threads).clamp(1, CHUNK);
+        // small batches still use every thread: at most CHUNK robots per task, whole packs
+        let chunk = k
+            .div_ceil(self.num_threads)
+            .next_multiple_of(PACK)
+            .min(CHUNK);
         let mut robots = std::mem::take(&mut self.robots);
         self.pool().install(|| {
             robots
                 .par_chunks_mut(chunk)
-                .for_each(|chunk| chunk.iter_mut().for_each(|r| r.step_n(n_steps)));
+                .for_each(|chunk| pack::step_robots(chunk, n_steps));
         });
         self.robots = robots;
     }

@@ -20,6 +20,7 @@
 //! - [`faults`]: torque saturation and joint failure (the paper's open problems)
 //! - [`config`]: the public scenario format with defaults from Tables 3-4 and validation
 //! - [`metrics`]: per-robot accumulated metrics
+//! - [`pack`]: four robots stepped together, the plant in struct-of-arrays layout
 //! - [`robot`]: one robot's full control step composed from the above
 //! - [`batch`]: K robots stepped in parallel with per-robot random streams
 //! - [`record`]: time series of one robot (`simulate`)
@@ -41,6 +42,7 @@ pub mod metrics;
 pub mod model;
 pub mod observables;
 pub mod observer;
+pub mod pack;
 pub mod path;
 pub mod record;
 pub mod robot;

@@ -375,8 +375,9 @@ impl RhsCoeffs<F64x4> {
     }
 }
 
-/// [`LinearDisturbance`] per robot or per pack lane.
+/// [`LinearDisturbance`] per robot or per pack lane (its field names).
 #[derive(Clone, Copy, Debug)]
+#[allow(clippy::struct_field_names)]
 struct LinCoeffs<V> {
     k_v: V,
     k_x: V,

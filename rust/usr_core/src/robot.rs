@@ -100,6 +100,15 @@ fn patch<T: serde::Serialize + serde::de::DeserializeOwned>(
     serde_json::from_value(v).map_err(|e| crate::error::config_err(name, e.to_string()))
 }
 
+/// What the two halves of [`Robot::step`] share.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct StepCtx {
+    v_t: f64,
+    event: bool,
+    ideal: bool,
+    failure: JointFailure,
+}
+
 /// The complete simulated system of one robot.
 pub struct Robot {
     pub(crate) cfg: Arc<Config>,
@@ -124,8 +133,9 @@ pub struct Robot {
     pub(crate) psi: f64,
     /// Held joint torques, N·m.
     pub(crate) u: Vec<f64>,
-    w: Vec<f64>,
-    lin: LinearDisturbance,
+    /// Disturbance inputs held over the step (Table 2).
+    pub(crate) w: Vec<f64>,
+    pub(crate) lin: LinearDisturbance,
     /// True disturbance at the start of the last step, rad/s^2.
     pub(crate) d: Vec<f64>,
     pub(crate) pd: Vec<f64>,
@@ -343,9 +353,32 @@ impl Robot {
     }
 
     /// Advance one step of `dt`. A diverged robot does not move.
+    ///
+    /// The step is three parts: [`Robot::step_begin`] (guidance, reference, trigger, control,
+    /// disturbance), the plant's RK4 step (alone here, or for four robots at once in a pack,
+    /// [`crate::pack`]: same bits) and [`Robot::step_end`] (observer, clocks, divergence,
+    /// metrics).
     pub fn step(&mut self) {
+        if let Some(ctx) = self.step_begin() {
+            self.model.rk4_step(
+                &mut self.x,
+                &self.u,
+                &self.w,
+                self.lin,
+                self.cfg.dt,
+                &mut self.d,
+                &mut self.scratch,
+            );
+            self.step_end(ctx);
+        }
+    }
+
+    /// Everything of [`Robot::step`] before the plant's RK4 step; `None` (and nothing done)
+    /// for a diverged robot. Leaves the held torques `u`, the disturbance `w`, `lin` and
+    /// `x_prev = x` ready for the plant.
+    pub(crate) fn step_begin(&mut self) -> Option<StepCtx> {
         if self.diverged.is_some() {
-            return;
+            return None;
         }
         let dt = self.cfg.dt;
         let i = self.idx;
@@ -395,18 +428,27 @@ impl Robot {
             self.u[self.fault.joint] = 0.0;
         }
 
-        // 5: disturbance, plant, observer
+        // 5: disturbance (the plant follows, then the observer in `step_end`)
         self.lin = self.disturbance.sample(self.t, &mut self.w);
         self.x_prev.copy_from_slice(&self.x);
-        self.model.rk4_step(
-            &mut self.x,
-            &self.u,
-            &self.w,
-            self.lin,
-            dt,
-            &mut self.d,
-            &mut self.scratch,
-        );
+        Some(StepCtx {
+            v_t,
+            event,
+            ideal,
+            failure,
+        })
+    }
+
+    /// Everything of [`Robot::step`] after the plant's RK4 step (which wrote `x` and `d`).
+    pub(crate) fn step_end(&mut self, ctx: StepCtx) {
+        let StepCtx {
+            v_t,
+            event,
+            ideal,
+            failure,
+        } = ctx;
+        let dt = self.cfg.dt;
+        let i = self.idx;
         if failure == JointFailure::Lock {
             // the brake holds the joint where it was at the failure time
             let j = self.fault.joint;

@@ -1,0 +1,220 @@
+//! Packs of four robots: the plant of Eq. 1 integrated in struct-of-arrays layout.
+//!
+//! [`step_robots`] is how a batch advances a run of consecutive robots: every aligned group of
+//! [`PACK`] robots whose models [`Model::packs_with`] each other (same number of links, same
+//! `fast_math`; every other parameter, the current, the disturbance and the time step may differ)
+//! is stepped as one pack. Per step, each robot runs its own guidance, trigger, controller and
+//! disturbance ([`Robot::step_begin`]); the pack then gathers the four plant states into
+//! struct-of-arrays buffers (`x[i]` = component `i` of the four robots, one [`F64x4`]),
+//! integrates all four with one vectorised RK4 step ([`Model::rk4_step_pack`], AVX2 where the CPU
+//! has it) and scatters the result back before each robot's observer, divergence check and
+//! metrics ([`Robot::step_end`]). Robots left over (fewer than four, or of another shape) step
+//! alone. Lane `l` performs the same IEEE operations as the scalar step of robot `l`
+//! ([`crate::lane`]), so a robot's trajectory is bit-identical whether it is packed or not
+//! (tested), which keeps results independent of batch size and thread count.
+
+use crate::lane::{F64x4, PACK};
+use crate::model::{Model, ModelScratch};
+use crate::robot::Robot;
+
+/// Advance every robot of `robots` by `n_steps` (diverged robots stay where they are), in packs
+/// of [`PACK`] where the models allow it.
+pub fn step_robots(robots: &mut [Robot], n_steps: usize) {
+    let mut groups = robots.chunks_exact_mut(PACK);
+    for g in &mut groups {
+        let packable = g.iter().all(|r| r.diverged().is_none())
+            && g.iter().all(|r| g[0].model.packs_with(&r.model));
+        if packable {
+            step_pack(g, n_steps);
+        } else {
+            for r in g.iter_mut() {
+                r.step_n(n_steps);
+            }
+        }
+    }
+    for r in groups.into_remainder() {
+        r.step_n(n_steps);
+    }
+}
+
+/// The struct-of-arrays buffers of one pack, allocated once per [`step_robots`] call.
+struct PackBuffers {
+    x: Vec<F64x4>,
+    u: Vec<F64x4>,
+    w: Vec<F64x4>,
+    d: Vec<F64x4>,
+    scratch: ModelScratch<F64x4>,
+}
+
+/// `n_steps` steps of exactly [`PACK`] robots whose models pack together.
+fn step_pack(robots: &mut [Robot], n_steps: usize) {
+    debug_assert_eq!(robots.len(), PACK);
+    let n_links = robots[0].model.params.n_links;
+    let len = robots[0].x.len();
+    let nj = robots[0].u.len();
+    let z = F64x4::default();
+    let mut b = PackBuffers {
+        x: vec![z; len],
+        u: vec![z; nj],
+        w: vec![z; nj],
+        d: vec![z; nj],
+        scratch: ModelScratch::new(n_links),
+    };
+    for _ in 0..n_steps {
+        let ctx: [_; PACK] = std::array::from_fn(|l| robots[l].step_begin());
+        if ctx.iter().all(Option::is_none) {
+            return; // all four diverged
+        }
+        // gather (a diverged robot's lane integrates its frozen, finite state and is dropped)
+        let mut dt = z;
+        for (l, r) in robots.iter().enumerate() {
+            for (xi, &v) in b.x.iter_mut().zip(&r.x) {
+                xi.0[l] = v;
+            }
+            for j in 0..nj {
+                b.u[j].0[l] = r.u[j];
+                b.w[j].0[l] = r.w[j];
+            }
+            dt.0[l] = r.cfg.dt;
+        }
+        let lin = std::array::from_fn(|l| robots[l].lin);
+        let models: [&Model; PACK] = std::array::from_fn(|l| &robots[l].model);
+        Model::rk4_step_pack(
+            models,
+            &mut b.x,
+            &b.u,
+            &b.w,
+            lin,
+            dt,
+            &mut b.d,
+            &mut b.scratch,
+        );
+        // scatter, then each robot's second half
+        for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
+            let Some(c) = c else { continue };
+            for (xv, xi) in r.x.iter_mut().zip(&b.x) {
+                *xv = xi.0[l];
+            }
+            for (dv, di) in r.d.iter_mut().zip(&b.d) {
+                *dv = di.0[l];
+            }
+            r.step_end(c);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::Config;
+    use crate::controller::ControllerKind;
+    use crate::disturbance::DisturbanceKind;
+    use crate::observer::ObserverKind;
+    use crate::path::Path;
+    use crate::trigger::TriggerKind;
+    use proptest::prelude::*;
+    use std::sync::Arc;
+
+    fn robots(cfgs: &[Config], seed: u64) -> Vec<Robot> {
+        cfgs.iter()
+            .enumerate()
+            .map(|(i, c)| {
+                let path = Arc::new(Path::new(&c.path).unwrap());
+                Robot::new(Arc::new(c.clone()), path, seed, i as u64).unwrap()
+            })
+            .collect()
+    }
+
+    fn assert_same(a: &[Robot], b: &[Robot]) {
+        for (ra, rb) in a.iter().zip(b) {
+            let bits = |r: &Robot| r.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(ra), bits(rb));
+            assert_eq!(ra.torques(), rb.torques());
+            assert_eq!(ra.events_total(), rb.events_total());
+            assert_eq!(ra.diverged(), rb.diverged());
+            let m = |r: &Robot| r.metrics().values().map(f64::to_bits);
+            assert_eq!(m(ra), m(rb));
+        }
+    }
+
+    fn variant(i: usize, fast: bool) -> Config {
+        let mut c = Config {
+            fast_math: fast,
+            ..Config::default()
+        };
+        match i % 4 {
+            0 => {}
+            1 => {
+                c.controller.kind = ControllerKind::Pd;
+                c.observer.kind = ObserverKind::None;
+                c.disturbance.kind = DisturbanceKind::None;
+                c.trigger.kind = TriggerKind::Time;
+            }
+            2 => {
+                c.current.u_x = 0.05;
+                c.current.u_y = -0.02;
+                c.robot.m = 0.7;
+                c.disturbance.kind = DisturbanceKind::External;
+            }
+            _ => {
+                c.observer.kind = ObserverKind::Linear;
+                c.controller.kind = ControllerKind::Ref2;
+                c.dt = 5e-4;
+            }
+        }
+        c
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(8))]
+        /// Packed and alone, every robot follows the same bits, with per-lane parameters,
+        /// controllers, observers, disturbances and time steps that differ across the pack.
+        #[test]
+        fn packed_robots_match_scalar_robots(k in 1usize..11, rot in 0usize..4,
+                                             seed in 0u64..1000, fast in proptest::bool::ANY) {
+            let cfgs: Vec<Config> = (0..k).map(|i| variant(i + rot, fast)).collect();
+            let mut alone = robots(&cfgs, seed);
+            let mut packed = robots(&cfgs, seed);
+            for r in &mut alone {
+                r.step_n(300);
+            }
+            step_robots(&mut packed, 150);
+            step_robots(&mut packed, 150);
+            assert_same(&alone, &packed);
+        }
+    }
+
+    #[test]
+    fn portable_pack_matches_avx2_pack() {
+        let cfgs: Vec<Config> = (0..4).map(|i| variant(i, true)).collect();
+        let mut a = robots(&cfgs, 5);
+        let mut b = robots(&cfgs, 5);
+        step_robots(&mut a, 400);
+        crate::fastmath::set_force_portable(true);
+        step_robots(&mut b, 400);
+        crate::fastmath::set_force_portable(false);
+        assert_same(&a, &b);
+    }
+
+    #[test]
+    fn a_diverging_lane_leaves_the_others_untouched() {
+        // beta = 0 puts every joint in phase, far beyond the valid region (robot.rs's test)
+        let mut bad = Config::default();
+        bad.gait.alpha = 0.5;
+        bad.gait.beta = 0.0;
+        bad.suppression.enabled = false;
+        let cfgs = vec![Config::default(), bad, Config::default(), Config::default()];
+        let mut packed = robots(&cfgs, 1);
+        let mut alone = robots(&cfgs, 1);
+        step_robots(&mut packed, 60_000);
+        for r in &mut alone {
+            r.step_n(60_000);
+        }
+        assert!(packed[1].diverged().is_some());
+        assert!(packed[0].diverged().is_none());
+        assert!(packed
+            .iter()
+            .all(|r| r.state().iter().all(|v| v.is_finite())));
+        assert_same(&alone, &packed);
+    }
+}
