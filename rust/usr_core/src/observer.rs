@@ -29,6 +29,9 @@ use crate::linalg::{adt_mul, ddt_mul};
 use nalgebra::{Matrix3, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
+mod pack;
+pub use pack::ObserverPack;
+
 /// Which observer estimates `phi`, `phi'` and `d` (config key `observer.kind`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -249,7 +252,7 @@ impl JointModel {
 }
 
 /// Precomputed per-channel constants of `psi_i` (20) (same values as [`FtGains`]).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, PartialEq)]
 struct Channel {
     l_1: f64,
     l_2: f64,
@@ -424,6 +427,24 @@ impl Observer {
         })
     }
 
+    /// The constants of the 4-lane `psi` kernel (fast path, `k_1 = 1`).
+    #[inline(always)]
+    fn psi_consts(&self) -> Psi4Consts {
+        Psi4Consts {
+            xi_c1: self.xi.c == 1.0,
+            xa: self.xi.a,
+            xb: self.xi.b,
+            xc: self.xi.c,
+            channels: self.channels,
+            chain: homogeneous(&self.channels),
+            lam: match self.xi.lam_in_rule {
+                LamInRule::FiveQMinusTwoOverK => LamShortcut::FiveQMinusTwo,
+                LamInRule::Q => LamShortcut::Same,
+                _ => LamShortcut::None,
+            },
+        }
+    }
+
     /// Right-hand side of (19) (or (18) for `linear`) at the stacked estimate `x`, into `out`.
     #[inline(always)]
     fn rhs<M: PsiKernel>(&self, x: &[f64], h: &Held, out: &mut [f64], adt: &mut [f64]) {
@@ -440,18 +461,7 @@ impl Observer {
             // blocks of 4 joints through the 4-lane kernel `M` (padding lanes carry e = 0 and
             // are not stored)
             let y = &h.y[..n];
-            let consts = Psi4Consts {
-                xi_c1: self.xi.c == 1.0,
-                xa: self.xi.a,
-                xb: self.xi.b,
-                xc: self.xi.c,
-                channels: self.channels,
-                lam: match self.xi.lam_in_rule {
-                    LamInRule::FiveQMinusTwoOverK => LamShortcut::FiveQMinusTwo,
-                    LamInRule::Q => LamShortcut::Same,
-                    _ => LamShortcut::None,
-                },
-            };
+            let consts = self.psi_consts();
             let mut base = 0;
             while base < n {
                 let cnt = 4.min(n - base);
@@ -609,6 +619,22 @@ struct Psi4Consts {
     channels: [Channel; 3],
     /// How `|e|^lam_i` follows from `t = |e|^q_i` for `|e| < 1` (the `lam_in_rule` with `k_1 = 1`).
     lam: LamShortcut,
+    /// The exponents follow the homogeneous-weight rule ([`homogeneous`]): `|e|^(q_i)` and
+    /// `|e|^(p_i k)` of channels 2 and 3 from channel 1's by multiplication, no `exp`.
+    chain: bool,
+}
+
+/// Whether the channels' exponents are the homogeneous weights `q_i = i q_1 - (i - 1)` and
+/// `p_i k = i p_1 k - (i - 1)` (to 1e-12; the defaults `q = [0.95, 0.9, 0.85]`,
+/// `p = [1.1, 1.2, 1.3]` with `k_1 = 1` are). Then `|e|^(a_i) = |e|^(a_(i-1)) g` with
+/// `g = |e|^(a_1) / |e| = |e|^(a_1 - 1)`: one `exp` for the three channels instead of three.
+/// The exponents used differ from the configured ones by at most 1e-12 (for the defaults by
+/// 1.1e-16, from `2 * 0.95 - 1 != 0.9` in binary), i.e. a relative change of `1e-12 |ln |e||`.
+fn homogeneous(ch: &[Channel; 3]) -> bool {
+    let rule = |a: [f64; 3]| {
+        (a[1] - (2.0 * a[0] - 1.0)).abs() <= 1e-12 && (a[2] - (3.0 * a[0] - 2.0)).abs() <= 1e-12
+    };
+    rule(ch.each_ref().map(|c| c.q)) && rule(ch.each_ref().map(|c| c.pk))
 }
 
 /// `|e|^lam` from `t = |e|^q` without another `exp`, where the rule allows it (`k_1 = 1`).
@@ -650,22 +676,40 @@ impl PsiKernel for Scalar {
         }
         let ex = Self::exp4(arg);
         let xi = ex.map(|v| k.xa + (1.0 - k.xa) * v);
-        // 1 / e^2, only where the lam shortcut needs it
+        // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
+        let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+            r.map(|v| 1.0 / v)
+        } else {
+            [0.0; 4]
+        };
         let rinv2 = if k.lam == LamShortcut::FiveQMinusTwo {
-            r.map(|v| {
-                let ri = 1.0 / v;
-                ri * ri
-            })
+            rinv.map(|ri| ri * ri)
         } else {
             [0.0; 4]
         };
         let mut p = [[0.0; 4]; 3];
-        for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
-            let mut a1 = [0.0; 4];
-            for l in 0..4 {
-                a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
-            }
-            let t1 = Self::exp4(a1);
+        // the chain's factor |e|^(a_1 - 1) and the previous channel's power
+        let mut g = [0.0; 4];
+        let mut prev = [0.0; 4];
+        for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
+            let t1 = if k.chain && i > 0 {
+                let mut t = [0.0; 4];
+                for l in 0..4 {
+                    t[l] = if r[l] < 1e-300 { 0.0 } else { prev[l] * g[l] };
+                }
+                t
+            } else {
+                let mut a1 = [0.0; 4];
+                for l in 0..4 {
+                    a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
+                }
+                let t = Self::exp4(a1);
+                for l in 0..4 {
+                    g[l] = t[l] * rinv[l];
+                }
+                t
+            };
+            prev = t1;
             let t2 = match k.lam {
                 LamShortcut::FiveQMinusTwo => {
                     let mut t2 = [0.0; 4];
@@ -748,21 +792,35 @@ unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
         _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex),
     );
     let esign = _mm256_and_pd(sign, ev);
-    // 1 / e^2, only where the lam shortcut needs it
+    // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
+    let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+        _mm256_div_pd(_mm256_set1_pd(1.0), r)
+    } else {
+        _mm256_setzero_pd()
+    };
     let rinv2 = if k.lam == LamShortcut::FiveQMinusTwo {
-        let rinv = _mm256_div_pd(_mm256_set1_pd(1.0), r);
         _mm256_mul_pd(rinv, rinv)
     } else {
         _mm256_setzero_pd()
     };
     let tiny = _mm256_cmp_pd::<_CMP_LT_OQ>(r, _mm256_set1_pd(1e-100));
+    let tiny_chain = _mm256_cmp_pd::<_CMP_LT_OQ>(r, _mm256_set1_pd(1e-300));
     let mut p = [[0.0; 4]; 3];
-    for (c, pc) in k.channels.iter().zip(p.iter_mut()) {
-        let a1 = _mm256_mul_pd(
-            _mm256_blendv_pd(_mm256_set1_pd(c.q), _mm256_set1_pd(c.pk), outer),
-            lr,
-        );
-        let t1 = ld(fastmath::avx2_exp4(st(a1)));
+    let mut g = _mm256_setzero_pd();
+    let mut prev = _mm256_setzero_pd();
+    for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
+        let t1 = if k.chain && i > 0 {
+            _mm256_blendv_pd(_mm256_mul_pd(prev, g), _mm256_setzero_pd(), tiny_chain)
+        } else {
+            let a1 = _mm256_mul_pd(
+                _mm256_blendv_pd(_mm256_set1_pd(c.q), _mm256_set1_pd(c.pk), outer),
+                lr,
+            );
+            let t = ld(fastmath::avx2_exp4(st(a1)));
+            g = _mm256_mul_pd(t, rinv);
+            t
+        };
+        prev = t1;
         let t2 = match k.lam {
             LamShortcut::FiveQMinusTwo => {
                 let t12 = _mm256_mul_pd(t1, t1);
@@ -1325,10 +1383,17 @@ mod tests {
             scale in -6.0f64..1.5,
             c_1 in proptest::sample::select(vec![1.0, 0.7]),
             rule in 0usize..3,
+            homogeneous_exponents in proptest::bool::ANY,
         ) {
-            // the three `lam` paths of the kernel: 5q-2 from |e|^q, lam = q, and a plain exp
+            // the three `lam` paths of the kernel: 5q-2 from |e|^q, lam = q, and a plain exp;
+            // the exponent chain (default exponents) and one exp per channel (other exponents)
             let lam_in_rule = [LamInRule::FiveQMinusTwoOverK, LamInRule::Q, LamInRule::Explicit][rule];
-            let p = ObserverParams { c_1, lam_in_rule, lam_in: [1.5, 1.4, 1.3], ..ObserverParams::default() };
+            let (q, pe) = if homogeneous_exponents {
+                ([0.95, 0.9, 0.85], [1.1, 1.2, 1.3])
+            } else {
+                ([0.95, 0.8, 0.9], [1.1, 1.5, 1.3])
+            };
+            let p = ObserverParams { c_1, lam_in_rule, lam_in: [1.5, 1.4, 1.3], q, p: pe, ..ObserverParams::default() };
             let fast = Observer::new(n, &p, model()).unwrap();
             let libm = fast.clone().with_fast_math(false);
             let mut rng = seed;

@@ -15,6 +15,7 @@
 
 use crate::lane::{F64x4, PACK};
 use crate::model::{Model, ModelScratch};
+use crate::observer::ObserverPack;
 use crate::robot::Robot;
 
 /// Advance every robot of `robots` by `n_steps` (diverged robots stay where they are), in packs
@@ -44,6 +45,8 @@ struct PackBuffers {
     w: Vec<F64x4>,
     d: Vec<F64x4>,
     scratch: ModelScratch<F64x4>,
+    /// The observers' pack, built at the first step that packs them.
+    obs: Option<ObserverPack>,
 }
 
 /// `n_steps` steps of exactly [`PACK`] robots whose models pack together.
@@ -59,7 +62,12 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
         w: vec![z; nj],
         d: vec![z; nj],
         scratch: ModelScratch::new(n_links),
+        obs: None,
     };
+    // observer parameters change only between calls (`set_param`, `reconfigure`)
+    let obs_packable = robots
+        .iter()
+        .all(|r| robots[0].observer.packs_with(&r.observer));
     for _ in 0..n_steps {
         let ctx: [_; PACK] = std::array::from_fn(|l| robots[l].step_begin());
         if ctx.iter().all(Option::is_none) {
@@ -89,7 +97,8 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
             &mut b.d,
             &mut b.scratch,
         );
-        // scatter, then each robot's second half
+        // scatter, then each robot's fault handling
+        let mut obs_due = [None; PACK];
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
             let Some(c) = c else { continue };
             for (xv, xi) in r.x.iter_mut().zip(&b.x) {
@@ -98,7 +107,32 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
             for (dv, di) in r.d.iter_mut().zip(&b.d) {
                 *dv = di.0[l];
             }
-            r.step_end(c);
+            obs_due[l] = r.step_fault(c);
+        }
+        // the observers: as one pack when all four correct on the fast path, else alone
+        let pack_obs = obs_packable && obs_due.iter().all(|&o| o == Some(true));
+        if pack_obs {
+            let obs = b.obs.get_or_insert_with(|| ObserverPack::new(nj));
+            for (l, (r, c)) in robots.iter().zip(&ctx).enumerate() {
+                let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
+                obs.gather(l, &r.observer, r.trigger.transmitted(), &r.u, v_t, r.cfg.dt);
+            }
+            let finite = obs.step(std::array::from_fn(|l| &robots[l].observer));
+            for (l, r) in robots.iter_mut().enumerate() {
+                obs.commit(l, &mut r.observer, finite[l]);
+            }
+        } else {
+            for (r, (c, due)) in robots.iter_mut().zip(ctx.iter().zip(obs_due)) {
+                if let (Some(c), Some(correct)) = (c, due) {
+                    r.observer
+                        .step(r.trigger.transmitted(), &r.u, c.v_t, r.cfg.dt, correct);
+                }
+            }
+        }
+        for (r, c) in robots.iter_mut().zip(ctx) {
+            if let Some(c) = c {
+                r.step_finish(c);
+            }
         }
     }
 }
@@ -184,9 +218,89 @@ mod tests {
         }
     }
 
+    /// Four fixed-time observers that pack (per-lane masses, currents, disturbances, time
+    /// steps, trigger thresholds), so the observer pack runs, against each robot alone.
+    fn observer_variant(i: usize) -> Config {
+        let mut c = Config::default();
+        match i % 4 {
+            0 => {}
+            1 => {
+                c.robot.m = 0.7;
+                c.disturbance.kind = DisturbanceKind::External;
+            }
+            2 => {
+                c.current.u_x = -0.04;
+                c.trigger.kind = TriggerKind::Static;
+            }
+            _ => c.dt = 5e-4,
+        }
+        c
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(6))]
+        #[test]
+        fn packed_observers_match_scalar_observers(k in 4usize..10, rot in 0usize..4,
+                                                   seed in 0u64..1000) {
+            let cfgs: Vec<Config> = (0..k).map(|i| observer_variant(i + rot)).collect();
+            let mut alone = robots(&cfgs, seed);
+            let mut packed = robots(&cfgs, seed);
+            for r in &mut alone {
+                r.step_n(400);
+            }
+            step_robots(&mut packed, 400);
+            assert_same(&alone, &packed);
+            for (a, b) in alone.iter().zip(&packed) {
+                let (a1, a2, a3) = a.estimates();
+                let (b1, b2, b3) = b.estimates();
+                prop_assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
+            }
+        }
+    }
+
+    #[test]
+    fn observer_pack_step_matches_observer_step_bit_for_bit() {
+        let cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
+        let mut rs = robots(&cfgs, 2);
+        for r in &mut rs {
+            r.step_n(250); // distinct, nonzero estimates and measurements
+        }
+        let n = rs[0].n_joints();
+        let mut pack = ObserverPack::new(n);
+        let mut solo: Vec<_> = rs.iter().map(|r| r.observer.clone()).collect();
+        for (l, r) in rs.iter().enumerate() {
+            let v_t = r.state()[r.index().v_t()];
+            pack.gather(
+                l,
+                &r.observer,
+                r.trigger.transmitted(),
+                r.torques(),
+                v_t,
+                r.cfg.dt,
+            );
+            solo[l].step(r.trigger.transmitted(), r.torques(), v_t, r.cfg.dt, true);
+        }
+        let finite = pack.step(std::array::from_fn(|l| &rs[l].observer));
+        assert_eq!(finite, [true; PACK]);
+        for (l, r) in rs.iter_mut().enumerate() {
+            pack.commit(l, &mut r.observer, finite[l]);
+            assert_eq!(r.observer.zhat_1(), solo[l].zhat_1());
+            assert_eq!(r.observer.zhat_2(), solo[l].zhat_2());
+            assert_eq!(r.observer.zhat_3(), solo[l].zhat_3());
+        }
+        // an observer of another kind does not pack
+        let mut lin = Config::default();
+        lin.observer.kind = ObserverKind::Linear;
+        let other = robots(&[lin], 0);
+        assert!(!rs[0].observer.packs_with(&other[0].observer));
+    }
+
     #[test]
     fn portable_pack_matches_avx2_pack() {
-        let cfgs: Vec<Config> = (0..4).map(|i| variant(i, true)).collect();
+        let cfgs: Vec<Config> = (0..4)
+            .map(|i| variant(i, true))
+            .chain((0..4).map(observer_variant))
+            .collect();
         let mut a = robots(&cfgs, 5);
         let mut b = robots(&cfgs, 5);
         step_robots(&mut a, 400);

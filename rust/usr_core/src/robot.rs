@@ -103,7 +103,7 @@ fn patch<T: serde::Serialize + serde::de::DeserializeOwned>(
 /// What the two halves of [`Robot::step`] share.
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct StepCtx {
-    v_t: f64,
+    pub(crate) v_t: f64,
     event: bool,
     ideal: bool,
     failure: JointFailure,
@@ -441,13 +441,27 @@ impl Robot {
 
     /// Everything of [`Robot::step`] after the plant's RK4 step (which wrote `x` and `d`).
     pub(crate) fn step_end(&mut self, ctx: StepCtx) {
+        if let Some(correct) = self.step_fault(ctx) {
+            self.observer.step(
+                self.trigger.transmitted(),
+                &self.u,
+                ctx.v_t,
+                self.cfg.dt,
+                correct,
+            );
+        }
+        self.step_finish(ctx);
+    }
+
+    /// The first part of [`Robot::step_end`]: the joint-lock fault. Returns whether and how the
+    /// observer steps next (`Some(correct)`; `None` for the ideal observer).
+    pub(crate) fn step_fault(&mut self, ctx: StepCtx) -> Option<bool> {
         let StepCtx {
-            v_t,
             event,
             ideal,
             failure,
+            ..
         } = ctx;
-        let dt = self.cfg.dt;
         let i = self.idx;
         if failure == JointFailure::Lock {
             // the brake holds the joint where it was at the failure time
@@ -459,14 +473,18 @@ impl Robot {
             self.x[i.phi().start + j] = angle;
             self.x[i.v_phi().start + j] = 0.0;
         }
-        if !ideal {
-            let correct = match self.trigger.params().observer_update {
-                ObserverUpdate::Zoh => true,
-                ObserverUpdate::Predict => event,
-            };
-            self.observer
-                .step(self.trigger.transmitted(), &self.u, v_t, dt, correct);
-        }
+        (!ideal).then(|| match self.trigger.params().observer_update {
+            ObserverUpdate::Zoh => true,
+            ObserverUpdate::Predict => event,
+        })
+    }
+
+    /// The last part of [`Robot::step_end`], after the observer's step: clocks, divergence,
+    /// metrics.
+    pub(crate) fn step_finish(&mut self, ctx: StepCtx) {
+        let StepCtx { v_t, .. } = ctx;
+        let dt = self.cfg.dt;
+        let i = self.idx;
         self.t += dt;
         self.psi = (self.psi + self.gait.params().0.omega * dt).rem_euclid(TAU);
         self.gait.advance(dt);
