@@ -211,6 +211,14 @@ fn small_angle_add((s, c): (f64, f64), delta: f64) -> Option<(f64, f64)> {
     Some((s * cd + c * sd, c * cd - s * sd))
 }
 
+/// libm `sin_cos` of an RK4 stage heading, out of line: inlined, LLVM speculates the pure
+/// call of the `fast_math = false` branch and evaluates it at every stage also with
+/// `fast_math` (measured with callgrind: 4 calls per RK4 step instead of 1).
+#[inline(never)]
+fn libm_sin_cos(x: f64) -> (f64, f64) {
+    x.sin_cos()
+}
+
 /// Positions in the flat state vector, `n = N - 1`:
 /// `[phi (0..n), theta, px, py, v_phi (n+3..2n+3), v_theta, v_t, v_n]`, length `2 N + 4`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -464,6 +472,50 @@ fn rhs_generic<V: Real>(
     dx[ix.v_n()] = neg_cn_m * vn + c.g * vt * esum;
 }
 
+/// [`rhs_generic`] at an RK4 stage: out of line for one robot (one copy instead of four in
+/// the RK4 step, as the code was before it was generic; a few per cent faster at K = 1 in
+/// `examples/profile_step.rs`, within the noise of that machine), inlined for a pack (so that it
+/// is compiled inside the AVX2 instantiation).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn rhs_stage<V: Real>(
+    solver: &DdtSolver,
+    c: &RhsCoeffs<V>,
+    ix: StateIndex,
+    x: &[V],
+    sc: (V, V),
+    du: &[V],
+    w: &[V],
+    lin: &LinCoeffs<V>,
+    dx: &mut [V],
+    d: &mut [V],
+    s: &mut RhsScratch<V>,
+) {
+    if V::LANES == 1 {
+        rhs_out_of_line(solver, c, ix, x, sc, du, w, lin, dx, d, s);
+    } else {
+        rhs_generic(solver, c, ix, x, sc, du, w, lin, dx, d, s);
+    }
+}
+
+#[inline(never)]
+#[allow(clippy::too_many_arguments)]
+fn rhs_out_of_line<V: Real>(
+    solver: &DdtSolver,
+    c: &RhsCoeffs<V>,
+    ix: StateIndex,
+    x: &[V],
+    sc: (V, V),
+    du: &[V],
+    w: &[V],
+    lin: &LinCoeffs<V>,
+    dx: &mut [V],
+    d: &mut [V],
+    s: &mut RhsScratch<V>,
+) {
+    rhs_generic(solver, c, ix, x, sc, du, w, lin, dx, d, s);
+}
+
 /// One classical RK4 step (see [`Model::rk4_step`]), written once for one robot and a pack.
 /// `fast`: the stage headings' sine and cosine by small-angle addition (per lane).
 #[inline(always)]
@@ -509,9 +561,9 @@ fn rk4_generic<V: Real>(
             let th = xt[it].lane(l);
             let (sn, cs) = if fast {
                 small_angle_add((sc0.0.lane(l), sc0.1.lane(l)), delta.lane(l))
-                    .unwrap_or_else(|| th.sin_cos())
+                    .unwrap_or_else(|| libm_sin_cos(th))
             } else {
-                th.sin_cos()
+                libm_sin_cos(th)
             };
             out.0.set_lane(l, sn);
             out.1.set_lane(l, cs);
@@ -519,22 +571,22 @@ fn rk4_generic<V: Real>(
         out
     };
     let half_dt = V::splat(0.5) * dt;
-    rhs_generic(solver, c, ix, x, sc0, du, w, lin, k1, d, rhs);
+    rhs_stage(solver, c, ix, x, sc0, du, w, lin, k1, d, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + half_dt * k1[i];
     }
     let sc = stage_sc(xtmp, half_dt * k1[it]);
-    rhs_generic(solver, c, ix, xtmp, sc, du, w, lin, k2, dtmp, rhs);
+    rhs_stage(solver, c, ix, xtmp, sc, du, w, lin, k2, dtmp, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + half_dt * k2[i];
     }
     let sc = stage_sc(xtmp, half_dt * k2[it]);
-    rhs_generic(solver, c, ix, xtmp, sc, du, w, lin, k3, dtmp, rhs);
+    rhs_stage(solver, c, ix, xtmp, sc, du, w, lin, k3, dtmp, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + dt * k3[i];
     }
     let sc = stage_sc(xtmp, dt * k3[it]);
-    rhs_generic(solver, c, ix, xtmp, sc, du, w, lin, k4, dtmp, rhs);
+    rhs_stage(solver, c, ix, xtmp, sc, du, w, lin, k4, dtmp, rhs);
     let h6 = dt / V::splat(6.0);
     let two = V::splat(2.0);
     for i in 0..len {

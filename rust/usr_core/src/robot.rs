@@ -376,6 +376,7 @@ impl Robot {
     /// Everything of [`Robot::step`] before the plant's RK4 step; `None` (and nothing done)
     /// for a diverged robot. Leaves the held torques `u`, the disturbance `w`, `lin` and
     /// `x_prev = x` ready for the plant.
+    #[inline]
     pub(crate) fn step_begin(&mut self) -> Option<StepCtx> {
         if self.diverged.is_some() {
             return None;
@@ -440,6 +441,7 @@ impl Robot {
     }
 
     /// Everything of [`Robot::step`] after the plant's RK4 step (which wrote `x` and `d`).
+    #[inline]
     pub(crate) fn step_end(&mut self, ctx: StepCtx) {
         if let Some(correct) = self.step_fault(ctx) {
             self.observer.step(
@@ -455,6 +457,7 @@ impl Robot {
 
     /// The first part of [`Robot::step_end`]: the joint-lock fault. Returns whether and how the
     /// observer steps next (`Some(correct)`; `None` for the ideal observer).
+    #[inline]
     pub(crate) fn step_fault(&mut self, ctx: StepCtx) -> Option<bool> {
         let StepCtx {
             event,
@@ -481,6 +484,7 @@ impl Robot {
 
     /// The last part of [`Robot::step_end`], after the observer's step: clocks, divergence,
     /// metrics.
+    #[inline]
     pub(crate) fn step_finish(&mut self, ctx: StepCtx) {
         let StepCtx { v_t, .. } = ctx;
         let dt = self.cfg.dt;
