@@ -13,12 +13,19 @@ use crate::lane::Real;
 #[inline(always)]
 pub fn adt_mul<V: Real>(x: &[V], out: &mut [V]) {
     let n = x.len();
-    debug_assert_eq!(out.len(), n);
+    let out = &mut out[..n];
     let zero = V::splat(0.0);
-    for i in 0..n {
-        let below = if i > 0 { x[i - 1] } else { zero };
-        let above = if i + 1 < n { x[i + 1] } else { zero };
-        out[i] = above - below;
+    match n {
+        0 => {}
+        1 => out[0] = zero - zero,
+        _ => {
+            // the ends (missing neighbours are 0), then the interior without bounds checks
+            out[0] = x[1] - zero;
+            out[n - 1] = zero - x[n - 2];
+            for (o, w) in out[1..n - 1].iter_mut().zip(x.windows(3)) {
+                *o = w[2] - w[0];
+            }
+        }
     }
 }
 
@@ -26,13 +33,20 @@ pub fn adt_mul<V: Real>(x: &[V], out: &mut [V]) {
 #[inline(always)]
 pub fn adt_quad<V: Real>(x: &[V], y: &[V]) -> V {
     let n = x.len();
-    debug_assert_eq!(y.len(), n);
+    let y = &y[..n];
     let zero = V::splat(0.0);
     let mut acc = zero;
-    for i in 0..n {
-        let below = if i > 0 { y[i - 1] } else { zero };
-        let above = if i + 1 < n { y[i + 1] } else { zero };
-        acc = acc + x[i] * (above - below);
+    match n {
+        0 => {}
+        1 => acc = acc + x[0] * (zero - zero),
+        _ => {
+            // summed in index order, as the plain loop over i with 0 for missing neighbours
+            acc = acc + x[0] * (y[1] - zero);
+            for (xi, w) in x[1..n - 1].iter().zip(y.windows(3)) {
+                acc = acc + *xi * (w[2] - w[0]);
+            }
+            acc = acc + x[n - 1] * (zero - y[n - 2]);
+        }
     }
     acc
 }
@@ -41,12 +55,19 @@ pub fn adt_quad<V: Real>(x: &[V], y: &[V]) -> V {
 #[inline(always)]
 pub fn ddt_mul<V: Real>(x: &[V], out: &mut [V]) {
     let n = x.len();
-    debug_assert_eq!(out.len(), n);
+    let out = &mut out[..n];
     let zero = V::splat(0.0);
-    for i in 0..n {
-        let below = if i > 0 { x[i - 1] } else { zero };
-        let above = if i + 1 < n { x[i + 1] } else { zero };
-        out[i] = V::splat(2.0) * x[i] - below - above;
+    let two = V::splat(2.0);
+    match n {
+        0 => {}
+        1 => out[0] = two * x[0] - zero - zero,
+        _ => {
+            out[0] = two * x[0] - zero - x[1];
+            out[n - 1] = two * x[n - 1] - x[n - 2] - zero;
+            for (o, w) in out[1..n - 1].iter_mut().zip(x.windows(3)) {
+                *o = two * w[1] - w[0] - w[2];
+            }
+        }
     }
 }
 

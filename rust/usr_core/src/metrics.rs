@@ -295,19 +295,24 @@ impl JointSums {
             o2: 0.0,
             o3: 0.0,
         };
-        for i in 0..s.phi.len() {
-            let e = s.phi[i] - s.phi_d[i];
+        // every slice cut to the joint count: no bounds checks in the loop
+        let n = s.phi.len();
+        let (phi, phi_d, u, prev_u) = (&s.phi[..n], &s.phi_d[..n], &s.u[..n], &mut prev_u[..n]);
+        let (obs_phi, obs_vphi, d) = (&s.obs_phi[..n], &s.obs_vphi[..n], &s.d[..n]);
+        let (z1, z2, z3) = (&s.zhat_1[..n], &s.zhat_2[..n], &s.zhat_3[..n]);
+        for i in 0..n {
+            let e = phi[i] - phi_d[i];
             j.je += e * e;
-            j.u2 += s.u[i] * s.u[i];
-            j.tv += (s.u[i] - prev_u[i]).abs();
-            let a = s.obs_phi[i] - s.zhat_1[i];
-            let b = s.obs_vphi[i] - s.zhat_2[i];
-            let c = s.d[i] - s.zhat_3[i];
+            j.u2 += u[i] * u[i];
+            j.tv += (u[i] - prev_u[i]).abs();
+            let a = obs_phi[i] - z1[i];
+            let b = obs_vphi[i] - z2[i];
+            let c = d[i] - z3[i];
             j.o1 += a * a;
             j.o2 += b * b;
             j.o3 += c * c;
         }
-        prev_u.copy_from_slice(s.u);
+        prev_u.copy_from_slice(u);
         j
     }
 }

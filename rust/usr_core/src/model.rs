@@ -455,8 +455,10 @@ fn rhs_generic<V: Real>(
     let neg_cn_m = -c.cn_m;
     let cp_m_vt = c.cp_m * vt;
     let acc = &mut dx[ix.v_phi()];
+    // equal lengths, so that the loop has no bounds checks
+    let (acc, d, w, du, sa) = (&mut acc[..n], &mut d[..n], &w[..n], &du[..n], &s.a[..n]);
     for j in 0..n {
-        let f = neg_cn_m * vphi[j] + cp_m_vt * s.a[j] + c.inv_m * du[j];
+        let f = neg_cn_m * vphi[j] + cp_m_vt * sa[j] + c.inv_m * du[j];
         let lin_part = w[j] + lin.k_v * vphi[j] + lin.k_x * phi[j];
         let a = (f + lin_part) * inv_1ka;
         acc[j] = a;
@@ -885,7 +887,10 @@ impl Model {
         if x.iter().any(|v| !v.is_finite()) {
             return Some("non-finite state");
         }
-        if x[ix.v_t()].hypot(x[ix.v_n()]) > lim.max_speed {
+        // |(v_t, v_n)| > max_speed, squared (no libm hypot; the state is finite here, and an
+        // overflow to inf still compares greater)
+        let (vt, vn) = (x[ix.v_t()], x[ix.v_n()]);
+        if vt * vt + vn * vn > lim.max_speed * lim.max_speed {
             return Some("speed beyond divergence.max_speed");
         }
         if x[ix.phi()].iter().any(|p| p.abs() > lim.max_joint_angle) {

@@ -13,6 +13,7 @@
 //! ([`crate::lane`]), so a robot's trajectory is bit-identical whether it is packed or not
 //! (tested), which keeps results independent of batch size and thread count.
 
+use crate::faults::JointFailure;
 use crate::lane::{F64x4, PACK};
 use crate::model::{Model, ModelScratch};
 use crate::observer::ObserverPack;
@@ -68,16 +69,21 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
     let obs_packable = robots
         .iter()
         .all(|r| robots[0].observer.packs_with(&r.observer));
+    // whether lane l of `b.x` holds robot l's plant state (scattered and not changed since)
+    let mut fresh = [false; PACK];
     for _ in 0..n_steps {
         let ctx: [_; PACK] = std::array::from_fn(|l| robots[l].step_begin());
         if ctx.iter().all(Option::is_none) {
             return; // all four diverged
         }
-        // gather (a diverged robot's lane integrates its frozen, finite state and is dropped)
+        // gather (a diverged robot's lane integrates its frozen, finite state and is dropped);
+        // the plant state only where the pack's copy is not the robot's already
         let mut dt = z;
         for (l, r) in robots.iter().enumerate() {
-            for (xi, &v) in b.x.iter_mut().zip(&r.x) {
-                xi.0[l] = v;
+            if !fresh[l] {
+                for (xi, &v) in b.x.iter_mut().zip(&r.x) {
+                    xi.0[l] = v;
+                }
             }
             for j in 0..nj {
                 b.u[j].0[l] = r.u[j];
@@ -100,13 +106,18 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
         // scatter, then each robot's fault handling
         let mut obs_due = [None; PACK];
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
-            let Some(c) = c else { continue };
+            let Some(c) = c else {
+                fresh[l] = false;
+                continue;
+            };
             for (xv, xi) in r.x.iter_mut().zip(&b.x) {
                 *xv = xi.0[l];
             }
             for (dv, di) in r.d.iter_mut().zip(&b.d) {
                 *dv = di.0[l];
             }
+            // a locked joint is written into the robot's state after the plant step
+            fresh[l] = c.failure != JointFailure::Lock;
             obs_due[l] = r.step_fault(c);
         }
         // the observers: as one pack when all four correct on the fast path, else alone
@@ -129,9 +140,11 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
                 }
             }
         }
-        for (r, c) in robots.iter_mut().zip(ctx) {
+        for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
             if let Some(c) = c {
                 r.step_finish(c);
+                // divergence restores the state of the step's start
+                fresh[l] &= r.diverged().is_none();
             }
         }
     }
@@ -235,6 +248,27 @@ mod tests {
             _ => c.dt = 5e-4,
         }
         c
+    }
+
+    /// A joint that locks (or goes limp) mid-run in one lane of a pack: the lock writes the
+    /// robot's state after the plant step, which the pack must pick up.
+    #[test]
+    fn joint_faults_in_a_pack_match_alone() {
+        use crate::faults::JointFailure;
+        for kind in [JointFailure::Lock, JointFailure::Limp] {
+            let mut cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
+            cfgs[1].faults.joint_failure = kind;
+            cfgs[1].faults.joint = 4;
+            cfgs[1].faults.time = 0.2;
+            let mut alone = robots(&cfgs, 4);
+            let mut packed = robots(&cfgs, 4);
+            for r in &mut alone {
+                r.step_n(600);
+            }
+            step_robots(&mut packed, 600);
+            assert_eq!(packed[1].failure(), (kind, 4));
+            assert_same(&alone, &packed);
+        }
     }
 
     proptest! {

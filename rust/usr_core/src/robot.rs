@@ -106,7 +106,7 @@ pub(crate) struct StepCtx {
     pub(crate) v_t: f64,
     event: bool,
     ideal: bool,
-    failure: JointFailure,
+    pub(crate) failure: JointFailure,
 }
 
 /// The complete simulated system of one robot.
