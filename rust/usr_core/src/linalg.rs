@@ -17,7 +17,7 @@ pub fn adt_mul<V: Real>(x: &[V], out: &mut [V]) {
     let zero = V::splat(0.0);
     match n {
         0 => {}
-        1 => out[0] = zero - zero,
+        1 => out[0] = zero, // 0 - 0
         _ => {
             // the ends (missing neighbours are 0), then the interior without bounds checks
             out[0] = x[1] - zero;
@@ -38,7 +38,7 @@ pub fn adt_quad<V: Real>(x: &[V], y: &[V]) -> V {
     let mut acc = zero;
     match n {
         0 => {}
-        1 => acc = acc + x[0] * (zero - zero),
+        1 => acc = acc + x[0] * zero, // x_0 (0 - 0)
         _ => {
             // summed in index order, as the plain loop over i with 0 for missing neighbours
             acc = acc + x[0] * (y[1] - zero);
