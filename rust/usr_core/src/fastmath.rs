@@ -4,9 +4,10 @@
 //! The fixed-time ESO (Eq. 19-20) evaluates `|e|^q`, `|e|^lam` and `exp(-b |e|)` for every
 //! joint at every RK4 stage: with libm's scalar `pow` that was 63 % of the paper stack's step
 //! time (perf, `examples/profile_step.rs`). The observer computes them four joints at a time
-//! through [`Lanes4`]: [`Avx2`] (intrinsics, one `ln` and seven `exp` per block of four joints
-//! instead of six `powf` and one `exp` per joint) or [`Scalar`] (straight-line code, no
-//! branches, shared with the AVX2 path operation for operation).
+//! through [`Lanes4`]: [`Avx2`] (intrinsics; with the default exponents one `ln` and two `exp`
+//! per block of four joints or of four robots, instead of six `powf` and one `exp` per joint) or
+//! [`Scalar`] (straight-line code, no branches, shared with the AVX2 path operation for
+//! operation).
 //!
 //! * Algorithms: `exp` by fdlibm's Cody-Waite reduction by `ln 2` (as in `e_exp.c`) and the
 //!   degree-13 Taylor polynomial on `|r| <= ln(2)/2` (no division; Estrin's scheme); `ln` as fdlibm's `e_log.c` (reduction to `[sqrt(1/2), sqrt(2))`, the degree-14 odd

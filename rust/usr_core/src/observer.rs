@@ -650,7 +650,8 @@ enum LamShortcut {
 }
 
 /// `(psi_1, psi_2, psi_3)` of (20) for four joint errors at once (`k_1 = 1`): one `ln |e|`, one
-/// `exp` for `xi_1` (two if `c_1 != 1`) and one per channel, `|e|^a = exp(a ln |e|)`, with
+/// `exp` for `xi_1` (two if `c_1 != 1`) and one per channel, `|e|^a = exp(a ln |e|)` (only
+/// channel 1's for homogeneous exponents, [`homogeneous`]), with
 /// `|e|^lam` from `|e|^q` where the `lam_in_rule` allows it ([`LamShortcut`]; else one more
 /// `exp` per channel). The
 /// portable ([`Scalar`]) and the AVX2 ([`Avx2`]) implementation perform the same IEEE
