@@ -4,11 +4,11 @@
 //! [`PACK`] robots whose models [`Model::packs_with`] each other (same number of links, same
 //! `fast_math`; every other parameter, the current, the disturbance and the time step may differ)
 //! is stepped as one pack. Per step, each robot runs its own guidance, trigger, controller and
-//! disturbance ([`Robot::step_begin`]); the pack then gathers the four plant states into
+//! disturbance (`Robot::step_begin`); the pack then gathers the four plant states into
 //! struct-of-arrays buffers (`x[i]` = component `i` of the four robots, one [`F64x4`]),
 //! integrates all four with one vectorised RK4 step ([`Model::rk4_step_pack`], AVX2 where the CPU
 //! has it) and scatters the result back before each robot's observer, divergence check and
-//! metrics ([`Robot::step_end`]). Robots left over (fewer than four, or of another shape) step
+//! metrics (`Robot::step_end`). Robots left over (fewer than four, or of another shape) step
 //! alone. Lane `l` performs the same IEEE operations as the scalar step of robot `l`
 //! ([`crate::lane`]), so a robot's trajectory is bit-identical whether it is packed or not
 //! (tested), which keeps results independent of batch size and thread count.

@@ -354,9 +354,9 @@ impl Robot {
 
     /// Advance one step of `dt`. A diverged robot does not move.
     ///
-    /// The step is three parts: [`Robot::step_begin`] (guidance, reference, trigger, control,
+    /// The step is three parts: `Robot::step_begin` (guidance, reference, trigger, control,
     /// disturbance), the plant's RK4 step (alone here, or for four robots at once in a pack,
-    /// [`crate::pack`]: same bits) and [`Robot::step_end`] (observer, clocks, divergence,
+    /// [`crate::pack`]: same bits) and `Robot::step_end` (observer, clocks, divergence,
     /// metrics).
     pub fn step(&mut self) {
         if let Some(ctx) = self.step_begin() {
