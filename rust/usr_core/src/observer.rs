@@ -462,22 +462,26 @@ impl Observer {
             // are not stored)
             let y = &h.y[..n];
             let consts = self.psi_consts();
+            // two blocks per kernel call where there are two (independent chains overlap)
             let mut base = 0;
             while base < n {
-                let cnt = 4.min(n - base);
-                let mut e = [0.0; 4];
-                for l in 0..cnt {
-                    e[l] = z1[base + l] - y[base + l];
+                let mut e = [[0.0; 4]; 2];
+                for (l, ej) in (base..n.min(base + 8)).enumerate() {
+                    e[l / 4][l % 4] = z1[ej] - y[ej];
                 }
-                let p = M::psi4(e, &consts);
-                for l in 0..cnt {
-                    let j = base + l;
+                let ps = if n - base > 4 {
+                    M::psi4x2(e[0], e[1], &consts)
+                } else {
+                    [M::psi4(e[0], &consts), [[0.0; 4]; 3]]
+                };
+                for (l, j) in (base..n.min(base + 8)).enumerate() {
+                    let (p, el) = (&ps[l / 4], e[l / 4][l % 4]);
                     let model = -m.c_n_over_m * z2[j] + cp_vt * adt[j] + h.bu[j];
-                    o1[j] = z2[j] - p[0][l];
-                    o2[j] = z3[j] + model - p[1][l];
-                    o3[j] = -(p[2][l] + self.eta * sign(e[l]));
+                    o1[j] = z2[j] - p[0][l % 4];
+                    o2[j] = z3[j] + model - p[1][l % 4];
+                    o3[j] = -(p[2][l % 4] + self.eta * sign(el));
                 }
-                base += 4;
+                base += 8;
             }
             return;
         }
@@ -658,6 +662,11 @@ enum LamShortcut {
 /// operations in the same order (identical bits, tested).
 trait PsiKernel: Lanes4 {
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3];
+    /// Two independent blocks (same bits as two [`PsiKernel::psi4`] calls).
+    #[inline(always)]
+    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
+        [Self::psi4(a, k), Self::psi4(b, k)]
+    }
 }
 
 impl PsiKernel for Scalar {
@@ -751,6 +760,11 @@ impl PsiKernel for Avx2 {
         // SAFETY: `Avx2` is only used after `fastmath::avx2_available()`.
         unsafe { psi4_avx2(e, k) }
     }
+    #[inline(always)]
+    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
+        // SAFETY: as above.
+        unsafe { psi_avx2_streams::<2>([a, b], k) }
+    }
 }
 
 /// The AVX2 build of [`Scalar`]'s `psi4`, operation for operation.
@@ -761,90 +775,115 @@ impl PsiKernel for Avx2 {
 #[target_feature(enable = "avx2")]
 #[inline]
 unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+    psi_avx2_streams::<1>([e], k)[0]
+}
+
+/// [`psi4_avx2`] of `S` independent blocks at once, every operation issued for all `S` before
+/// the next: the kernel is a long dependency chain (`ln`, then `exp`), and `S = 2` lets the
+/// out-of-order core overlap two chains. Each block gets the bits `psi4_avx2` gives it.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn psi_avx2_streams<const S: usize>(e: [[f64; 4]; S], k: &Psi4Consts) -> [[[f64; 4]; 3]; S] {
     use std::arch::x86_64::{
         __m256d, _mm256_add_pd, _mm256_and_pd, _mm256_andnot_pd, _mm256_blendv_pd, _mm256_cmp_pd,
         _mm256_div_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set1_pd,
         _mm256_setzero_pd, _mm256_storeu_pd, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_LT_OQ,
     };
+    // `each!(s => expr)`: `[expr(0), .., expr(S - 1)]`
+    macro_rules! each {
+        ($s:ident => $e:expr) => {
+            std::array::from_fn::<_, S, _>(|$s| $e)
+        };
+    }
     let ld = |v: [f64; 4]| -> __m256d { _mm256_loadu_pd(v.as_ptr()) };
     let st = |v: __m256d| -> [f64; 4] {
         let mut o = [0.0; 4];
         _mm256_storeu_pd(o.as_mut_ptr(), v);
         o
     };
-    let ev = ld(e);
+    let ev: [__m256d; S] = each!(s => ld(e[s]));
     let sign = _mm256_set1_pd(-0.0);
-    let r = _mm256_andnot_pd(sign, ev);
-    let outer = _mm256_cmp_pd::<_CMP_GE_OQ>(r, _mm256_set1_pd(1.0));
-    let zero_e = _mm256_cmp_pd::<_CMP_EQ_OQ>(ev, _mm256_setzero_pd());
-    let lr = ld(fastmath::avx2_ln4(st(r)));
-    let rc = if k.xi_c1 {
+    let r: [__m256d; S] = each!(s => _mm256_andnot_pd(sign, ev[s]));
+    let outer: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_GE_OQ>(r[s], _mm256_set1_pd(1.0)));
+    let zero_e: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_EQ_OQ>(ev[s], _mm256_setzero_pd()));
+    let lr: [__m256d; S] = each!(s => ld(fastmath::avx2_ln4(st(r[s]))));
+    let rc: [__m256d; S] = if k.xi_c1 {
         r
     } else {
-        ld(fastmath::avx2_exp4(st(_mm256_mul_pd(
-            _mm256_set1_pd(k.xc),
-            lr,
-        ))))
+        each!(s => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(_mm256_set1_pd(k.xc), lr[s])))))
     };
-    let arg = _mm256_mul_pd(_mm256_set1_pd(-k.xb), _mm256_blendv_pd(r, rc, outer));
-    let ex = ld(fastmath::avx2_exp4(st(arg)));
-    let xi = _mm256_add_pd(
+    let arg: [__m256d; S] = each!(s => _mm256_mul_pd(
+        _mm256_set1_pd(-k.xb),
+        _mm256_blendv_pd(r[s], rc[s], outer[s])
+    ));
+    let ex: [__m256d; S] = each!(s => ld(fastmath::avx2_exp4(st(arg[s]))));
+    let xi: [__m256d; S] = each!(s => _mm256_add_pd(
         _mm256_set1_pd(k.xa),
-        _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex),
-    );
-    let esign = _mm256_and_pd(sign, ev);
+        _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex[s])
+    ));
+    let esign: [__m256d; S] = each!(s => _mm256_and_pd(sign, ev[s]));
     // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
-    let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
-        _mm256_div_pd(_mm256_set1_pd(1.0), r)
+    let rinv: [__m256d; S] = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+        each!(s => _mm256_div_pd(_mm256_set1_pd(1.0), r[s]))
     } else {
-        _mm256_setzero_pd()
+        [_mm256_setzero_pd(); S]
     };
-    let rinv2 = if k.lam == LamShortcut::FiveQMinusTwo {
-        _mm256_mul_pd(rinv, rinv)
+    let rinv2: [__m256d; S] = if k.lam == LamShortcut::FiveQMinusTwo {
+        each!(s => _mm256_mul_pd(rinv[s], rinv[s]))
     } else {
-        _mm256_setzero_pd()
+        [_mm256_setzero_pd(); S]
     };
-    let tiny = _mm256_cmp_pd::<_CMP_LT_OQ>(r, _mm256_set1_pd(1e-100));
-    let tiny_chain = _mm256_cmp_pd::<_CMP_LT_OQ>(r, _mm256_set1_pd(1e-300));
-    let mut p = [[0.0; 4]; 3];
-    let mut g = _mm256_setzero_pd();
-    let mut prev = _mm256_setzero_pd();
-    for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
-        let t1 = if k.chain && i > 0 {
-            _mm256_blendv_pd(_mm256_mul_pd(prev, g), _mm256_setzero_pd(), tiny_chain)
+    let tiny: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_LT_OQ>(r[s], _mm256_set1_pd(1e-100)));
+    let tiny_chain: [__m256d; S] =
+        each!(s => _mm256_cmp_pd::<_CMP_LT_OQ>(r[s], _mm256_set1_pd(1e-300)));
+    let mut p = [[[0.0; 4]; 3]; S];
+    let mut g = [_mm256_setzero_pd(); S];
+    let mut prev = [_mm256_setzero_pd(); S];
+    for (i, c) in k.channels.iter().enumerate() {
+        let t1: [__m256d; S] = if k.chain && i > 0 {
+            each!(s => _mm256_blendv_pd(
+                _mm256_mul_pd(prev[s], g[s]),
+                _mm256_setzero_pd(),
+                tiny_chain[s]
+            ))
         } else {
-            let a1 = _mm256_mul_pd(
-                _mm256_blendv_pd(_mm256_set1_pd(c.q), _mm256_set1_pd(c.pk), outer),
-                lr,
-            );
-            let t = ld(fastmath::avx2_exp4(st(a1)));
-            g = _mm256_mul_pd(t, rinv);
+            let a1: [__m256d; S] = each!(s => _mm256_mul_pd(
+                _mm256_blendv_pd(_mm256_set1_pd(c.q), _mm256_set1_pd(c.pk), outer[s]),
+                lr[s]
+            ));
+            let t: [__m256d; S] = each!(s => ld(fastmath::avx2_exp4(st(a1[s]))));
+            g = each!(s => _mm256_mul_pd(t[s], rinv[s]));
             t
         };
         prev = t1;
-        let t2 = match k.lam {
-            LamShortcut::FiveQMinusTwo => {
-                let t12 = _mm256_mul_pd(t1, t1);
-                let t15 = _mm256_mul_pd(_mm256_mul_pd(t12, t12), t1);
-                _mm256_blendv_pd(_mm256_mul_pd(t15, rinv2), _mm256_setzero_pd(), tiny)
-            }
+        let t2: [__m256d; S] = match k.lam {
+            LamShortcut::FiveQMinusTwo => each!(s => {
+                let t12 = _mm256_mul_pd(t1[s], t1[s]);
+                let t15 = _mm256_mul_pd(_mm256_mul_pd(t12, t12), t1[s]);
+                _mm256_blendv_pd(_mm256_mul_pd(t15, rinv2[s]), _mm256_setzero_pd(), tiny[s])
+            }),
             LamShortcut::Same => t1,
-            LamShortcut::None => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(
-                _mm256_set1_pd(c.lam),
-                lr,
-            )))),
+            LamShortcut::None => {
+                each!(s => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(_mm256_set1_pd(c.lam), lr[s])))))
+            }
         };
-        let mag_out = _mm256_mul_pd(_mm256_mul_pd(xi, _mm256_set1_pd(c.outer_gain)), t1);
-        let mag_in = _mm256_mul_pd(
-            xi,
-            _mm256_add_pd(
-                _mm256_mul_pd(_mm256_set1_pd(c.l_1), t1),
-                _mm256_mul_pd(_mm256_set1_pd(c.l_2), t2),
-            ),
-        );
-        let mag = _mm256_blendv_pd(mag_in, mag_out, outer);
-        let signed = _mm256_or_pd(_mm256_andnot_pd(sign, mag), esign);
-        *pc = st(_mm256_blendv_pd(signed, _mm256_setzero_pd(), zero_e));
+        for (s, ps) in p.iter_mut().enumerate() {
+            let mag_out = _mm256_mul_pd(_mm256_mul_pd(xi[s], _mm256_set1_pd(c.outer_gain)), t1[s]);
+            let mag_in = _mm256_mul_pd(
+                xi[s],
+                _mm256_add_pd(
+                    _mm256_mul_pd(_mm256_set1_pd(c.l_1), t1[s]),
+                    _mm256_mul_pd(_mm256_set1_pd(c.l_2), t2[s]),
+                ),
+            );
+            let mag = _mm256_blendv_pd(mag_in, mag_out, outer[s]);
+            let signed = _mm256_or_pd(_mm256_andnot_pd(sign, mag), esign[s]);
+            ps[i] = st(_mm256_blendv_pd(signed, _mm256_setzero_pd(), zero_e[s]));
+        }
     }
     p
 }

@@ -146,17 +146,34 @@ impl ObserverPack {
             adt_mul(z1, adt);
             let (o1, rest) = out.split_at_mut(n);
             let (o2, o3) = rest.split_at_mut(n);
-            for j in 0..n {
-                let e = z1[j] - y[j];
-                let p = M::psi4(e.0, &consts);
-                let model = neg_cn * z2[j] + cp_vt * adt[j] + bu[j];
-                o1[j] = z2[j] - F64x4(p[0]);
-                o2[j] = z3[j] + model - F64x4(p[1]);
-                let mut s = F64x4::default();
-                for ((sl, &pl), &el) in s.0.iter_mut().zip(&p[2]).zip(&e.0) {
-                    *sl = -(pl + eta * sign(el));
+            // joints two at a time (two independent kernel chains), the last one alone if n is odd
+            let mut j = 0;
+            while j < n {
+                let pair = j + 1 < n;
+                let e = [
+                    z1[j] - y[j],
+                    if pair {
+                        z1[j + 1] - y[j + 1]
+                    } else {
+                        F64x4::default()
+                    },
+                ];
+                let ps = if pair {
+                    M::psi4x2(e[0].0, e[1].0, &consts)
+                } else {
+                    [M::psi4(e[0].0, &consts), [[0.0; PACK]; 3]]
+                };
+                for (jj, (p, e)) in (j..n.min(j + 2)).zip(ps.iter().zip(e)) {
+                    let model = neg_cn * z2[jj] + cp_vt * adt[jj] + bu[jj];
+                    o1[jj] = z2[jj] - F64x4(p[0]);
+                    o2[jj] = z3[jj] + model - F64x4(p[1]);
+                    let mut s = F64x4::default();
+                    for ((sl, &pl), &el) in s.0.iter_mut().zip(&p[2]).zip(&e.0) {
+                        *sl = -(pl + eta * sign(el));
+                    }
+                    o3[jj] = s;
                 }
-                o3[j] = s;
+                j += 2;
             }
         };
         let [k1, k2, k3, k4] = k;
