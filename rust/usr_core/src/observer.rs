@@ -30,7 +30,7 @@ use nalgebra::{Matrix3, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 mod pack;
-pub use pack::ObserverPack;
+pub(crate) use pack::ObserverPack;
 
 /// Which observer estimates `phi`, `phi'` and `d` (config key `observer.kind`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]

@@ -20,7 +20,7 @@ use crate::linalg::{adt_mul, ddt_mul};
 
 /// Struct-of-arrays buffers of four observers (allocated once, reused every step).
 #[derive(Clone, Debug)]
-pub struct ObserverPack {
+pub(crate) struct ObserverPack {
     n: usize,
     x: Vec<F64x4>,
     k: [Vec<F64x4>; 4],
@@ -52,7 +52,7 @@ impl Observer {
 
 impl ObserverPack {
     /// Buffers for four observers of `n` joints.
-    pub fn new(n: usize) -> Self {
+    pub(crate) fn new(n: usize) -> Self {
         let z = F64x4::default();
         ObserverPack {
             n,
@@ -69,7 +69,15 @@ impl ObserverPack {
     }
 
     /// Load lane `l`: the observer's estimates and the step's inputs (as [`Observer::step`]).
-    pub fn gather(&mut self, l: usize, obs: &Observer, y: &[f64], u: &[f64], v_t: f64, dt: f64) {
+    pub(crate) fn gather(
+        &mut self,
+        l: usize,
+        obs: &Observer,
+        y: &[f64],
+        u: &[f64],
+        v_t: f64,
+        dt: f64,
+    ) {
         assert!(obs.n == self.n && y.len() == self.n && u.len() == self.n);
         for (xi, &v) in self.x.iter_mut().zip(&obs.x) {
             xi.0[l] = v;
@@ -85,8 +93,9 @@ impl ObserverPack {
     /// One correcting RK4 step of the four lanes; `obs` supply the constants (all must
     /// [`Observer::packs_with`] `obs[0]`). Returns whether each lane's update is finite; the
     /// update stays in the pack until [`ObserverPack::commit`].
-    pub fn step(&mut self, obs: [&Observer; PACK]) -> [bool; PACK] {
-        assert!(obs.iter().all(|o| obs[0].packs_with(o)));
+    pub(crate) fn step(&mut self, obs: [&Observer; PACK]) -> [bool; PACK] {
+        // checked once per `step_robots` call by the caller (per step it costs 1 %)
+        debug_assert!(obs.iter().all(|o| obs[0].packs_with(o)));
         #[cfg(target_arch = "x86_64")]
         if fastmath::avx2_available() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
@@ -97,7 +106,7 @@ impl ObserverPack {
 
     /// Store lane `l`'s update into `obs` (or, if it was not finite, keep the old estimates
     /// and flag the observer, as [`Observer::step`] does).
-    pub fn commit(&self, l: usize, obs: &mut Observer, finite: bool) {
+    pub(crate) fn commit(&self, l: usize, obs: &mut Observer, finite: bool) {
         if finite {
             for (xv, s) in obs.x.iter_mut().zip(&self.stage) {
                 *xv = s.0[l];
