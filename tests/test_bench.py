@@ -77,17 +77,17 @@ def test_flop_count():
     for nl in (2, 5, 10, 20, 40, 64):
         n = nl - 1
         for fast, arith, sin_cos, total in (
-            (True, 171 * n + 300, 3, 171 * n + 421),
-            (False, 147 * n + 224, n + 4, 187 * n + 385),
+            (True, 171 * n + 263, 3, 171 * n + 384),
+            (False, 147 * n + 187, n + 4, 187 * n + 348),
         ):
             c = pd_flops_per_step(nl, fast)
             assert c["arith"] == arith == sum(c["parts"].values())
             assert c["sin_cos"] == sin_cos
             assert c["total"] == total
     c = pd_flops_per_step(10)
-    assert (c["arith"], c["sin_cos"], c["total"]) == (1839, 3, 1960)
+    assert (c["arith"], c["sin_cos"], c["total"]) == (1802, 3, 1923)
     c = pd_flops_per_step(10, fast_math=False)
-    assert (c["arith"], c["sin_cos"], c["total"]) == (1547, 13, 2068)
+    assert (c["arith"], c["sin_cos"], c["total"]) == (1510, 13, 2031)
     zen1 = {"vendor_id": "AuthenticAMD", "cpu_family": 23, "model": 1, "mhz": 2000.0}
     p = assumed_peak({**zen1, "flags": ["avx2", "fma"]}, 2)
     assert (p["flops_per_cycle_per_core"], p["gflops"]) == (8, 32.0)

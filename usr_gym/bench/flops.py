@@ -1,9 +1,11 @@
 """Floating-point operations per robot-step of the PD workload, and the machine's assumed peak.
 
-Counted by reading the Rust core as it is written (``rust/usr_core/src/model.rs`` ``rk4_step``
-and ``rhs_inner``, ``gait.rs`` ``Gait::reference``, ``controller.rs`` ``Controller::compute``
-with ``controller/pd.rs``, ``linalg.rs``, and the phase update in ``robot.rs`` ``Robot::step``;
-read on 2026-12-13, extension built 20:07 UTC). The core has two code paths, chosen by the
+Counted by reading the Rust core as it is written (``rust/usr_core/src/model.rs``
+``rk4_generic``, ``rhs_generic`` and ``RhsCoeffs::of``, ``gait.rs`` ``Gait::reference``,
+``controller.rs`` ``Controller::compute`` with ``controller/pd.rs``, ``linalg.rs``, and the
+phase update in ``robot.rs`` ``Robot::step_finish``; read again on 2026-12-13 22:30 UTC after the
+model became generic over one robot / a pack of four: the same count holds per lane of a
+pack). The core has two code paths, chosen by the
 top-level config key ``fast_math`` (default true): the ``(D D^T)^-1`` solve as a closed-form
 prefix/suffix sum or as a Thomas sweep, the gait's sines by angle addition from two
 ``sin_cos`` or one libm ``sin_cos`` per joint, and the heading's ``sin_cos`` at the three later
@@ -20,22 +22,27 @@ executed. ``n = N - 1`` joints, state length ``L = 2 n + 6``; ``S`` = one solve 
 ``D D^T``: ``4 n - 2`` (Thomas: forward ``(r_i + d_(i-1)) / diag_i`` 2 n, back substitution
 2 (n - 1)) or ``8 n`` (closed form: prefix sum 2 n, suffix pass 6 n).
 
-One right-hand side of Eq. 1 (``rhs_inner``; ``(D D^T) u`` is computed once per step by
-``rk4_step``, since ``u`` is held):
+The model's coefficients (``RhsCoeffs::of``, once per RK4 step): ``c_p = (c_n - c_t)/(2 l)`` 3,
+``c_n/m``, ``c_p/m``, ``1/m``, ``c_t/m``, ``lambda_2/(N-1)`` 5, ``2 c_p/(N m)`` 3 and
+``c_p/(N m)`` 1 (``N m`` shared): 12.
 
-- kinematics ``px'``, ``py'``: 8 (the ``sin_cos`` of the stage heading comes from ``rk4_step``);
+One right-hand side of Eq. 1 (``rhs_generic``; ``(D D^T) u`` is computed once per step by
+``rk4_generic``, since ``u`` is held):
+
+- kinematics ``px'``, ``py'``: 8 (the ``sin_cos`` of the stage heading comes from the RK4 step);
 - ``(A D^T) phi`` (``adt_mul``, one sub per joint): n;
-- constants ``c_p``, ``c_n/m``, ``c_p/m``, ``1/m``, ``1/(1 - k_a)``: 8;
-- joint accelerations (undisturbed part 5, disturbance 4, ``/(1 - k_a)`` 2, ``d`` 2): 13 n + 1;
+- ``1/(1 - k_a)`` 2, ``c_p/m v_t`` 1: 3;
+- joint accelerations (undisturbed part 5, disturbance 4, ``/(1 - k_a)`` 2, ``d`` 2): 13 n;
 - ``e^T phi``: n;
 - ``(D D^T)^-1 v_phi``: S;
 - ``phi^T (A D^T) w`` (``adt_quad``): 3 n;
-- ``g``, ``v_theta'``, ``v_t'``, ``v_n'``: 3 + 5 + 8 + 4;
-- total: **18 n + 37 + S**.
+- ``v_theta'``, ``v_t'``, ``v_n'``: 4 + 6 + 4;
+- total: **18 n + 25 + S**.
 
-RK4 (``rk4_step``): ``(D D^T) u`` (``2 x_i - x_(i-1) - x_(i+1)``, 3 n), 4 right-hand sides, the
-three stage states ``x + c dt k`` (``2 L`` each plus 2 for ``0.5 dt``) and the update
-``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` (``7 L + 1``): ``101 n + 229 + 4 S`` flops; the heading's
+RK4 (``rk4_generic``): the coefficients 12, ``(D D^T) u`` (``2 x_i - x_(i-1) - x_(i+1)``, 3 n), 4
+right-hand sides, the three stage states ``x + c dt k`` (``2 L`` each plus 1 for ``0.5 dt``) and
+the update ``x += dt/6 (k1 + 2 k2 + 2 k3 + k4)`` (``7 L + 1``): ``101 n + 192 + 4 S`` flops; the
+heading's
 sin_cos at the 4 stages: 4 libm sin_cos, or (fast) 1 sin_cos and 3 x 22 flops (the stage offset
 1, ``delta^2`` 1, the Taylor series of ``sin delta`` 6 and ``cos delta`` 8, the angle addition
 6).
@@ -51,13 +58,16 @@ joint ``e``, ``e'``, ``U`` and the composite error (13 n), the solve S: ``14 n +
 
 Totals per robot-step:
 
-- ``fast_math = true`` (default): **171 n + 300 flops, 3 sin_cos, 1 fmod** (N = 10: 1839);
-- ``fast_math = false``: **147 n + 224 flops, n + 4 sin_cos, 1 fmod** (N = 10: 1547, 13).
+- ``fast_math = true`` (default): **171 n + 263 flops, 3 sin_cos, 1 fmod** (N = 10: 1802);
+- ``fast_math = false``: **147 n + 187 flops, n + 4 sin_cos, 1 fmod** (N = 10: 1510, 13).
+
+(Until 2026-12-13 22:00 UTC the core recomputed the coefficients at every right-hand side:
+``171 n + 300`` and ``147 n + 224``; the bench numbers measured before then used that count.)
 
 Charged flop-equivalents: a ``sin_cos`` is two libm calls (Rust's ``f64::sin_cos`` is
 ``(sin, cos)``), each a range reduction plus a degree-~13 polynomial: 20 flops each, **40 per
-sin_cos**; the fmod is charged 1. So ``flops_per_step`` = ``171 n + 421`` (fast; N = 10: 1960)
-or ``187 n + 385`` (libm; N = 10: 2068) flop-equivalents.
+sin_cos**; the fmod is charged 1. So ``flops_per_step`` = ``171 n + 384`` (fast; N = 10: 1923)
+or ``187 n + 348`` (libm; N = 10: 2031) flop-equivalents.
 
 Not counted (the core does it every step of this workload too, so the achieved rate is a lower
 bound): the path projection and guidance update, the trigger's measurement error and threshold
@@ -94,26 +104,27 @@ def pd_flops_per_step(n_links: int, fast_math: bool = True) -> dict[str, Any]:
     n = n_links - 1
     length = 2 * n + 6
     solve = 8 * n if fast_math else 4 * n - 2
-    rhs = 18 * n + 37 + solve
+    rhs = 18 * n + 25 + solve
     stage_heading = 3 * 22 if fast_math else 0
     parts = {
+        "rk4_coefficients": 12,
         "rk4_ddt_u": 3 * n,
         "rk4_rhs_x4": 4 * rhs,
-        "rk4_stages_and_update": 13 * length + 3,
+        "rk4_stages_and_update": 13 * length + 2,
         "rk4_stage_heading": stage_heading,
         "gait_reference": (16 if fast_math else 12) * n,
         "phase_and_time": 3,
         "pd_law_and_solve": 14 * n + 2 + solve,
     }
     arith = sum(parts.values())
-    assert arith == (171 * n + 300 if fast_math else 147 * n + 224)
+    assert arith == (171 * n + 263 if fast_math else 147 * n + 187)
     sin_cos = 3 if fast_math else n + 4
     fmod = 1
     total = arith + FLOPS_PER_SIN_COS * sin_cos + FLOPS_PER_FMOD * fmod
     if fast_math:
-        formulas = ("171 n + 300, 3 sin_cos, 1 fmod", "171 n + 421")
+        formulas = ("171 n + 263, 3 sin_cos, 1 fmod", "171 n + 384")
     else:
-        formulas = ("147 n + 224, n + 4 sin_cos, 1 fmod", "187 n + 385")
+        formulas = ("147 n + 187, n + 4 sin_cos, 1 fmod", "187 n + 348")
     return {
         "n_links": n_links,
         "fast_math": fast_math,
