@@ -71,6 +71,8 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
         .all(|r| robots[0].observer.packs_with(&r.observer));
     // whether lane l of `b.x` holds robot l's plant state (scattered and not changed since)
     let mut fresh = [false; PACK];
+    // whether the last step packed the observers (their pack copy is then current)
+    let mut obs_was_packed = false;
     for _ in 0..n_steps {
         let ctx: [_; PACK] = std::array::from_fn(|l| robots[l].step_begin());
         if ctx.iter().all(Option::is_none) {
@@ -122,11 +124,15 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
         }
         // the observers: as one pack when all four correct on the fast path, else alone
         let pack_obs = obs_packable && obs_due.iter().all(|&o| o == Some(true));
+        // the pack's estimates are the observers' own after a packed step (nothing else writes
+        // a fixed-time observer's estimates inside this loop)
+        let obs_fresh = std::mem::replace(&mut obs_was_packed, pack_obs);
         if pack_obs {
             let obs = b.obs.get_or_insert_with(|| ObserverPack::new(nj));
             for (l, (r, c)) in robots.iter().zip(&ctx).enumerate() {
                 let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
-                obs.gather(l, &r.observer, r.trigger.transmitted(), &r.u, v_t, r.cfg.dt);
+                let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
+                obs.gather(l, &r.observer, !obs_fresh, y, &r.u, v_t, dt);
             }
             let finite = obs.step(std::array::from_fn(|l| &robots[l].observer));
             for (l, r) in robots.iter_mut().enumerate() {
@@ -292,6 +298,37 @@ mod tests {
         }
     }
 
+    /// Observers that predict between events: the four pack only at steps where all four
+    /// have an event, and step alone otherwise, so the pack's copy of the estimates must be
+    /// refreshed after the steps alone.
+    #[test]
+    fn observers_switching_between_packed_and_alone_match() {
+        use crate::trigger::ObserverUpdate;
+        let mut cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
+        for (i, c) in cfgs.iter_mut().enumerate() {
+            c.trigger.observer_update = ObserverUpdate::Predict;
+            c.trigger.kind = if i == 2 {
+                TriggerKind::Dynamic
+            } else {
+                TriggerKind::Time
+            };
+        }
+        let mut alone = robots(&cfgs, 8);
+        let mut packed = robots(&cfgs, 8);
+        for r in &mut alone {
+            r.step_n(1500);
+        }
+        step_robots(&mut packed, 1500);
+        let events = packed[2].events_total();
+        assert!(events > 10 && events < 1400, "{events} events");
+        assert_same(&alone, &packed);
+        for (a, b) in alone.iter().zip(&packed) {
+            let (a1, a2, a3) = a.estimates();
+            let (b1, b2, b3) = b.estimates();
+            assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
+        }
+    }
+
     #[test]
     fn observer_pack_step_matches_observer_step_bit_for_bit() {
         let cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
@@ -307,6 +344,7 @@ mod tests {
             pack.gather(
                 l,
                 &r.observer,
+                true,
                 r.trigger.transmitted(),
                 r.torques(),
                 v_t,

@@ -68,19 +68,25 @@ impl ObserverPack {
         }
     }
 
-    /// Load lane `l`: the observer's estimates and the step's inputs (as [`Observer::step`]).
+    /// Load lane `l`: the step's inputs (as [`Observer::step`]) and, with `estimates`, the
+    /// observer's estimates (without: the pack's copy from the last [`ObserverPack::commit`],
+    /// which is the observer's own when nothing else changed it since).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn gather(
         &mut self,
         l: usize,
         obs: &Observer,
+        estimates: bool,
         y: &[f64],
         u: &[f64],
         v_t: f64,
         dt: f64,
     ) {
         assert!(obs.n == self.n && y.len() == self.n && u.len() == self.n);
-        for (xi, &v) in self.x.iter_mut().zip(&obs.x) {
-            xi.0[l] = v;
+        if estimates {
+            for (xi, &v) in self.x.iter_mut().zip(&obs.x) {
+                xi.0[l] = v;
+            }
         }
         for j in 0..self.n {
             self.y[j].0[l] = y[j];
@@ -104,12 +110,13 @@ impl ObserverPack {
         self.step_with::<Scalar>(obs)
     }
 
-    /// Store lane `l`'s update into `obs` (or, if it was not finite, keep the old estimates
-    /// and flag the observer, as [`Observer::step`] does).
-    pub(crate) fn commit(&self, l: usize, obs: &mut Observer, finite: bool) {
+    /// Store lane `l`'s update into `obs` and the pack's copy (or, if it was not finite, keep
+    /// the old estimates in both and flag the observer, as [`Observer::step`] does).
+    pub(crate) fn commit(&mut self, l: usize, obs: &mut Observer, finite: bool) {
         if finite {
-            for (xv, s) in obs.x.iter_mut().zip(&self.stage) {
+            for ((xv, s), xp) in obs.x.iter_mut().zip(&self.stage).zip(&mut self.x) {
                 *xv = s.0[l];
+                xp.0[l] = s.0[l];
             }
         } else {
             obs.overflowed = true;
