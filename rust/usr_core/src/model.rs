@@ -884,7 +884,8 @@ impl Model {
     /// joint angle, joint (or heading) rate or position beyond `lim`.
     pub fn check_divergence(&self, x: &[f64], lim: &DivergenceParams) -> Option<&'static str> {
         let ix = self.index();
-        if x.iter().any(|v| !v.is_finite()) {
+        // one branch-free pass (the common case: nothing is wrong)
+        if !x.iter().fold(true, |ok, v| ok & v.is_finite()) {
             return Some("non-finite state");
         }
         // |(v_t, v_n)| > max_speed, squared (no libm hypot; the state is finite here, and an

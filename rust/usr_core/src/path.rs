@@ -541,7 +541,7 @@ impl Path {
             if !s.is_finite() {
                 return 0.0;
             }
-            let r = s.rem_euclid(self.length);
+            let r = rem_euclid_fast(s, self.length);
             if r >= self.length {
                 0.0
             } else {
@@ -785,14 +785,45 @@ pub fn cross_track(px: f64, py: f64, p: &PathPoint) -> f64 {
     -(px - p.x) * sg + (py - p.y) * cg
 }
 
+/// `x.rem_euclid(m)` (same bits) for `m > 0`, without the software `fmod` when `|x| < m`: there
+/// `x % m = x` exactly, so the result is `x` (`x >= 0`) or `x + m` (`x < 0`), the operation
+/// `rem_euclid` itself performs.
+#[inline]
+pub(crate) fn rem_euclid_fast(x: f64, m: f64) -> f64 {
+    if x >= 0.0 && x < m {
+        x
+    } else if x < 0.0 && x > -m {
+        x + m
+    } else {
+        x.rem_euclid(m)
+    }
+}
+
 /// Wrap an angle (rad) to (-pi, pi]. NaN and infinities give NaN.
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
-    let r = a.rem_euclid(TAU);
+    let r = rem_euclid_fast(a, TAU);
     if r > PI {
         r - TAU
     } else {
         r
+    }
+}
+
+#[cfg(test)]
+mod rem_tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #[test]
+        fn rem_euclid_fast_is_rem_euclid(x in -50.0f64..50.0, m in 0.1f64..20.0, tiny in -1e-15f64..1e-15) {
+            for v in [x, tiny, -tiny, 0.0, -0.0, m, -m, m - 1e-15, -m + 1e-15, x * 1e6] {
+                prop_assert_eq!(rem_euclid_fast(v, m).to_bits(), v.rem_euclid(m).to_bits());
+            }
+            prop_assert!(rem_euclid_fast(f64::NAN, m).is_nan());
+            prop_assert!(rem_euclid_fast(f64::INFINITY, m).is_nan());
+        }
     }
 }
 

@@ -26,7 +26,7 @@ use crate::guidance::{Guidance, GuidanceOutput, HeadingParams};
 use crate::metrics::{Metrics, Sample};
 use crate::model::{CurrentParams, Model, ModelScratch, StateIndex};
 use crate::observer::{self, Observer, ObserverKind};
-use crate::path::{wrap_angle, Path};
+use crate::path::{rem_euclid_fast, wrap_angle, Path};
 use crate::trigger::{ObserverUpdate, Trigger, TriggerParams};
 use std::f64::consts::TAU;
 use std::sync::Arc;
@@ -490,7 +490,7 @@ impl Robot {
         let dt = self.cfg.dt;
         let i = self.idx;
         self.t += dt;
-        self.psi = (self.psi + self.gait.params().0.omega * dt).rem_euclid(TAU);
+        self.psi = rem_euclid_fast(self.psi + self.gait.params().0.omega * dt, TAU);
         self.gait.advance(dt);
 
         // 6: divergence
