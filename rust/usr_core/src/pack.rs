@@ -367,6 +367,28 @@ mod tests {
         assert!(!rs[0].observer.packs_with(&other[0].observer));
     }
 
+    /// Robots of other sizes in one batch: a group with mixed link counts steps alone, groups
+    /// of one size pack; everything matches stepping each robot alone.
+    #[test]
+    fn mixed_link_counts_match_alone() {
+        let cfgs: Vec<Config> = [10, 10, 10, 10, 6, 10, 10, 10, 12, 12, 12, 12]
+            .iter()
+            .enumerate()
+            .map(|(i, &n)| {
+                let mut c = observer_variant(i);
+                c.robot.n_links = n;
+                c
+            })
+            .collect();
+        let mut alone = robots(&cfgs, 3);
+        let mut packed = robots(&cfgs, 3);
+        for r in &mut alone {
+            r.step_n(300);
+        }
+        step_robots(&mut packed, 300);
+        assert_same(&alone, &packed);
+    }
+
     #[test]
     fn portable_pack_matches_avx2_pack() {
         let cfgs: Vec<Config> = (0..4)
