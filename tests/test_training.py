@@ -63,6 +63,8 @@ def test_train_save_reload_evaluate(tmp_path):
             "2",
             "--out",
             str(out),
+            "--constants",
+            '[{"alpha": 0.07}]',
         ],
         check=True,
         capture_output=True,
@@ -73,7 +75,14 @@ def test_train_save_reload_evaluate(tmp_path):
     for kind in ["fixed_time", "ref1", "ref2", "pd"]:
         assert f"paper parameters, {kind}" in table
     assert "PPO run, fixed_time" in table
-    assert "Verdict" in (out / "verdict.md").read_text()
+    assert 'constant {"alpha":0.07}, fixed_time' in table
+    verdict = (out / "verdict.md").read_text()
+    assert "Verdict" in verdict
+    # the paired return comparison is reported next to the unpaired one (one seed: no CI)
+    assert "Paired (same held-out episodes)" in verdict
+    assert "needs at least 2 training seeds" in verdict
+    assert "paired reading of the return criterion" in verdict
+    assert 'paired return difference to constant {"alpha":0.07}' in verdict
     for f in ["learning_curve.png", "trajectories.png", "parameters.png"]:
         assert (out / f).stat().st_size > 1000, f
     assert "All criteria met for every seed" in r.stdout
@@ -112,3 +121,33 @@ def test_init_params_sets_the_initial_policy_mean():
     mid = amap.to_physical(np.zeros(amap.dim))
     close(mean_params(), {"alpha": 0.1, **{k: mid[i] for i, k in list(enumerate(amap.names))[1:]}})
     env.close()
+
+
+def _evaluate_module():
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("evaluate_ppo", ROOT / "training" / "evaluate.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_paired_return_gap_is_a_ci_over_training_seeds():
+    import numpy as np
+    from scipy import stats
+
+    mod = _evaluate_module()
+    rng = np.random.default_rng(0)
+    base = rng.normal(-400.0, 300.0, size=64)  # scenario spread, shared by every row
+    gains = [100.0, 120.0, 80.0]
+    seeds = [base + g + rng.normal(0.0, 5.0, size=64) for g in gains]
+    diffs, m, h = mod.paired_return_gap(seeds, base)
+    want = [float(np.mean(s - base)) for s in seeds]
+    assert np.allclose(diffs, want)
+    assert abs(m - np.mean(want)) < 1e-9
+    t = stats.t.ppf(0.975, 2)
+    assert abs(h - t * np.std(want, ddof=1) / np.sqrt(3)) < 1e-9
+    assert m - h > 0  # the scenario spread cancels: the gap is clearly positive
+    # one seed: a mean but no CI
+    d1, m1, h1 = mod.paired_return_gap(seeds[:1], base)
+    assert d1 == [m1] and np.isnan(h1)

@@ -8,6 +8,12 @@ and PD, on the same episodes and with the same reward weights as in training. Wr
 the path, head swing, events, effort), ``verdict.md`` (the issue's criteria, checked),
 ``learning_curve.png``, ``trajectories.png`` and ``parameters.png``.
 
+The return criterion is checked two ways in ``verdict.md``: unpaired (each seed's return CI over
+episodes above the paper's, and the CI over seeds of the seed means above the paper's CI over
+episodes; both are dominated by the spread between scenarios) and paired (each seed's mean
+return minus the paper's on the same held-out episodes, with a 95 % Student-t CI over the
+training seeds, :func:`paired_return_gap`; met when its lower bound is above 0).
+
 Example::
 
     python training/evaluate.py runs/gait_s0 runs/gait_s1 runs/gait_s2 --episodes 32 \\
@@ -59,6 +65,24 @@ def fmt(m: float, h: float) -> str:
     return f"{m:.4g} ± {h:.2g}"
 
 
+def paired_return_gap(
+    seed_returns: list[np.ndarray], base_returns: np.ndarray
+) -> tuple[list[float], float, float]:
+    """The paired return comparison over training seeds.
+
+    ``seed_returns[i]`` are one training seed's episode returns and ``base_returns`` the paper
+    parameters' returns on the *same* episodes (same reset seeds, same order). Returns the
+    per-seed mean differences ``d_i = mean(seed_returns[i] - base_returns)`` and the mean and
+    95 % Student-t half-width over the seeds of ``d_i`` (``t_{0.975, n-1} s / sqrt(n)``; NaN
+    half-width for one seed). The episodes' scenario spread cancels in ``d_i``, so what is left
+    is the spread between training seeds, the quantity the "3 training seeds" criterion is about.
+    """
+    base = np.asarray(base_returns, dtype=np.float64)
+    diffs = [float(np.mean(np.asarray(r, dtype=np.float64) - base)) for r in seed_returns]
+    m, h = mean_ci(np.asarray(diffs))
+    return diffs, m, h
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=Path, help="run directories of train_ppo.py")
@@ -67,6 +91,14 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=50_000, help="held-out seeds start here")
     p.add_argument("--controllers", default="fixed_time,ref1,ref2,pd")
     p.add_argument("--out", type=Path, default=Path("results/ppo"))
+    p.add_argument(
+        "--constants",
+        type=json.loads,
+        default=None,
+        help="JSON list of constant parameter sets to evaluate as extra rows (not PPO), e.g."
+        ' \'[{"alpha": 0.1, "omega": 1.0}]\' (other parameters: the paper\'s); the verdict'
+        " then also gives each PPO run's paired return difference to them",
+    )
     p.add_argument(
         "--task",
         choices=["gait", "trigger"],
@@ -86,6 +118,21 @@ def main(argv: list[str] | None = None) -> int:
     baseline = evaluate("paper", a.controllers.split(","), a.episodes, a.seed, a.num_envs, kw)
     for kind, res in baseline["controllers"].items():
         rows.append((f"paper parameters, {kind}", summarise(res["episodes"]), res["episodes"]))
+    constants = []
+    for params in a.constants or []:
+        res = evaluate(
+            dict(params),
+            ["fixed_time"],
+            a.episodes,
+            a.seed,
+            a.num_envs,
+            kw,
+            record_trajectory=False,
+        )
+        eps = res["controllers"]["fixed_time"]["episodes"]
+        name = "constant " + json.dumps(params, separators=(",", ":")) + ", fixed_time"
+        rows.append((name, summarise(eps), eps))
+        constants.append((name, eps))
     trained = []
     for r in a.runs:
         pol = load_sb3_policy(r / "model.zip", r / "vecnormalize.pkl")
@@ -116,34 +163,59 @@ def main(argv: list[str] | None = None) -> int:
     base = rows[0][1]
     lines = [f"# Verdict ({task} task)", ""]
     all_ok = True
+    all_checks: list[dict[str, bool]] = []
     for r, _, eps in trained:
         s = summarise(eps)
         lo_trained = s["return"][0] - s["return"][1]
         hi_base = base["return"][0] + base["return"][1]
         beats = lo_trained > hi_base
+
+        def rel(m: str, s: dict = s) -> str:
+            return f"{100 * (ratio(s[m][0], base[m][0]) - 1.0):+.1f}%"
+
         if task == "gait":
             speed = ratio(s["speed_along_path"][0], base["speed_along_path"][0]) - 1.0
             checks = {
                 "return CI above the paper's": beats,
                 f"speed along path +{100 * speed:.1f}% (>= +15%)": speed >= 0.15,
-                "head swing no worse": s["head_swing_rms"][0] <= base["head_swing_rms"][0],
-                "cross-track RMSE no worse": s["rmse_e_s"][0] <= base["rmse_e_s"][0],
-                "torque RMS no worse": s["torque_rms"][0] <= base["torque_rms"][0],
+                f"head swing no worse ({rel('head_swing_rms')})": s["head_swing_rms"][0]
+                <= base["head_swing_rms"][0],
+                f"cross-track RMSE no worse ({rel('rmse_e_s')})": s["rmse_e_s"][0]
+                <= base["rmse_e_s"][0],
+                f"torque RMS no worse ({rel('torque_rms')})": s["torque_rms"][0]
+                <= base["torque_rms"][0],
             }
         else:
             fewer = 1.0 - ratio(s["events"][0], base["events"][0])
             checks = {
                 "return CI above the paper's": beats,
                 f"events -{100 * fewer:.1f}% (>= 30% fewer)": fewer >= 0.30,
-                "cross-track RMSE no worse": s["rmse_e_s"][0] <= base["rmse_e_s"][0],
+                f"cross-track RMSE no worse ({rel('rmse_e_s')})": s["rmse_e_s"][0]
+                <= base["rmse_e_s"][0],
             }
         ok = all(checks.values())
         all_ok &= ok
+        all_checks.append(checks)
         lines.append(f"## {r.name}: {'met' if ok else 'NOT met'}")
         lines += [f"- [{'x' if v else ' '}] {k}" for k, v in checks.items()]
         # not a criterion: the same episodes paired, which removes the scenario variance
         diff = np.asarray(eps["return"]) - np.asarray(rows[0][2]["return"])
         lines.append(f"- (info) paired return difference to the paper's: {fmt(*mean_ci(diff))}")
+        for cname, ceps in constants:
+            cd = np.asarray(eps["return"]) - np.asarray(ceps["return"])
+            lines.append(f"- (info) paired return difference to {cname}: {fmt(*mean_ci(cd))}")
+        lines.append("")
+    for cname, ceps in constants:  # not PPO: for comparison only
+        c = summarise(ceps)
+        rels = ", ".join(
+            f"{m} {100 * (ratio(c[m][0], base[m][0]) - 1.0):+.1f}%" for m in METRICS[1:]
+        )
+        cd = np.asarray(ceps["return"]) - np.asarray(rows[0][2]["return"])
+        lines.append(
+            f"(info, not PPO) {cname}: {rels} relative to the paper's; paired return "
+            f"difference {fmt(*mean_ci(cd))}"
+        )
+    if constants:
         lines.append("")
     seed_means = [summarise(eps)["return"][0] for _, _, eps in trained]
     if len(seed_means) > 1:
@@ -154,7 +226,25 @@ def main(argv: list[str] | None = None) -> int:
             f"(paper parameters {fmt(*base['return'])}); 95% CIs non-overlapping "
             f"(seed-level CI above the paper's): {apart}."
         )
+    # paired: each seed's mean return minus the paper's on the same episodes, CI over the seeds
+    diffs, dm, dh = paired_return_gap(
+        [np.asarray(e["return"]) for _, _, e in trained], np.asarray(rows[0][2]["return"])
+    )
+    paired_ok = len(diffs) > 1 and bool(dm - dh > 0)
+    lines.append(
+        "\nPaired (same held-out episodes): per-seed mean return minus the paper's "
+        + ", ".join(f"{d:+.4g}" for d in diffs)
+        + f"; across the {len(diffs)} training seeds {fmt(dm, dh)} (95% CI, Student t over "
+        f"seeds); lower bound > 0: {paired_ok}"
+        + ("" if len(diffs) > 1 else " (needs at least 2 training seeds)")
+        + "."
+    )
+    phys_ok = all(all(v for k, v in c.items() if not k.startswith("return")) for c in all_checks)
     lines.append(f"\nAll criteria met for every seed: {all_ok}")
+    lines.append(
+        "All physical criteria met for every seed and the paired return CI above 0 "
+        f"(the paired reading of the return criterion): {phys_ok and paired_ok}"
+    )
     (out / "verdict.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -1,28 +1,81 @@
 #!/usr/bin/env bash
-# The issue-5 experiments: PPO on the default task (gait+suppression, composite disturbance,
-# random paths) and on the trigger task, 3 seeds each, with the criteria reward
-# (usr_gym.envs.rewards, reward="criteria"). The 3 seeds of a task train side by side (one Rust
-# thread and one torch thread each), the gait task first, then the trigger task.
-# Usage: bash training/run_experiments.sh [GAIT_MINUTES] [TRIGGER_MINUTES]
+# The issue-5 experiments (docs/training.md), PPO with the criteria reward
+# (usr_gym.envs.rewards, reward="criteria"), 3 seeds per task/arm, all runs of one stage side by
+# side (one Rust thread and one torch thread each).
+#
+# ROUND=1 (default; the first session's runs): 0.5 s decisions, full action ranges, gait task
+#   (gait+suppression, composite disturbance, random paths) then trigger task.
+#   Usage: bash training/run_experiments.sh [GAIT_MINUTES] [TRIGGER_MINUTES]
+# ROUND=2 (second session): 5 s decisions, narrowed action ranges, gait effort weight 20, two gait
+#   arms side by side (6 runs):
+#     gait_paper_sS: the policy starts at the paper's parameters (pure PPO);
+#     gait_grid_sS:  it starts at (0.11, 1.1, 1.6, 2, 2), the best constant set of
+#                    training/probes/reward_align.py (reset seeds 30000..: neither training nor
+#                    held-out seeds);
+#   then the trigger task, events weight 6, effort 1, arms TRIG_ARMS (default "paper"):
+#     trigger_sS:      starts at the paper's parameters;
+#     trigger_grid_sS: starts at (eps 1.0, sigma_0 8e-6, k_1 25), the best constant set of
+#                      training/probes/trigger_align.py (TRIG_ARMS=grid, or "paper grid").
+#   Usage: ROUND=2 [TRIG_ARMS=...] bash training/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
+#   (the second session ran ROUND=2 ... 26 13 gait, then ... 26 13 trigger, then
+#   ROUND=2 TRIG_ARMS=grid ... 26 13 trigger)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
 GAIT_MIN=${1:-26}
 TRIG_MIN=${2:-13}
+ROUND=${ROUND:-1}
 mkdir -p runs
-for seed in 0 1 2; do
-  nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
-    --timesteps 2000000 --max-wall-minutes "$GAIT_MIN" --reward criteria \
-    --reward-weights '{"progress": 1.0, "cross_track": 2.0, "head": 2.0, "effort": 10.0}' \
-    --gamma 0.99 --lr 6e-4 --log-std-init -2.5 --num-threads 1 --eval-every 40000 \
-    --out "runs/gait_s$seed" --no-progress-bar > "runs/gait_s$seed.log" 2>&1 &
-done
-wait
-for seed in 0 1 2; do
-  nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
-    --timesteps 2000000 --max-wall-minutes "$TRIG_MIN" --reward criteria \
-    --reward-weights '{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 2.0, "effort": 2.0}' \
-    --gamma 0.99 --lr 6e-4 --log-std-init -2.5 --num-threads 1 --eval-every 40000 \
-    --out "runs/trigger_s$seed" --no-progress-bar > "runs/trigger_s$seed.log" 2>&1 &
-done
-wait
+if [[ $ROUND == 1 ]]; then
+  for seed in 0 1 2; do
+    nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
+      --timesteps 2000000 --max-wall-minutes "$GAIT_MIN" --reward criteria \
+      --reward-weights '{"progress": 1.0, "cross_track": 2.0, "head": 2.0, "effort": 10.0}' \
+      --gamma 0.99 --lr 6e-4 --log-std-init -2.5 --num-threads 1 --eval-every 40000 \
+      --out "runs/gait_s$seed" --no-progress-bar > "runs/gait_s$seed.log" 2>&1 &
+  done
+  wait
+  for seed in 0 1 2; do
+    nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
+      --timesteps 2000000 --max-wall-minutes "$TRIG_MIN" --reward criteria \
+      --reward-weights '{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 2.0, "effort": 2.0}' \
+      --gamma 0.99 --lr 6e-4 --log-std-init -2.5 --num-threads 1 --eval-every 40000 \
+      --out "runs/trigger_s$seed" --no-progress-bar > "runs/trigger_s$seed.log" 2>&1 &
+  done
+  wait
+  exit 0
+fi
+STAGE=${3:-all}
+GAIT_RANGES='{"action_ranges": {"alpha": [0.05, 0.13], "omega": [0.8, 1.8], "beta": [0.9, 1.6], "varsigma": [1.0, 3.0], "kappa": [1.0, 3.0]}}'
+GAIT_W='{"progress": 1.0, "cross_track": 2.0, "head": 2.0, "effort": 20.0}'
+GRID='{"alpha": 0.11, "omega": 1.1, "beta": 1.6, "varsigma": 2.0, "kappa": 2.0}'
+TRIG_RANGES='{"action_ranges": {"eps": [0.3, 3.0], "sigma_0": [5e-6, 2e-5], "k_1": [5.0, 30.0]}}'
+TRIG_GRID='{"eps": 1.0, "sigma_0": 8e-6, "k_1": 25.0}'
+TRIG_W='{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 6.0, "effort": 1.0}'
+COMMON=(--timesteps 2000000 --reward criteria --decision-interval 5 --gamma 0.99 --lr 1e-3
+  --log-std-init -1.0 --n-steps 32 --batch-size 128 --num-threads 1 --eval-every 4000
+  --no-progress-bar)
+if [[ $STAGE == gait || $STAGE == all ]]; then
+  for seed in 0 1 2; do
+    for arm in paper grid; do
+      init=paper; [[ $arm == grid ]] && init=$GRID
+      nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
+        --max-wall-minutes "$GAIT_MIN" --reward-weights "$GAIT_W" --env-kwargs "$GAIT_RANGES" \
+        --init-params "$init" "${COMMON[@]}" --out "runs/gait_${arm}_s$seed" \
+        > "runs/gait_${arm}_s$seed.log" 2>&1 &
+    done
+  done
+  wait
+fi
+if [[ $STAGE == trigger || $STAGE == all ]]; then
+  for arm in ${TRIG_ARMS:-paper}; do
+    init=paper; name=trigger; [[ $arm == grid ]] && init=$TRIG_GRID && name=trigger_grid
+    for seed in 0 1 2; do
+      nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
+        --max-wall-minutes "$TRIG_MIN" --reward-weights "$TRIG_W" --env-kwargs "$TRIG_RANGES" \
+        --init-params "$init" "${COMMON[@]}" --out "runs/${name}_s$seed" \
+        > "runs/${name}_s$seed.log" 2>&1 &
+    done
+  done
+  wait
+fi

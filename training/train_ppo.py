@@ -58,6 +58,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     a("--clip-range", type=float, default=0.2)
     a("--ent-coef", type=float, default=0.0)
     a("--log-std-init", type=float, default=-1.0, help="initial log std of the Gaussian policy")
+    a(
+        "--use-sde",
+        action="store_true",
+        help="generalised state-dependent exploration (SB3 gSDE): the noise is a function of the"
+        " state through a random matrix drawn every --sde-sample-freq steps, so it is correlated"
+        " in time; with gSDE --log-std-init is the log std of that matrix's entries",
+    )
+    a(
+        "--sde-sample-freq",
+        type=int,
+        default=-1,
+        help="gSDE: draw a new noise matrix every this many steps (-1: once per rollout)",
+    )
     a("--net-arch", default="64,64", help="hidden layer sizes of policy and value nets")
     a(
         "--init-params",
@@ -206,6 +219,8 @@ def main(argv: list[str] | None = None) -> int:
         gae_lambda=args.gae_lambda,
         clip_range=args.clip_range,
         ent_coef=args.ent_coef,
+        use_sde=args.use_sde,
+        sde_sample_freq=args.sde_sample_freq,
         policy_kwargs={
             "net_arch": {"pi": arch, "vf": arch},
             "log_std_init": args.log_std_init,
