@@ -470,8 +470,10 @@ mod tests {
             let fast = Gait::new(n, &gp, &sup);
             let libm = Gait::new(n, &gp, &sup).with_fast_math(false);
             let (a, b) = (refs(&fast, psi, phi_0), refs(&libm, psi, phi_0));
-            // libm's own argument psi + j beta is rounded to ulp(j beta): the same order
-            let tol = 1e-15 * (n as f64 + 4.0);
+            // libm's own argument psi + j beta is rounded to ulp(j beta) ~ 1.1e-16 j beta, and the
+            // recurrence adds a few ulp per joint: the bound grows with n and with beta (a case
+            // n = 49, beta = 6.18 differs by 1.7e-14 at amplitude 0.3; regression file)
+            let tol = 1e-15 * (n as f64 + 4.0) * (1.0 + beta);
             for (x, y, scale) in [(&a.0, &b.0, 0.3), (&a.1, &b.1, 0.6), (&a.2, &b.2, 1.2)] {
                 for (u, v) in x.iter().zip(y.iter()) {
                     prop_assert!((u - v).abs() < tol * scale, "{} vs {}", u, v);

@@ -412,23 +412,41 @@ impl From<[LinearDisturbance; PACK]> for LinCoeffs<F64x4> {
     }
 }
 
+/// What every right-hand side of one RK4 step shares, per robot (`f64`) or per pack lane
+/// (`F64x4`): the model, its coefficients, and the inputs held over the step.
+#[derive(Clone, Copy)]
+struct StepInputs<'a, V> {
+    solver: &'a DdtSolver,
+    c: &'a RhsCoeffs<V>,
+    ix: StateIndex,
+    /// the disturbance of [`crate::disturbance`]
+    w: &'a [V],
+    lin: &'a LinCoeffs<V>,
+    /// `fast_math`: the stage headings' sine and cosine by small-angle addition (per lane)
+    fast: bool,
+    dt: V,
+}
+
 /// Eq. 1 right-hand side, written once for one robot and for a pack (see [`crate::lane`]).
 /// `du = (D D^T) u`, computed by the caller once per step; `(sn, cs)` = `sin_cos(theta)`.
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn rhs_generic<V: Real>(
-    solver: &DdtSolver,
-    c: &RhsCoeffs<V>,
-    ix: StateIndex,
+    p: &StepInputs<'_, V>,
+    du: &[V],
     x: &[V],
     (sn, cs): (V, V),
-    du: &[V],
-    w: &[V],
-    lin: &LinCoeffs<V>,
     dx: &mut [V],
     d: &mut [V],
     s: &mut RhsScratch<V>,
 ) {
+    let StepInputs {
+        solver,
+        c,
+        ix,
+        w,
+        lin,
+        ..
+    } = *p;
     let n = ix.n;
     debug_assert_eq!(x.len(), ix.len());
     debug_assert_eq!(dx.len(), ix.len());
@@ -474,67 +492,16 @@ fn rhs_generic<V: Real>(
     dx[ix.v_n()] = neg_cn_m * vn + c.g * vt * esum;
 }
 
-/// [`rhs_generic`] at an RK4 stage: out of line for one robot (one copy instead of four in
-/// the RK4 step, as the code was before it was generic; a few per cent faster at K = 1 in
-/// `examples/profile_step.rs`, within the noise of that machine), inlined for a pack (so that it
-/// is compiled inside the AVX2 instantiation).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn rhs_stage<V: Real>(
-    solver: &DdtSolver,
-    c: &RhsCoeffs<V>,
-    ix: StateIndex,
-    x: &[V],
-    sc: (V, V),
-    du: &[V],
-    w: &[V],
-    lin: &LinCoeffs<V>,
-    dx: &mut [V],
-    d: &mut [V],
-    s: &mut RhsScratch<V>,
-) {
-    if V::LANES == 1 {
-        rhs_out_of_line(solver, c, ix, x, sc, du, w, lin, dx, d, s);
-    } else {
-        rhs_generic(solver, c, ix, x, sc, du, w, lin, dx, d, s);
-    }
-}
-
-#[inline(never)]
-#[allow(clippy::too_many_arguments)]
-fn rhs_out_of_line<V: Real>(
-    solver: &DdtSolver,
-    c: &RhsCoeffs<V>,
-    ix: StateIndex,
-    x: &[V],
-    sc: (V, V),
-    du: &[V],
-    w: &[V],
-    lin: &LinCoeffs<V>,
-    dx: &mut [V],
-    d: &mut [V],
-    s: &mut RhsScratch<V>,
-) {
-    rhs_generic(solver, c, ix, x, sc, du, w, lin, dx, d, s);
-}
-
 /// One classical RK4 step (see [`Model::rk4_step`]), written once for one robot and a pack.
-/// `fast`: the stage headings' sine and cosine by small-angle addition (per lane).
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
 fn rk4_generic<V: Real>(
-    solver: &DdtSolver,
-    fast: bool,
-    c: &RhsCoeffs<V>,
-    ix: StateIndex,
+    p: &StepInputs<'_, V>,
     x: &mut [V],
     u: &[V],
-    w: &[V],
-    lin: &LinCoeffs<V>,
-    dt: V,
     d: &mut [V],
     s: &mut ModelScratch<V>,
 ) {
+    let StepInputs { ix, fast, dt, .. } = *p;
     let len = x.len();
     debug_assert_eq!(len, ix.len());
     let ModelScratch {
@@ -573,22 +540,22 @@ fn rk4_generic<V: Real>(
         out
     };
     let half_dt = V::splat(0.5) * dt;
-    rhs_stage(solver, c, ix, x, sc0, du, w, lin, k1, d, rhs);
+    rhs_generic(p, du, x, sc0, k1, d, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + half_dt * k1[i];
     }
     let sc = stage_sc(xtmp, half_dt * k1[it]);
-    rhs_stage(solver, c, ix, xtmp, sc, du, w, lin, k2, dtmp, rhs);
+    rhs_generic(p, du, xtmp, sc, k2, dtmp, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + half_dt * k2[i];
     }
     let sc = stage_sc(xtmp, half_dt * k2[it]);
-    rhs_stage(solver, c, ix, xtmp, sc, du, w, lin, k3, dtmp, rhs);
+    rhs_generic(p, du, xtmp, sc, k3, dtmp, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + dt * k3[i];
     }
     let sc = stage_sc(xtmp, dt * k3[it]);
-    rhs_stage(solver, c, ix, xtmp, sc, du, w, lin, k4, dtmp, rhs);
+    rhs_generic(p, du, xtmp, sc, k4, dtmp, rhs);
     let h6 = dt / V::splat(6.0);
     let two = V::splat(2.0);
     for i in 0..len {
@@ -602,21 +569,14 @@ fn rk4_generic<V: Real>(
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
 unsafe fn rk4_pack_avx2(
-    solver: &DdtSolver,
-    fast: bool,
-    c: &RhsCoeffs<F64x4>,
-    ix: StateIndex,
+    p: &StepInputs<'_, F64x4>,
     x: &mut [F64x4],
     u: &[F64x4],
-    w: &[F64x4],
-    lin: &LinCoeffs<F64x4>,
-    dt: F64x4,
     d: &mut [F64x4],
     s: &mut ModelScratch<F64x4>,
 ) {
-    rk4_generic(solver, fast, c, ix, x, u, w, lin, dt, d, s);
+    rk4_generic(p, x, u, d, s);
 }
 
 /// Eq. 1 for one robot: parameters plus the precomputed `D D^T` solver.
@@ -732,22 +692,30 @@ impl Model {
         s: &mut ModelScratch,
     ) {
         ddt_mul(u, &mut s.du);
-        let ix = self.index();
-        let sc = x[ix.theta()].sin_cos();
+        let sc = x[self.index().theta()].sin_cos();
         let c = RhsCoeffs::of(&self.params, &self.current);
-        rhs_generic(
-            &self.solver,
-            &c,
-            ix,
-            x,
-            sc,
-            &s.du,
+        let lin = lin.into();
+        let p = self.step_inputs(&c, w, &lin, 0.0);
+        rhs_generic(&p, &s.du, x, sc, dx, d, &mut s.rhs);
+    }
+
+    /// The shared inputs of one step of this robot.
+    fn step_inputs<'a>(
+        &'a self,
+        c: &'a RhsCoeffs<f64>,
+        w: &'a [f64],
+        lin: &'a LinCoeffs<f64>,
+        dt: f64,
+    ) -> StepInputs<'a, f64> {
+        StepInputs {
+            solver: &self.solver,
+            c,
+            ix: self.index(),
             w,
-            &lin.into(),
-            dx,
-            d,
-            &mut s.rhs,
-        );
+            lin,
+            fast: self.fast_math,
+            dt,
+        }
     }
 
     /// One classical RK4 step of length `dt` (s) with `u`, `w`, `lin` held constant over the
@@ -763,19 +731,8 @@ impl Model {
         s: &mut ModelScratch,
     ) {
         let c = RhsCoeffs::of(&self.params, &self.current);
-        rk4_generic(
-            &self.solver,
-            self.fast_math,
-            &c,
-            self.index(),
-            x,
-            u,
-            w,
-            &lin.into(),
-            dt,
-            d,
-            s,
-        );
+        let lin = lin.into();
+        rk4_generic(&self.step_inputs(&c, w, &lin, dt), x, u, d, s);
     }
 
     /// Whether `self` and `other` can share a pack in [`Model::rk4_step_pack`] (same number of
@@ -805,14 +762,22 @@ impl Model {
         );
         let c = RhsCoeffs::pack(models);
         let lin = LinCoeffs::from(lin);
-        let ix = m0.index();
+        let p = StepInputs {
+            solver: &m0.solver,
+            c: &c,
+            ix: m0.index(),
+            w,
+            lin: &lin,
+            fast: m0.fast_math,
+            dt,
+        };
         #[cfg(target_arch = "x86_64")]
         if fastmath::avx2_available() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
-            unsafe { rk4_pack_avx2(&m0.solver, m0.fast_math, &c, ix, x, u, w, &lin, dt, d, s) };
+            unsafe { rk4_pack_avx2(&p, x, u, d, s) };
             return;
         }
-        rk4_generic(&m0.solver, m0.fast_math, &c, ix, x, u, w, &lin, dt, d, s);
+        rk4_generic(&p, x, u, d, s);
     }
 
     /// Absolute link angles `theta_links = theta + Dbar phi` (rad, length N); their mean is
