@@ -9,16 +9,13 @@ relative to the paper's. Run: python training/probes/reward_align.py [EPISODES]
 import json
 import math
 import sys
-import time
 
-import gymnasium as gym
-import numpy as np
+from constant_sets import TERMS, run_sets
 
 from usr_gym.baselines import paper_params
 
 E = int(sys.argv[1]) if len(sys.argv) > 1 else 32
 ROUND = int(sys.argv[2]) if len(sys.argv) > 2 else 1  # 1: the first sets, 2: around the best
-TERMS = ["progress", "cross_track", "head", "events", "effort"]
 kw = {
     "action_mode": "gait+suppression",
     "path": "random",
@@ -59,30 +56,9 @@ if ROUND == 2:
         "(0.11,1.0,1.5,2,3)": [0.11, 1.0, 1.5, 2.0, 3.0],
         "R-mid (0.09,1.3,1.25,2,2)": [0.09, 1.3, 1.25, 2.0, 2.0],
     }
-G = len(sets)
-env = gym.make_vec(
-    "usr_gym/PathFollowing-v0", num_envs=G * E, vectorization_mode="vector_entry_point", **kw
-)
-A = np.concatenate(
-    [np.tile(env.params_to_action(dict(zip(names, p, strict=True))), (E, 1)) for p in sets.values()]
-)
-env.reset(seed=[30000 + i % E for i in range(G * E)])
-acc = {t: np.zeros(G * E) for t in TERMS}
-done = np.zeros(G * E, bool)
-t0 = time.time()
-for _k in range(120):
-    obs, r, te, tr, info = env.step(A)
-    for t in TERMS:
-        acc[t] += np.where(done, 0.0, info[f"reward_{t}"])
-    if (te | tr).any():
-        em = info["episode_metrics"]
-    done |= te | tr
-    if done.all():
-        break
-print(f"wall {time.time() - t0:.0f}s, {G} sets x {E} episodes", flush=True)
+raw, em = run_sets(kw, names, sets, E)
 ms = ["speed_along_path", "rmse_e_s", "head_swing_rms", "torque_rms"]
-res = {m: np.asarray(em[m]).reshape(G, E).mean(1) for m in ms}
-raw = {t: acc[t].reshape(G, E) for t in TERMS}
+res = {m: em[m].mean(1) for m in ms}
 out = {}
 for g, name in enumerate(sets):
     rets = {}

@@ -9,15 +9,12 @@ some weight sets. Run: python training/probes/trigger_align.py [EPISODES]
 import json
 import math
 import sys
-import time
 
-import gymnasium as gym
-import numpy as np
+from constant_sets import TERMS, run_sets
 
 from usr_gym.baselines import paper_params
 
 E = int(sys.argv[1]) if len(sys.argv) > 1 else 24
-TERMS = ["progress", "cross_track", "head", "events", "effort"]
 kw = {
     "action_mode": "trigger",
     "path": "random",
@@ -39,30 +36,9 @@ for e in [0.5, 1.0, 2.0, 4.0]:
     for s0 in [8e-6, 3e-5, 9e-5]:
         for k1 in [10.0, 25.0]:
             sets[f"({e},{s0:g},{k1:g})"] = [e, s0, k1]
-G = len(sets)
-env = gym.make_vec(
-    "usr_gym/PathFollowing-v0", num_envs=G * E, vectorization_mode="vector_entry_point", **kw
-)
-A = np.concatenate(
-    [np.tile(env.params_to_action(dict(zip(names, p, strict=True))), (E, 1)) for p in sets.values()]
-)
-env.reset(seed=[30000 + i % E for i in range(G * E)])
-acc = {t: np.zeros(G * E) for t in TERMS}
-done = np.zeros(G * E, bool)
-t0 = time.time()
-for _k in range(120):
-    obs, r, te, tr, info = env.step(A)
-    for t in TERMS:
-        acc[t] += np.where(done, 0.0, info[f"reward_{t}"])
-    if (te | tr).any():
-        em = info["episode_metrics"]
-    done |= te | tr
-    if done.all():
-        break
-print(f"wall {time.time() - t0:.0f}s, {G} sets x {E} episodes", flush=True)
+raw, em = run_sets(kw, names, sets, E)
 ms = ["events", "rmse_e_s", "torque_rms", "speed_along_path"]
-res = {m: np.asarray(em[m]).reshape(G, E).mean(1) for m in ms}
-raw = {t: acc[t].reshape(G, E) for t in TERMS}
+res = {m: em[m].mean(1) for m in ms}
 for g, name in enumerate(sets):
     rets = {}
     for wn, w in WEIGHTS.items():
