@@ -39,7 +39,7 @@ impl Observer {
         self.kind == ObserverKind::FixedTime && self.fast_math && self.k_1 == 1.0
     }
 
-    /// Whether `self` and `other` can be stepped in one [`ObserverPack`].
+    /// Whether `self` and `other` can be stepped in one observer pack (`ObserverPack`, [`crate::pack`]).
     pub fn packs_with(&self, other: &Observer) -> bool {
         self.packable()
             && other.packable()
