@@ -3,16 +3,12 @@
 import math
 import time
 
+from constant_sets import task_kwargs
+
 from usr_gym.baselines import paper_params
 from usr_gym.evaluate import evaluate
 
-kw = {
-    "action_mode": "gait+suppression",
-    "path": "random",
-    "disturbance": "composite",
-    "decision_interval": 0.5,
-    "max_episode_time": 60.0,
-}
+kw = task_kwargs("gait+suppression")
 pp = paper_params()
 cands = {
     "paper": "paper",

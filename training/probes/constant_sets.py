@@ -16,6 +16,24 @@ import numpy as np
 TERMS = ["progress", "cross_track", "head", "events", "effort"]
 
 
+def task_kwargs(action_mode: str, **extra) -> dict:
+    """The issue-5 task's env kwargs (random paths, composite disturbance, 0.5 s decisions, 60 s
+    episodes) for ``action_mode``, updated with ``extra``."""
+    return {
+        "action_mode": action_mode,
+        "path": "random",
+        "disturbance": "composite",
+        "decision_interval": 0.5,
+        "max_episode_time": 60.0,
+        **extra,
+    }
+
+
+def unit_criteria_kwargs(action_mode: str) -> dict:
+    """:func:`task_kwargs` with the criteria reward at unit weights (every term kept)."""
+    return task_kwargs(action_mode, reward="criteria", reward_weights={t: 1.0 for t in TERMS})
+
+
 def run_sets(
     kw: Mapping,
     names: Sequence[str],

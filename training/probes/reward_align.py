@@ -10,21 +10,13 @@ import json
 import math
 import sys
 
-from constant_sets import TERMS, run_sets
+from constant_sets import TERMS, run_sets, unit_criteria_kwargs
 
 from usr_gym.baselines import paper_params
 
 E = int(sys.argv[1]) if len(sys.argv) > 1 else 32
 ROUND = int(sys.argv[2]) if len(sys.argv) > 2 else 1  # 1: the first sets, 2: around the best
-kw = {
-    "action_mode": "gait+suppression",
-    "path": "random",
-    "disturbance": "composite",
-    "decision_interval": 0.5,
-    "max_episode_time": 60.0,
-    "reward": "criteria",
-    "reward_weights": {t: 1.0 for t in TERMS},
-}
+kw = unit_criteria_kwargs("gait+suppression")
 WEIGHTS = {
     "runs26 (1,2,2,10)": {"progress": 1.0, "cross_track": 2.0, "head": 2.0, "effort": 10.0},
     "(1,4,4,20)": {"progress": 1.0, "cross_track": 4.0, "head": 4.0, "effort": 20.0},

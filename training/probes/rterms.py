@@ -2,19 +2,12 @@
 
 import gymnasium as gym
 import numpy as np
+from constant_sets import task_kwargs
 
 from usr_gym.baselines import paper_params
 
 W = {"progress": 1.0, "cross_track": 2.0, "head": 2.0, "effort": 10.0}
-kw = {
-    "action_mode": "gait+suppression",
-    "path": "random",
-    "disturbance": "composite",
-    "decision_interval": 0.5,
-    "max_episode_time": 60.0,
-    "reward": "criteria",
-    "reward_weights": W,
-}
+kw = task_kwargs("gait+suppression", reward="criteria", reward_weights=W)
 pp = paper_params()
 names = ["alpha", "omega", "beta", "varsigma", "kappa"]
 rng = np.random.default_rng(0)

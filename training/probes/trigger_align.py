@@ -10,20 +10,12 @@ import json
 import math
 import sys
 
-from constant_sets import TERMS, run_sets
+from constant_sets import TERMS, run_sets, unit_criteria_kwargs
 
 from usr_gym.baselines import paper_params
 
 E = int(sys.argv[1]) if len(sys.argv) > 1 else 24
-kw = {
-    "action_mode": "trigger",
-    "path": "random",
-    "disturbance": "composite",
-    "decision_interval": 0.5,
-    "max_episode_time": 60.0,
-    "reward": "criteria",
-    "reward_weights": {t: 1.0 for t in TERMS},
-}
+kw = unit_criteria_kwargs("trigger")
 WEIGHTS = {
     "runs13 (ct3,ev2,ef2)": {"cross_track": 3.0, "events": 2.0, "effort": 2.0},
     "(ct3,ev5,ef2)": {"cross_track": 3.0, "events": 5.0, "effort": 2.0},
