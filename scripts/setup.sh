@@ -11,10 +11,25 @@ fi
 export VIRTUAL_ENV="$PWD/.venv"
 export PATH="$VIRTUAL_ENV/bin:$PATH"
 export PYO3_PYTHON="$VIRTUAL_ENV/bin/python"
-python -m pip install --disable-pip-version-check -q --upgrade pip
+# pip with retries: the first install downloads ~5 GB (torch's CUDA wheels), and a dropped
+# connection must not fail the whole run. pip resumes a broken download (--resume-retries);
+# if it still gives up, the whole install is tried again (wheels that did arrive in full come
+# from pip's cache the second time).
+pip_install() {
+  local attempt
+  for attempt in 1 2 3 4; do
+    if python -m pip install --disable-pip-version-check -q "$@"; then
+      return 0
+    fi
+    echo "pip install failed (attempt $attempt of 4); retrying in $((attempt * 20)) s" >&2
+    sleep $((attempt * 20))
+  done
+  return 1
+}
+pip_install --upgrade "pip>=25.1"   # 25.1 brought --resume-retries
 # build + test tools, and the RL stack (gymnasium, stable-baselines3, torch: torch from PyPI
 # brings its CUDA libraries, ~5 GB, installed once per venv; pip's cache makes re-runs fast)
-python -m pip install --disable-pip-version-check -q "maturin>=1.9.4,<2" "numpy>=1.24" \
+pip_install --resume-retries 30 "maturin>=1.9.4,<2" "numpy>=1.24" \
   "pytest>=8" "hypothesis>=6" "ruff>=0.6" "matplotlib>=3.7" \
   "gymnasium>=1.0" "stable-baselines3>=2.3" "torch>=2.2" "tensorboard>=2.14" "tqdm>=4.66" \
   "rich>=13" "moviepy>=1.0" \
