@@ -19,6 +19,12 @@
 #   Usage: ROUND=2 [TRIG_ARMS=...] bash training/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
 #   (the second session ran ROUND=2 ... 26 13 gait, then ... 26 13 trigger, then
 #   ROUND=2 TRIG_ARMS=grid ... 26 13 trigger)
+# ROUND=3 (fourth session): round 2's pure-PPO arms (start at the paper's parameters, same reward,
+#   ranges and hyperparameters) with more compute per run: 3 runs at a time instead of 6, on the
+#   packed core of issue 6, so each run collects several times round 2's decisions in its
+#   minutes. gait_r3_sS for GAIT_MIN, then trigger_r3_sS for TRIGGER_MIN.
+#   Usage: ROUND=3 bash training/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
+#   (the fourth session ran ROUND=3 ... 28 28 all)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -55,6 +61,26 @@ TRIG_W='{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 6.0, "effor
 COMMON=(--timesteps 2000000 --reward criteria --decision-interval 5 --gamma 0.99 --lr 1e-3
   --log-std-init -1.0 --n-steps 32 --batch-size 128 --num-threads 1 --eval-every 4000
   --no-progress-bar)
+if [[ $ROUND == 3 ]]; then
+  R3=("${COMMON[@]}" --eval-every 16000)
+  if [[ $STAGE == gait || $STAGE == all ]]; then
+    for seed in 0 1 2; do
+      nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
+        --max-wall-minutes "$GAIT_MIN" --reward-weights "$GAIT_W" --env-kwargs "$GAIT_RANGES" \
+        --init-params paper "${R3[@]}" --out "runs/gait_r3_s$seed" > "runs/gait_r3_s$seed.log" 2>&1 &
+    done
+    wait
+  fi
+  if [[ $STAGE == trigger || $STAGE == all ]]; then
+    for seed in 0 1 2; do
+      nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
+        --max-wall-minutes "$TRIG_MIN" --reward-weights "$TRIG_W" --env-kwargs "$TRIG_RANGES" \
+        --init-params paper "${R3[@]}" --out "runs/trigger_r3_s$seed" > "runs/trigger_r3_s$seed.log" 2>&1 &
+    done
+    wait
+  fi
+  exit 0
+fi
 if [[ $STAGE == gait || $STAGE == all ]]; then
   for seed in 0 1 2; do
     for arm in paper grid; do
