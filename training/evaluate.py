@@ -201,6 +201,12 @@ def main(argv: list[str] | None = None) -> int:
         # not a criterion: the same episodes paired, which removes the scenario variance
         diff = np.asarray(eps["return"]) - np.asarray(rows[0][2]["return"])
         lines.append(f"- (info) paired return difference to the paper's: {fmt(*mean_ci(diff))}")
+        sd = np.std(np.asarray(eps["return"]), ddof=1)
+        lines.append(
+            f"- (info) return per episode: SD {sd:.3g} (the paper's: "
+            f"{np.std(np.asarray(rows[0][2]['return']), ddof=1):.3g}) over {len(eps['return'])}"
+            " episodes; the CIs above are SD-proportional, the paired one is not"
+        )
         for cname, ceps in constants:
             cd = np.asarray(eps["return"]) - np.asarray(ceps["return"])
             lines.append(f"- (info) paired return difference to {cname}: {fmt(*mean_ci(cd))}")
