@@ -25,6 +25,10 @@
 #   minutes. gait_r3_sS for GAIT_MIN, then trigger_r3_sS for TRIGGER_MIN.
 #   Usage: ROUND=3 bash training/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
 #   (the fourth session ran ROUND=3 ... 28 28 all)
+# ROUND=4 (fourth session): ROUND=3's gait arm with the effort weight 40 instead of 20 (round 3's
+#   pure-PPO gait runs met speed, head swing and RMSE but kept +0.9..+1.5 % torque), runs
+#   gait_r4_sS. Usage: ROUND=4 bash training/run_experiments.sh [GAIT_MIN] 0 gait
+#   (the fourth session ran ROUND=4 ... 26 0 gait, beside the held-out evaluation of round 3)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -61,17 +65,19 @@ TRIG_W='{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 6.0, "effor
 COMMON=(--timesteps 2000000 --reward criteria --decision-interval 5 --gamma 0.99 --lr 1e-3
   --log-std-init -1.0 --n-steps 32 --batch-size 128 --num-threads 1 --eval-every 4000
   --no-progress-bar)
-if [[ $ROUND == 3 ]]; then
+if [[ $ROUND == 3 || $ROUND == 4 ]]; then
   R3=("${COMMON[@]}" --eval-every 16000)
+  [[ $ROUND == 4 ]] && GAIT_W=${GAIT_W/\"effort\": 20.0/\"effort\": 40.0}
   if [[ $STAGE == gait || $STAGE == all ]]; then
     for seed in 0 1 2; do
+      name=gait_r${ROUND}_s$seed
       nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
         --max-wall-minutes "$GAIT_MIN" --reward-weights "$GAIT_W" --env-kwargs "$GAIT_RANGES" \
-        --init-params paper "${R3[@]}" --out "runs/gait_r3_s$seed" > "runs/gait_r3_s$seed.log" 2>&1 &
+        --init-params paper "${R3[@]}" --out "runs/$name" > "runs/$name.log" 2>&1 &
     done
     wait
   fi
-  if [[ $STAGE == trigger || $STAGE == all ]]; then
+  if [[ $ROUND == 3 && ( $STAGE == trigger || $STAGE == all ) ]]; then
     for seed in 0 1 2; do
       nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
         --max-wall-minutes "$TRIG_MIN" --reward-weights "$TRIG_W" --env-kwargs "$TRIG_RANGES" \
