@@ -9,12 +9,14 @@
 # training), every row on the same episodes.
 #
 #   gait_r3:      the round-3 pure-PPO gait runs (start: the paper's parameters)
+#   gait_r4:      the round-4 pure-PPO gait runs (round 3 with effort weight 40)
 #   gait_grid:    the round-2 gait runs started at the probe's constant (the constant as a row)
 #   trigger_r3:   the round-3 pure-PPO trigger runs (start: the paper's thresholds)
 #   trigger_grid: the round-2 trigger runs started at the probe's constant (ditto)
 #
-# Usage: bash training/run_evaluations.sh [gait_r3|gait_grid|trigger_r3|trigger_grid ...]
-# (default: all four; outputs in results/<name>/, ~5 min each at 1024 episodes on 2 cores)
+# Usage: bash training/run_evaluations.sh [gait_r3|gait_r4|gait_grid|trigger_r3|trigger_grid ...]
+# (default: all five; outputs in results/<name>/; about 2.2 min per row at 1024 episodes on 2
+# cores, e.g. 9 min for gait_r3's 4 rows)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -22,10 +24,11 @@ EPISODES=${EPISODES:-1024}
 GRID='[{"alpha": 0.11, "omega": 1.1, "beta": 1.6, "varsigma": 2.0, "kappa": 2.0}]'
 TRIG_GRID='[{"eps": 1.0, "sigma_0": 8e-6, "k_1": 25.0}]'
 EVAL=(training/evaluate.py --episodes "$EPISODES" --num-envs 64 --controllers fixed_time)
-for arm in "${@:-gait_r3 gait_grid trigger_r3 trigger_grid}"; do
+for arm in "${@:-gait_r3 gait_r4 gait_grid trigger_r3 trigger_grid}"; do
   for a in $arm; do
     case $a in
       gait_r3) $PY "${EVAL[@]}" runs/gait_r3_s{0,1,2} --out results/gait_r3 ;;
+      gait_r4) $PY "${EVAL[@]}" runs/gait_r4_s{0,1,2} --out results/gait_r4 ;;
       gait_grid) $PY "${EVAL[@]}" runs/gait_grid_s{0,1,2} --constants "$GRID" --out results/gait_grid ;;
       trigger_r3) $PY "${EVAL[@]}" runs/trigger_r3_s{0,1,2} --out results/trigger_r3 ;;
       trigger_grid)
