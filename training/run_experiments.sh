@@ -28,7 +28,7 @@
 # ROUND=4 (fourth session): ROUND=3's gait arm with the effort weight 40 instead of 20 (round 3's
 #   pure-PPO gait runs met speed, head swing and RMSE but kept +0.9..+1.5 % torque), runs
 #   gait_r4_sS. Usage: ROUND=4 bash training/run_experiments.sh [GAIT_MIN] 0 gait
-#   (the fourth session ran ROUND=4 ... 26 0 gait, beside the held-out evaluation of round 3)
+#   (the fourth session ran ROUND=4 ... 26 0 gait)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
