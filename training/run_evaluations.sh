@@ -2,10 +2,11 @@
 # Held-out evaluation of the issue-5 runs with many episodes (docs/training.md, "Round 3").
 #
 # The scenario spread of the return (random paths, Table 3 initial cases, composite disturbance)
-# is large: one episode's return has a standard deviation of ~170 on the gait task. With 64
-# episodes the 95 % CI of a mean is about +-43, wider than the gaps between policies, so the
-# unpaired reading of the return criterion cannot be decided. With EPISODES (default 1024)
-# held-out episodes per row it shrinks to about +-11. Reset seeds from 50000 (never used in
+# is large: one episode's return has a standard deviation of ~165 on the gait task (~230 with
+# effort weight 40, ~76 on the trigger task). With 64 episodes the 95 % CI of a mean is about
+# +-43 on the gait task, wider than the gaps between policies, so the unpaired reading of the
+# return criterion cannot be decided. With EPISODES (default 1024) held-out episodes per row it
+# shrinks to about +-10. Reset seeds from 50000 (never used in
 # training), every row on the same episodes.
 #
 #   gait_r3:      the round-3 pure-PPO gait runs (start: the paper's parameters)
