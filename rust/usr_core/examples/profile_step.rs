@@ -1,9 +1,12 @@
-//! Step a batch for profiling: `cargo run -p usr_core --release --example profile_step -- paper 64 5000`.
+//! Step a batch for profiling: `cargo run -p usr_core --release --example profile_step -- paper 64 5000`
+//! (`pd` instead of `paper`: the benchmark's PD workload; a fourth argument `libm`: `fast_math = false`).
 use usr_core::batch::Batch;
 use usr_core::config::Config;
 use usr_core::controller::ControllerKind;
 use usr_core::disturbance::DisturbanceKind;
+use usr_core::guidance::HeadingKind;
 use usr_core::observer::ObserverKind;
+use usr_core::path::PathKind;
 use usr_core::trigger::TriggerKind;
 
 fn main() {
@@ -14,6 +17,10 @@ fn main() {
         c.observer.kind = ObserverKind::None;
         c.disturbance.kind = DisturbanceKind::None;
         c.trigger.kind = TriggerKind::Time;
+        // as `usr_gym.bench.PD_CONFIG`
+        c.heading.kind = HeadingKind::Off;
+        c.heading.phi_0 = 0.0;
+        c.path.kind = PathKind::Line;
     }
     if args.get(4).map(String::as_str) == Some("libm") {
         c.fast_math = false;

@@ -133,6 +133,10 @@ pub struct Gait {
     /// Sines of `psi + j beta` by angle addition from one `sin_cos` of each (true, default), or
     /// one libm `sin_cos` per joint (false, the reference path). See [`Gait::reference`].
     fast_math: bool,
+    /// `[beta, sin beta, cos beta]` for the fast path: `beta_eff` changes only while the gait
+    /// is smoothing, so its `sin_cos` is kept; [`Gait::reference`] uses it only when its first
+    /// entry is `beta_eff` (bit for bit), and otherwise computes `sin_cos` itself.
+    beta_sc: [f64; 3],
 }
 
 impl Gait {
@@ -154,10 +158,19 @@ impl Gait {
             beta_eff: gait.beta,
             fast_math: true,
             settled: true,
+            beta_sc: [f64::NAN; 3],
         };
         g.set_params(gait, sup);
         g.snap();
         g
+    }
+
+    /// Refresh [`Gait::beta_sc`] for the current `beta_eff`.
+    fn cache_beta(&mut self) {
+        if self.beta_sc[0].to_bits() != self.beta_eff.to_bits() {
+            let (s, c) = self.beta_eff.sin_cos();
+            self.beta_sc = [self.beta_eff, s, c];
+        }
     }
 
     /// Make the effective values equal the targets at once (used at a reset).
@@ -166,6 +179,7 @@ impl Gait {
         self.alpha_eff = self.params.alpha;
         self.beta_eff = self.params.beta;
         self.settled = true;
+        self.cache_beta();
     }
 
     /// Move the effective amplitude, phase shift and weights towards their targets over `dt` s
@@ -195,6 +209,7 @@ impl Gait {
             blend(e, t);
         }
         self.settled = max_gap < 1e-12;
+        self.cache_beta();
     }
 
     /// The smoothing state `(alpha_eff, beta_eff, weights_eff, settled)` (save/restore).
@@ -213,6 +228,7 @@ impl Gait {
         self.beta_eff = beta;
         self.weights_eff.copy_from_slice(weights);
         self.settled = settled;
+        self.cache_beta();
     }
 
     /// The effective (smoothed) amplitude, rad.
@@ -279,10 +295,12 @@ impl Gait {
         debug_assert_eq!(pd_ddot.len(), n);
         let omega = self.params.omega;
         let (alpha, beta) = (self.alpha_eff, self.beta_eff);
-        let (sb, cb) = if self.fast_math {
-            beta.sin_cos()
-        } else {
+        let (sb, cb) = if !self.fast_math {
             (0.0, 0.0)
+        } else if self.beta_sc[0].to_bits() == beta.to_bits() {
+            (self.beta_sc[1], self.beta_sc[2])
+        } else {
+            beta.sin_cos()
         };
         let (mut sj, mut cj) = psi.sin_cos();
         for j in 0..n {
@@ -458,6 +476,49 @@ mod tests {
         for j in 0..8 {
             assert!((later[j] - now[j + 1]).abs() < 1e-14);
         }
+    }
+
+    /// The kept `sin_cos(beta)` gives the bits of computing it in every call, through a
+    /// smoothed change of `beta` and a restored smoothing state.
+    #[test]
+    fn kept_beta_sin_cos_changes_no_bit() {
+        let gp = GaitParams::default();
+        let sup = SuppressionParams::default();
+        let mut g = Gait::new(9, &gp, &sup);
+        let uncached = |g: &Gait| {
+            let mut f = g.clone();
+            f.beta_sc = [f64::NAN; 3];
+            f
+        };
+        let bits = |r: (Vec<f64>, Vec<f64>, Vec<f64>)| {
+            [r.0, r.1, r.2]
+                .concat()
+                .iter()
+                .map(|v| v.to_bits())
+                .collect::<Vec<_>>()
+        };
+        g.set_params(
+            &GaitParams {
+                beta: 0.7,
+                ..gp.clone()
+            },
+            &sup,
+        );
+        for k in 0..400 {
+            let psi = 0.01 * f64::from(k);
+            assert_eq!(
+                bits(refs(&g, psi, 0.02)),
+                bits(refs(&uncached(&g), psi, 0.02))
+            );
+            g.advance(0.001);
+        }
+        let (a, b, w, settled) = g.smoothing_state();
+        let w = w.to_vec();
+        g.set_smoothing_state(a, b + 0.1, &w, settled);
+        assert_eq!(
+            bits(refs(&g, 1.0, 0.0)),
+            bits(refs(&uncached(&g), 1.0, 0.0))
+        );
     }
 
     proptest! {
