@@ -93,3 +93,53 @@ def test_ppo_runs_with_vecnormalize():
     model = PPO("MlpPolicy", venv, n_steps=8, batch_size=16, n_epochs=1, device="cpu", seed=0)
     model.learn(32)
     assert len(model.ep_info_buffer) > 0  # episodes logged from info["episode"]
+
+
+def test_unbatch_all_equals_unbatch_per_env_on_real_infos():
+    """The one-pass info conversion gives the per-env dicts of ``_unbatch``, types included."""
+    from usr_gym.envs.vector import _unbatch, _unbatch_all
+
+    env = PathFollowingVectorEnv(3, autoreset_mode=AutoresetMode.SAME_STEP, **FAST)
+    _, info = env.reset(seed=4)
+    infos = [info]
+    acts = np.random.default_rng(1).uniform(-1, 1, (4, 3, 5)).astype(np.float32)
+    for a in acts:
+        infos.append(env.step(a)[4])
+    assert any("final_info" in i for i in infos)  # an autoreset step, with masked keys
+    for inf in infos:
+        got = _unbatch_all(inf, 3)
+        want = [_unbatch(inf, i) for i in range(3)]
+        assert repr(got) == repr(want)  # repr: also the Python types (float vs np.float64)
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_unbatch_all_equals_unbatch_per_env_on_random_infos(seed):
+    """Random nested, masked infos of every value kind the converter distinguishes."""
+    from usr_gym.envs.vector import _unbatch, _unbatch_all
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(1, 6))
+
+    def value():
+        kind = rng.integers(0, 5)
+        if kind == 0:
+            return rng.normal(size=n)
+        if kind == 1:
+            return rng.integers(-5, 5, size=n)
+        if kind == 2:
+            return rng.random(n) < 0.5
+        if kind == 3:
+            return rng.normal(size=(n, 2))  # rows stay arrays
+        return np.array([f"s{i}" for i in range(n)], dtype=object)
+
+    def info(depth):
+        out = {}
+        for k in range(int(rng.integers(0, 5))):
+            key = f"k{k}"
+            out[key] = info(depth + 1) if depth < 2 and rng.random() < 0.3 else value()
+            if rng.random() < 0.5:
+                out[f"_{key}"] = rng.random(n) < 0.5
+        return out
+
+    inf = info(0)
+    assert repr(_unbatch_all(inf, n)) == repr([_unbatch(inf, i) for i in range(n)])

@@ -34,7 +34,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from .envs.vector import PathFollowingVectorEnv, _unbatch
+from .envs.vector import PathFollowingVectorEnv, _unbatch, _unbatch_all
 
 __all__ = ["SB3VecEnv", "make_sb3_env"]
 
@@ -83,7 +83,7 @@ class SB3VecEnv(VecEnv):
         if opts and any(o != opts[0] for o in self._options):
             raise ValueError("SB3VecEnv: per-env reset options must be equal for every env")
         obs, info = self.venv.reset(seed=seed, options=dict(opts[0]) if opts else None)
-        self.reset_infos = [_unbatch(info, i) for i in range(self.num_envs)]
+        self.reset_infos = _unbatch_all(info, self.num_envs)
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -99,16 +99,13 @@ class SB3VecEnv(VecEnv):
         actions, self._actions = self._actions, None
         obs, rewards, terminated, truncated, info = self.venv.step(actions)
         dones = terminated | truncated
-        infos: list[dict[str, Any]] = []
-        for i in range(self.num_envs):
-            if dones[i]:
-                d = _unbatch(info["final_info"], i)
-                d["terminal_observation"] = info["final_obs"][i]
-                d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-                self.reset_infos[i] = _unbatch(info, i)
-            else:
-                d = _unbatch(info, i)
-            infos.append(d)
+        infos = _unbatch_all(info, self.num_envs)
+        for i in np.flatnonzero(dones).tolist():
+            d = _unbatch(info["final_info"], i)
+            d["terminal_observation"] = info["final_obs"][i]
+            d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+            self.reset_infos[i] = infos[i]
+            infos[i] = d
         return obs, rewards.astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -127,6 +127,37 @@ def _unbatch(info: Mapping[str, Any], i: int) -> dict[str, Any]:
     return out
 
 
+def _unbatch_all(info: Mapping[str, Any], n: int) -> list[dict[str, Any]]:
+    """``[_unbatch(info, i) for i in range(n)]``, converting each 1-D numeric array once.
+
+    The same dicts as :func:`_unbatch` (tested): a 1-D numeric array goes to Python scalars with
+    one ``tolist()`` instead of ``n`` indexings and ``item()`` calls; masks are read once; other
+    values (rows of 2-D arrays, object arrays, sequences) are indexed per env as before.
+    """
+    outs: list[dict[str, Any]] = [{} for _ in range(n)]
+    for k, v in info.items():
+        if k.startswith("_"):
+            continue
+        mask = info.get(f"_{k}")
+        keep = [True] * n if mask is None else [bool(m) for m in mask]
+        if isinstance(v, Mapping):
+            sub = _unbatch_all(v, n)
+            for i in range(n):
+                if keep[i]:
+                    outs[i][k] = sub[i]
+        elif isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "biuf":
+            vals = v.tolist()
+            for i in range(n):
+                if keep[i]:
+                    outs[i][k] = vals[i]
+        else:
+            for i in range(n):
+                if keep[i]:
+                    x = v[i]
+                    outs[i][k] = x.item() if isinstance(x, np.generic) else x
+    return outs
+
+
 def _finite(x: np.ndarray) -> np.ndarray:
     """``x`` with NaN -> 0 and +-inf -> +-OBS_LIMIT (the core never reports them; a guard)."""
     if np.isfinite(x).all():

@@ -137,6 +137,9 @@ pub struct Gait {
     /// is smoothing, so its `sin_cos` is kept; [`Gait::reference`] uses it only when its first
     /// entry is `beta_eff` (bit for bit), and otherwise computes `sin_cos` itself.
     beta_sc: [f64; 3],
+    /// `[dt, tau, a]`: the smoothing factor `a = 1 - exp(-dt / tau)` of the last
+    /// [`Gait::advance`], reused while `dt` and `tau` are unchanged (bit for bit).
+    smooth_a: [f64; 3],
 }
 
 impl Gait {
@@ -159,6 +162,7 @@ impl Gait {
             fast_math: true,
             settled: true,
             beta_sc: [f64::NAN; 3],
+            smooth_a: [f64::NAN; 3],
         };
         g.set_params(gait, sup);
         g.snap();
@@ -189,10 +193,16 @@ impl Gait {
             return;
         }
         let tau = self.params.smoothing_tau;
-        let a = if tau > 0.0 {
-            -(-dt / tau).exp_m1()
-        } else {
+        let a = if tau <= 0.0 {
             1.0
+        } else if self.smooth_a[0].to_bits() == dt.to_bits()
+            && self.smooth_a[1].to_bits() == tau.to_bits()
+        {
+            self.smooth_a[2]
+        } else {
+            let a = -(-dt / tau).exp_m1();
+            self.smooth_a = [dt, tau, a];
+            a
         };
         let mut max_gap: f64 = 0.0;
         let mut blend = |eff: &mut f64, target: f64| {
@@ -478,10 +488,11 @@ mod tests {
         }
     }
 
-    /// The kept `sin_cos(beta)` gives the bits of computing it in every call, through a
-    /// smoothed change of `beta` and a restored smoothing state.
+    /// The kept `sin_cos(beta)` and smoothing factor give the bits of computing them in every
+    /// call, through a smoothed change of `alpha` and `beta`, a change of `dt` and a restored
+    /// smoothing state.
     #[test]
-    fn kept_beta_sin_cos_changes_no_bit() {
+    fn kept_sin_cos_and_smoothing_factor_change_no_bit() {
         let gp = GaitParams::default();
         let sup = SuppressionParams::default();
         let mut g = Gait::new(9, &gp, &sup);
@@ -497,20 +508,33 @@ mod tests {
                 .map(|v| v.to_bits())
                 .collect::<Vec<_>>()
         };
+        let state = |g: &Gait| {
+            let (a, b, w, settled) = g.smoothing_state();
+            let mut v = vec![a.to_bits(), b.to_bits(), u64::from(settled)];
+            v.extend(w.iter().map(|x| x.to_bits()));
+            v
+        };
         g.set_params(
             &GaitParams {
+                alpha: 0.5,
                 beta: 0.7,
                 ..gp.clone()
             },
             &sup,
         );
+        let mut h = g.clone();
         for k in 0..400 {
             let psi = 0.01 * f64::from(k);
             assert_eq!(
                 bits(refs(&g, psi, 0.02)),
                 bits(refs(&uncached(&g), psi, 0.02))
             );
-            g.advance(0.001);
+            // the kept smoothing factor against computing it at every step
+            let dt = if k < 200 { 0.001 } else { 0.002 };
+            g.advance(dt);
+            h.smooth_a = [f64::NAN; 3];
+            h.advance(dt);
+            assert_eq!(state(&g), state(&h));
         }
         let (a, b, w, settled) = g.smoothing_state();
         let w = w.to_vec();
