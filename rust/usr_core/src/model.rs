@@ -492,7 +492,29 @@ fn rhs_generic<V: Real>(
     dx[ix.v_n()] = neg_cn_m * vn + c.g * vt * esum;
 }
 
-/// One classical RK4 step (see [`Model::rk4_step`]), written once for one robot and a pack.
+/// [`rhs_generic`] out of line: the four RK4 stages call one copy instead of each inlining
+/// their own (for a pack the inlined step was 23 KB of straight-line code, more than a core's
+/// decoded-instruction cache holds). It is compiled for the baseline x86-64 (SSE2) even when
+/// the pack's step runs as AVX2 ([`rk4_pack_avx2`]): on the development machine's Zen 1, which
+/// splits every 256-bit operation into two 128-bit ones, this was the fastest of the variants
+/// measured (PD workload, K = 1024, 1 thread: 1.10 M robot-steps/s with the right-hand side
+/// inlined as AVX2, 1.10 M out of line as AVX2, 1.13 M out of line as SSE2;
+/// `examples/profile_step.rs pd 1024 5000`, 4 runs each). Same operations, same bits.
+#[inline(never)]
+fn rhs_out_of_line<V: Real>(
+    p: &StepInputs<'_, V>,
+    du: &[V],
+    x: &[V],
+    sc: (V, V),
+    dx: &mut [V],
+    d: &mut [V],
+    s: &mut RhsScratch<V>,
+) {
+    rhs_generic(p, du, x, sc, dx, d, s);
+}
+
+/// One classical RK4 step (see [`Model::rk4_step`]), written once for one robot and a pack;
+/// the four stages call [`rhs_out_of_line`].
 #[inline(always)]
 fn rk4_generic<V: Real>(
     p: &StepInputs<'_, V>,
@@ -540,22 +562,22 @@ fn rk4_generic<V: Real>(
         out
     };
     let half_dt = V::splat(0.5) * dt;
-    rhs_generic(p, du, x, sc0, k1, d, rhs);
+    rhs_out_of_line(p, du, x, sc0, k1, d, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + half_dt * k1[i];
     }
     let sc = stage_sc(xtmp, half_dt * k1[it]);
-    rhs_generic(p, du, xtmp, sc, k2, dtmp, rhs);
+    rhs_out_of_line(p, du, xtmp, sc, k2, dtmp, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + half_dt * k2[i];
     }
     let sc = stage_sc(xtmp, half_dt * k2[it]);
-    rhs_generic(p, du, xtmp, sc, k3, dtmp, rhs);
+    rhs_out_of_line(p, du, xtmp, sc, k3, dtmp, rhs);
     for i in 0..len {
         xtmp[i] = x[i] + dt * k3[i];
     }
     let sc = stage_sc(xtmp, dt * k3[it]);
-    rhs_generic(p, du, xtmp, sc, k4, dtmp, rhs);
+    rhs_out_of_line(p, du, xtmp, sc, k4, dtmp, rhs);
     let h6 = dt / V::splat(6.0);
     let two = V::splat(2.0);
     for i in 0..len {
@@ -563,7 +585,8 @@ fn rk4_generic<V: Real>(
     }
 }
 
-/// [`rk4_generic`] for a pack, compiled for AVX2 (same bits as the portable build).
+/// [`rk4_generic`] for a pack, compiled for AVX2 (same bits as the portable build); its
+/// right-hand side [`rhs_out_of_line`] is not.
 ///
 /// # Safety
 /// The CPU must support AVX2.
