@@ -36,21 +36,25 @@ GAIT_MIN=${1:-26}
 TRIG_MIN=${2:-13}
 ROUND=${ROUND:-1}
 mkdir -p runs
+# launch NAME ARGS...: one training run in the background, output in runs/NAME{,.log}
+launch() {
+  local name=$1
+  shift
+  nice -n 19 $PY training/train_ppo.py "$@" --out "runs/$name" > "runs/$name.log" 2>&1 &
+}
 if [[ $ROUND == 1 ]]; then
+  R1=(--timesteps 2000000 --reward criteria --gamma 0.99 --lr 6e-4 --log-std-init -2.5
+    --num-threads 1 --eval-every 40000 --no-progress-bar)
   for seed in 0 1 2; do
-    nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
-      --timesteps 2000000 --max-wall-minutes "$GAIT_MIN" --reward criteria \
-      --reward-weights '{"progress": 1.0, "cross_track": 2.0, "head": 2.0, "effort": 10.0}' \
-      --gamma 0.99 --lr 6e-4 --log-std-init -2.5 --num-threads 1 --eval-every 40000 \
-      --out "runs/gait_s$seed" --no-progress-bar > "runs/gait_s$seed.log" 2>&1 &
+    launch "gait_s$seed" --action-mode gait+suppression --seed "$seed" \
+      --max-wall-minutes "$GAIT_MIN" "${R1[@]}" \
+      --reward-weights '{"progress": 1.0, "cross_track": 2.0, "head": 2.0, "effort": 10.0}'
   done
   wait
   for seed in 0 1 2; do
-    nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
-      --timesteps 2000000 --max-wall-minutes "$TRIG_MIN" --reward criteria \
-      --reward-weights '{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 2.0, "effort": 2.0}' \
-      --gamma 0.99 --lr 6e-4 --log-std-init -2.5 --num-threads 1 --eval-every 40000 \
-      --out "runs/trigger_s$seed" --no-progress-bar > "runs/trigger_s$seed.log" 2>&1 &
+    launch "trigger_s$seed" --action-mode trigger --seed "$seed" \
+      --max-wall-minutes "$TRIG_MIN" "${R1[@]}" \
+      --reward-weights '{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 2.0, "effort": 2.0}'
   done
   wait
   exit 0
@@ -65,23 +69,31 @@ TRIG_W='{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 6.0, "effor
 COMMON=(--timesteps 2000000 --reward criteria --decision-interval 5 --gamma 0.99 --lr 1e-3
   --log-std-init -1.0 --n-steps 32 --batch-size 128 --num-threads 1 --eval-every 4000
   --no-progress-bar)
+# gait NAME SEED INIT EXTRA... / trigger NAME SEED INIT EXTRA...: one run of each task
+gait() {
+  local name=$1 seed=$2 init=$3
+  shift 3
+  launch "$name" --action-mode gait+suppression --seed "$seed" --max-wall-minutes "$GAIT_MIN" \
+    --reward-weights "$GAIT_W" --env-kwargs "$GAIT_RANGES" --init-params "$init" "$@"
+}
+trigger() {
+  local name=$1 seed=$2 init=$3
+  shift 3
+  launch "$name" --action-mode trigger --seed "$seed" --max-wall-minutes "$TRIG_MIN" \
+    --reward-weights "$TRIG_W" --env-kwargs "$TRIG_RANGES" --init-params "$init" "$@"
+}
 if [[ $ROUND == 3 || $ROUND == 4 ]]; then
   R3=("${COMMON[@]}" --eval-every 16000)
   [[ $ROUND == 4 ]] && GAIT_W=${GAIT_W/\"effort\": 20.0/\"effort\": 40.0}
   if [[ $STAGE == gait || $STAGE == all ]]; then
     for seed in 0 1 2; do
-      name=gait_r${ROUND}_s$seed
-      nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
-        --max-wall-minutes "$GAIT_MIN" --reward-weights "$GAIT_W" --env-kwargs "$GAIT_RANGES" \
-        --init-params paper "${R3[@]}" --out "runs/$name" > "runs/$name.log" 2>&1 &
+      gait "gait_r${ROUND}_s$seed" "$seed" paper "${R3[@]}"
     done
     wait
   fi
   if [[ $ROUND == 3 && ( $STAGE == trigger || $STAGE == all ) ]]; then
     for seed in 0 1 2; do
-      nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
-        --max-wall-minutes "$TRIG_MIN" --reward-weights "$TRIG_W" --env-kwargs "$TRIG_RANGES" \
-        --init-params paper "${R3[@]}" --out "runs/trigger_r3_s$seed" > "runs/trigger_r3_s$seed.log" 2>&1 &
+      trigger "trigger_r3_s$seed" "$seed" paper "${R3[@]}"
     done
     wait
   fi
@@ -91,10 +103,7 @@ if [[ $STAGE == gait || $STAGE == all ]]; then
   for seed in 0 1 2; do
     for arm in paper grid; do
       init=paper; [[ $arm == grid ]] && init=$GRID
-      nice -n 19 $PY training/train_ppo.py --action-mode gait+suppression --seed "$seed" \
-        --max-wall-minutes "$GAIT_MIN" --reward-weights "$GAIT_W" --env-kwargs "$GAIT_RANGES" \
-        --init-params "$init" "${COMMON[@]}" --out "runs/gait_${arm}_s$seed" \
-        > "runs/gait_${arm}_s$seed.log" 2>&1 &
+      gait "gait_${arm}_s$seed" "$seed" "$init" "${COMMON[@]}"
     done
   done
   wait
@@ -103,10 +112,7 @@ if [[ $STAGE == trigger || $STAGE == all ]]; then
   for arm in ${TRIG_ARMS:-paper}; do
     init=paper; name=trigger; [[ $arm == grid ]] && init=$TRIG_GRID && name=trigger_grid
     for seed in 0 1 2; do
-      nice -n 19 $PY training/train_ppo.py --action-mode trigger --seed "$seed" \
-        --max-wall-minutes "$TRIG_MIN" --reward-weights "$TRIG_W" --env-kwargs "$TRIG_RANGES" \
-        --init-params "$init" "${COMMON[@]}" --out "runs/${name}_s$seed" \
-        > "runs/${name}_s$seed.log" 2>&1 &
+      trigger "${name}_s$seed" "$seed" "$init" "${COMMON[@]}"
     done
   done
   wait
