@@ -662,15 +662,10 @@ enum LamShortcut {
 /// operations in the same order (identical bits, tested).
 trait PsiKernel: Lanes4 {
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3];
-    /// `S` independent blocks (same bits as `S` [`PsiKernel::psi4`] calls).
-    #[inline(always)]
-    fn psi4s<const S: usize>(e: [[f64; 4]; S], k: &Psi4Consts) -> [[[f64; 4]; 3]; S] {
-        e.map(|b| Self::psi4(b, k))
-    }
     /// Two independent blocks (same bits as two [`PsiKernel::psi4`] calls).
     #[inline(always)]
     fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
-        Self::psi4s([a, b], k)
+        [Self::psi4(a, k), Self::psi4(b, k)]
     }
 }
 
@@ -766,9 +761,9 @@ impl PsiKernel for Avx2 {
         unsafe { psi4_avx2(e, k) }
     }
     #[inline(always)]
-    fn psi4s<const S: usize>(e: [[f64; 4]; S], k: &Psi4Consts) -> [[[f64; 4]; 3]; S] {
+    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
         // SAFETY: as above.
-        unsafe { psi_avx2_streams::<S>(e, k) }
+        unsafe { psi_avx2_streams::<2>([a, b], k) }
     }
 }
 
