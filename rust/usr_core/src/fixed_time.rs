@@ -243,6 +243,31 @@ impl FtGains {
         }
     }
 
+    /// `(F(r), F'(r))` for `r > 0`: the bits of [`FtGains::value`] and [`FtGains::deriv`], with
+    /// their shared `xi`, powers and inner sum evaluated once (the NTSM surface needs both at
+    /// every control evaluation: 4 `powf` and 1 `exp` instead of 7 and 2).
+    #[inline]
+    pub fn value_deriv(&self, r: f64) -> (f64, f64) {
+        let (xi, dxi) = self.xi(r);
+        if r >= 1.0 {
+            let g = (self.l_1 + self.l_2).powf(self.k);
+            let pk = self.p * self.k;
+            let rpk = r.powf(pk);
+            (xi * g * rpk, dxi * g * rpk + xi * g * pk * r.powf(pk - 1.0))
+        } else {
+            let lam = self.lam_in();
+            let rq = r.powf(self.q);
+            let rl = r.powf(lam);
+            let inner = self.l_1 * rq + self.l_2 * rl;
+            let dinner = self.l_1 * self.q * rq / r + self.l_2 * lam * rl / r;
+            let ik = inner.powf(self.k);
+            (
+                xi * ik,
+                dxi * ik + xi * self.k * inner.powf(self.k - 1.0) * dinner,
+            )
+        }
+    }
+
     /// The odd function `phi(z) = F(|z|) sign(z)`, so that (15) reads `z' = -phi(z)`.
     #[inline]
     pub fn apply(&self, z: f64) -> f64 {
@@ -431,6 +456,25 @@ pub fn lemma4_settling_report(g: &FtGains, z0s: &[f64]) -> Vec<(f64, f64)> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The combined profile and slope are the bits of the separate functions, inside and
+        /// outside the unit ball, for random admissible gains.
+        #[test]
+        fn value_deriv_is_value_and_deriv(
+            a in 1.0f64..3.0, b in 0.1f64..5.0, c in 0.5f64..2.0, l_1 in 0.1f64..20.0,
+            l_2 in 0.1f64..20.0, p in 1.01f64..2.0, q in 0.3f64..0.99, k in 0.8f64..1.5,
+            log_r in -12.0f64..4.0,
+        ) {
+            let g = FtGains { a, b, c, l_1, l_2, p, q, k, ..FtGains::default() };
+            prop_assume!(g.validate("g").is_ok());
+            let r = 10f64.powf(log_r);
+            let (v, d) = g.value_deriv(r);
+            prop_assert_eq!(v.to_bits(), g.value(r).to_bits());
+            prop_assert_eq!(d.to_bits(), g.deriv(r).to_bits());
+        }
+    }
 
     #[test]
     fn settling_report_is_finite_for_qk_near_one() {

@@ -82,7 +82,8 @@ impl PatchedSurface {
     pub fn value_slope(&self, e: f64) -> (f64, f64) {
         let r = e.abs();
         if r >= self.upsilon {
-            (self.gains.value(r).copysign(e), self.gains.deriv(r))
+            let (v, d) = self.gains.value_deriv(r);
+            (v.copysign(e), d)
         } else if r == 0.0 {
             (0.0, self.xi)
         } else {
