@@ -1,6 +1,7 @@
 //! Robot-steps per second of the inner step (N = 10, dt = 1 ms).
 //!
-//! `pd`: model + feedback-linearising PD, true state, no disturbance, time triggering.
+//! `pd`: model + feedback-linearising PD, true state, no disturbance, time triggering, heading
+//! control off, a straight path: the Python benchmark's `usr_gym.bench.PD_CONFIG`.
 //! `paper`: fixed-time ESO + NTSM + dynamic triggering + composite disturbance (the default).
 //! `paper_libm`: the same with `fast_math = false` (libm `powf`/`sin_cos`, the reference path).
 //! Run: `cargo bench -p usr_core --bench step`.
@@ -11,7 +12,9 @@ use usr_core::batch::Batch;
 use usr_core::config::Config;
 use usr_core::controller::ControllerKind;
 use usr_core::disturbance::DisturbanceKind;
+use usr_core::guidance::HeadingKind;
 use usr_core::observer::ObserverKind;
+use usr_core::path::PathKind;
 use usr_core::trigger::TriggerKind;
 
 fn pd_config() -> Config {
@@ -20,6 +23,9 @@ fn pd_config() -> Config {
     c.observer.kind = ObserverKind::None;
     c.disturbance.kind = DisturbanceKind::None;
     c.trigger.kind = TriggerKind::Time;
+    c.heading.kind = HeadingKind::Off;
+    c.heading.phi_0 = 0.0;
+    c.path.kind = PathKind::Line;
     c
 }
 
