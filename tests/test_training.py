@@ -1,5 +1,6 @@
 """Smoke test of the PPO pipeline: train a few thousand steps, save, reload, evaluate."""
 
+import itertools
 import json
 import subprocess
 import sys
@@ -151,3 +152,53 @@ def test_paired_return_gap_is_a_ci_over_training_seeds():
     # one seed: a mean but no CI
     d1, m1, h1 = mod.paired_return_gap(seeds[:1], base)
     assert d1 == [m1] and np.isnan(h1)
+
+
+@pytest.mark.filterwarnings("ignore:Evaluation environment is not wrapped")
+def test_seed_schemes_and_the_fixed_evaluation_set():
+    """Run seeds give disjoint env seeds; a fixed set gives every evaluation the same episodes."""
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    from usr_gym.sb3 import SB3VecEnv
+
+    sys.path.insert(0, str(ROOT / "training"))
+    import train_ppo
+
+    assert train_ppo.env_seeds(3, "offset") == (3, 10_003)  # issue 5's rounds 1-4
+    seeds = [train_ppo.env_seeds(s, "independent") for s in range(50)]
+    assert seeds == [train_ppo.env_seeds(s, "independent") for s in range(50)]  # deterministic
+    flat = sorted(x for pair in seeds for x in pair)
+    assert all(0 <= x < 2**31 for x in flat)
+    assert min(b - a for a, b in itertools.pairwise(flat)) > 1024  # no shared env seeds
+    with pytest.raises(ValueError, match="seed scheme"):
+        train_ppo.env_seeds(0, "nope")
+
+    fast = {"config": {"dt": 0.002}, "decision_interval": 0.2, "max_episode_time": 0.4}
+    for fixed in (True, False):
+        ev = SB3VecEnv(num_envs=2, **fast)
+        firsts = []
+        reset = ev.reset
+
+        def recording_reset(reset=reset, firsts=firsts):
+            obs = reset()
+            firsts.append(obs.copy())
+            return obs
+
+        ev.reset = recording_reset
+        cb = train_ppo.make_eval_callback(
+            ev, ev, 77, fixed, n_eval_episodes=2, eval_freq=4, verbose=0
+        )
+        model = PPO(
+            "MlpPolicy",
+            SB3VecEnv(num_envs=2, **fast),
+            n_steps=8,
+            batch_size=16,
+            n_epochs=1,
+            device="cpu",
+            seed=0,
+        )
+        model.learn(24, callback=cb)
+        assert len(firsts) >= 3  # evaluations at 4, 8 and 12 vector steps
+        same = [np.array_equal(firsts[0], f) for f in firsts[1:]]
+        assert all(same) if fixed else not any(same)

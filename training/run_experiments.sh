@@ -29,6 +29,9 @@
 #   pure-PPO gait runs met speed, head swing and RMSE but kept +0.9..+1.5 % torque), runs
 #   gait_r4_sS. Usage: ROUND=4 bash training/run_experiments.sh [GAIT_MIN] 0 gait
 #   (the fourth session ran ROUND=4 ... 26 0 gait)
+# Every round passes --seed-scheme offset, the seeding these runs were made with (training env i
+# seeded seed + i, so the three seeds share 15 of 16 scenario streams; docs/training.md, "Seeds").
+# New experiments should use train_ppo.py's default, --seed-scheme independent.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}
@@ -44,7 +47,7 @@ launch() {
 }
 if [[ $ROUND == 1 ]]; then
   R1=(--timesteps 2000000 --reward criteria --gamma 0.99 --lr 6e-4 --log-std-init -2.5
-    --num-threads 1 --eval-every 40000 --no-progress-bar)
+    --num-threads 1 --eval-every 40000 --no-progress-bar --seed-scheme offset)
   for seed in 0 1 2; do
     launch "gait_s$seed" --action-mode gait+suppression --seed "$seed" \
       --max-wall-minutes "$GAIT_MIN" "${R1[@]}" \
@@ -68,7 +71,7 @@ TRIG_GRID='{"eps": 1.0, "sigma_0": 8e-6, "k_1": 25.0}'
 TRIG_W='{"progress": 0.0, "cross_track": 3.0, "head": 0.0, "events": 6.0, "effort": 1.0}'
 COMMON=(--timesteps 2000000 --reward criteria --decision-interval 5 --gamma 0.99 --lr 1e-3
   --log-std-init -1.0 --n-steps 32 --batch-size 128 --num-threads 1 --eval-every 4000
-  --no-progress-bar)
+  --no-progress-bar --seed-scheme offset)
 # gait NAME SEED INIT EXTRA... / trigger NAME SEED INIT EXTRA...: one run of each task
 gait() {
   local name=$1 seed=$2 init=$3

@@ -49,6 +49,16 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     a("--num-threads", type=int, default=None, help="Rust worker threads (default: all cores)")
     a("--torch-threads", type=int, default=1, help="torch intra-op threads")
     a("--seed", type=int, default=0)
+    a(
+        "--seed-scheme",
+        choices=["independent", "offset"],
+        default="independent",
+        help="how the run seed seeds the environments (see env_seeds): independent (default): "
+        "training and evaluation env seeds spawned from the run seed by numpy's SeedSequence, "
+        "and the same evaluation episodes at every periodic evaluation; offset: training env i "
+        "gets seed + i and evaluation env i 10000 + seed + i, each evaluation continuing the "
+        "scenario streams (the scheme of issue 5's rounds 1-4, kept to reproduce them)",
+    )
     a("--n-steps", type=int, default=128, help="rollout length per env")
     a("--batch-size", type=int, default=256)
     a("--n-epochs", type=int, default=10)
@@ -108,6 +118,46 @@ def env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return kw
 
 
+def env_seeds(seed: int, scheme: str) -> tuple[int, int]:
+    """``(training, evaluation)`` reset seeds of a run; env ``i`` of a vector env seeded ``s`` gets
+    ``s + i``.
+
+    ``offset``: ``(seed, 10000 + seed)``, as issue 5's rounds 1-4 ran. Runs whose seeds differ by
+    1 then share all but one env's scenario stream, in training and in evaluation, so such
+    "seeds" differ only in the policy's initialisation and action noise.
+    ``independent``: two 31-bit integers from ``numpy.random.SeedSequence(seed)``. Two runs
+    overlap (share an env's seed) with probability about ``2 n / 2^31`` for ``n`` envs (1.5e-8
+    for 16), and so does a run with the held-out evaluation seeds 50000..51023 of
+    ``training/evaluate.py`` (about 5e-7).
+    """
+    if scheme == "offset":
+        return seed, 10_000 + seed
+    if scheme == "independent":
+        train, ev = np.random.SeedSequence(seed).generate_state(2) % np.uint32(2**31)
+        return int(train), int(ev)
+    raise ValueError(f"seed scheme must be 'independent' or 'offset', got {scheme!r}")
+
+
+def make_eval_callback(
+    eval_env: Any, eval_raw: Any, eval_seed: int, fixed_set: bool, **kw: Any
+) -> Any:
+    """SB3's ``EvalCallback`` on ``eval_env``; with ``fixed_set``, ``eval_raw`` (the
+    ``SB3VecEnv`` under it) is reseeded with ``eval_seed`` before every evaluation, so that every
+    point of the learning curve is measured on the same episodes (without it each evaluation
+    takes the next episodes of the scenario streams, and the curve mixes the policy's progress
+    with the episodes' difficulty)."""
+    from stable_baselines3.common.callbacks import EvalCallback
+
+    class FixedSetEval(EvalCallback):
+        def _on_step(self) -> bool:
+            if fixed_set and self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+                eval_raw.seed(eval_seed)
+            return super()._on_step()
+
+    eval_raw.seed(eval_seed)
+    return FixedSetEval(eval_env, **kw)
+
+
 def init_policy_mean(model: Any, mode: str, ranges: Any, spec: str) -> None:
     """Set the bias of the policy's action layer so that its mean action is ``spec``'s
     parameters (the layer's weights start near 0, so the mean is then about the bias)."""
@@ -134,7 +184,6 @@ def main(argv: list[str] | None = None) -> int:
         BaseCallback,
         CallbackList,
         CheckpointCallback,
-        EvalCallback,
     )
     from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
@@ -182,12 +231,12 @@ def main(argv: list[str] | None = None) -> int:
             self.venv.step_async(actions)
             self.env_seconds += time.perf_counter() - t0
 
+    train_seed, eval_seed = env_seeds(args.seed, args.seed_scheme)
     raw = SB3VecEnv(num_envs=args.n_envs, num_threads=args.num_threads, **kw)
-    raw.seed(args.seed)
+    raw.seed(train_seed)
     timed = Timed(raw)
     venv: Any = timed if args.no_normalize else VecNormalize(timed, gamma=args.gamma)
     eval_raw = SB3VecEnv(num_envs=min(args.eval_episodes, 16), num_threads=args.num_threads, **kw)
-    eval_raw.seed(10_000 + args.seed)  # held-out seeds
     # the same wrapper chain as training, so SB3 can sync the normalisation statistics
     eval_timed = Timed(eval_raw)
     eval_env: Any = (
@@ -241,8 +290,11 @@ def main(argv: list[str] | None = None) -> int:
                 name_prefix="ppo",
                 save_vecnormalize=not args.no_normalize,
             ),
-            EvalCallback(
+            make_eval_callback(
                 eval_env,
+                eval_raw,
+                eval_seed,
+                args.seed_scheme == "independent",
                 n_eval_episodes=args.eval_episodes,
                 eval_freq=max(args.eval_every // per_call, 1),
                 log_path=str(out / "eval"),
