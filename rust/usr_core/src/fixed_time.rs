@@ -228,23 +228,11 @@ impl FtGains {
     /// `F'(r)` for `r > 0` (unbounded as `r -> 0` because `q k < 1`).
     #[inline]
     pub fn deriv(&self, r: f64) -> f64 {
-        let (xi, dxi) = self.xi(r);
-        if r >= 1.0 {
-            let g = (self.l_1 + self.l_2).powf(self.k);
-            let pk = self.p * self.k;
-            dxi * g * r.powf(pk) + xi * g * pk * r.powf(pk - 1.0)
-        } else {
-            let lam = self.lam_in();
-            let rq = r.powf(self.q);
-            let rl = r.powf(lam);
-            let inner = self.l_1 * rq + self.l_2 * rl;
-            let dinner = self.l_1 * self.q * rq / r + self.l_2 * lam * rl / r;
-            dxi * inner.powf(self.k) + xi * self.k * inner.powf(self.k - 1.0) * dinner
-        }
+        self.value_deriv(r).1
     }
 
-    /// `(F(r), F'(r))` for `r > 0`: the bits of [`FtGains::value`] and [`FtGains::deriv`], with
-    /// their shared `xi`, powers and inner sum evaluated once (the NTSM surface needs both at
+    /// `(F(r), F'(r))` for `r > 0`, the profile with the bits of [`FtGains::value`]: their
+    /// shared `xi`, powers and inner sum are evaluated once (the NTSM surface needs both at
     /// every control evaluation: 4 `powf` and 1 `exp` instead of 7 and 2).
     #[inline]
     pub fn value_deriv(&self, r: f64) -> (f64, f64) {
@@ -459,8 +447,9 @@ mod tests {
     use proptest::prelude::*;
 
     proptest! {
-        /// The combined profile and slope are the bits of the separate functions, inside and
-        /// outside the unit ball, for random admissible gains.
+        /// The combined call's profile is the bits of [`FtGains::value`], inside and outside
+        /// the unit ball, for random admissible gains (its slope is [`FtGains::deriv`], tested
+        /// against finite differences of the profile below).
         #[test]
         fn value_deriv_is_value_and_deriv(
             a in 1.0f64..3.0, b in 0.1f64..5.0, c in 0.5f64..2.0, l_1 in 0.1f64..20.0,
@@ -472,7 +461,7 @@ mod tests {
             let r = 10f64.powf(log_r);
             let (v, d) = g.value_deriv(r);
             prop_assert_eq!(v.to_bits(), g.value(r).to_bits());
-            prop_assert_eq!(d.to_bits(), g.deriv(r).to_bits());
+            prop_assert!(d.is_finite() && d > 0.0);
         }
     }
 
