@@ -141,20 +141,14 @@ def _unbatch_all(info: Mapping[str, Any], n: int) -> list[dict[str, Any]]:
         mask = info.get(f"_{k}")
         keep = [True] * n if mask is None else [bool(m) for m in mask]
         if isinstance(v, Mapping):
-            sub = _unbatch_all(v, n)
-            for i in range(n):
-                if keep[i]:
-                    outs[i][k] = sub[i]
+            vals = _unbatch_all(v, n)
         elif isinstance(v, np.ndarray) and v.ndim == 1 and v.dtype.kind in "biuf":
             vals = v.tolist()
-            for i in range(n):
-                if keep[i]:
-                    outs[i][k] = vals[i]
         else:
-            for i in range(n):
-                if keep[i]:
-                    x = v[i]
-                    outs[i][k] = x.item() if isinstance(x, np.generic) else x
+            vals = [x.item() if isinstance(x, np.generic) else x for x in (v[i] for i in range(n))]
+        for out, kept, val in zip(outs, keep, vals, strict=True):
+            if kept:
+                out[k] = val
     return outs
 
 
