@@ -63,36 +63,52 @@ def test_table5_rows_columns_and_values(quick_run: dict[str, Any]) -> None:
     header, rows = read_csv(path)
     assert header[0] == "quantity"
     assert len(header) == 1 + len(tables.CONTROLLERS) + 3
-    assert len(rows) == 11
+    n_q = 11
+    assert len(rows) == n_q * len(tables.RUNS)
     for r in rows:
         vals = [float(v) for v in r[1 : 1 + len(tables.CONTROLLERS)]]
-        if r[0].startswith(("RMSE", "max |e_s| in", "RMS", "joint", "torque")):
+        if r[0].split("] ")[-1].startswith(("RMSE", "max |e_s| in", "RMS", "joint", "torque")):
             assert all(math.isfinite(v) and v >= 0 for v in vals), r
-    paper = [float(v) for v in rows[0][-3:]]
-    assert paper == [0.0586, 0.1589, 0.1757]
+    # the paper's numbers stand only beside the rows of the paper's run length
+    s = Settings.make(quick=True)
+    assert rows[0][0] == f"RMSE of e_s over 0-{s.t_main:g} s (m)"
+    assert all(math.isfinite(float(v)) for v in rows[0][-3:])
+    for r in rows[n_q:]:
+        assert r[0].startswith(f"[{s.t_long:g} s run"), r[0]
+        assert all(math.isnan(float(v)) for v in r[-3:]), r
+    # the supplementary run is a continuation of the same scenario: same settling time
+    settle = [r for r in rows if "settling time to |e_s| <= 0.05" in r[0]]
+    assert settle[0][1:6] == settle[1][1:6]
 
 
 def test_table6_velocity(quick_run: dict[str, Any]) -> None:
     path = quick_run["out"] / "table6_velocity.csv"
     _header, rows = read_csv(path)
-    assert len(rows) == 2 * len(tables.CONTROLLERS)
+    n = 2 * len(tables.CONTROLLERS)
+    assert len(rows) == n * len(tables.RUNS)
     v = col(path, "mean v_t (m/s)")
     assert all(math.isfinite(x) and 0.01 < x < 1.0 for x in v)
     own = col(path, "% of same controller without suppression")
-    assert own[0::2] == pytest.approx([100.0] * len(tables.CONTROLLERS))  # no suppression
-    assert all(math.isfinite(x) for x in own)
+    assert own[0::2] == pytest.approx([100.0] * len(tables.CONTROLLERS) * len(tables.RUNS))
+    # suppression costs speed with every controller, in both runs
+    assert all(x < 100.0 for x in own[1::2])
+    paper = col(path, "paper (m/s)")
+    assert sum(math.isfinite(x) for x in paper[:n]) == 4
+    assert all(math.isnan(x) for x in paper[n:])
 
 
 def test_table7_triggering(quick_run: dict[str, Any]) -> None:
     path = quick_run["out"] / "table7_triggering.csv"
     _header, rows = read_csv(path)
-    assert [r[0] for r in rows] == ["time", "static", "dynamic"]
+    assert [r[1] for r in rows] == ["time", "static", "dynamic"] * len(tables.RUNS)
+    s = Settings.make(quick=True)
     steps = col(path, "steps")
     events = col(path, "events")
     evals = col(path, "control evaluations")
-    assert steps[0] == steps[1] == steps[2] > 0
-    assert events[0] == steps[0]
-    assert 0 < events[2] < events[1] < events[0]
+    for i, duration in ((0, s.t_main), (3, s.t_long)):
+        assert steps[i] == steps[i + 1] == steps[i + 2] == round(duration / 0.001)
+        assert events[i] == steps[i]
+        assert 0 < events[i + 2] < events[i + 1] < events[i]
     assert evals == events
     assert all(x >= 1 for x in col(path, "min inter-event interval (ms)"))
     assert all(math.isfinite(x) and x > 0 for x in col(path, "RMSE e_s (m)"))
@@ -121,10 +137,24 @@ def test_other_tables(quick_run: dict[str, Any]) -> None:
         assert all(math.isfinite(x) and x >= 0 for x in col(p, h))
     p = out / "lemma4_settling.csv"
     _, rows = read_csv(p)
-    assert len(rows) == len(lemma4.SETS) * len(lemma4.RULES)
+    admissible = [
+        (name, rule)
+        for name, g in lemma4.SETS
+        for rule in lemma4.RULES
+        if lemma4.lam_in(rule, g["q"], g["k"]) > 0
+    ]
+    assert [(r[0], r[1]) for r in rows] == admissible
+    assert {r[1] for r in rows} == set(lemma4.RULES)
     assert all(math.isfinite(x) and x > 0 for x in col(p, "worst T, z0 <= 1e6 (s)"))
     # the provable bound holds whatever the reading of lam_in
     assert all(r[-2] == "True" for r in rows)
+    p = out / "lemma4_grid.csv"
+    _, rows = read_csv(p)
+    assert [r[0] for r in rows] == list(lemma4.RULES)
+    n = col(p, "admissible sets")
+    per_triple = len(lemma4.grid(quick=True)) // len(lemma4.TRIPLES)
+    assert n == [4 * per_triple, 8 * per_triple, 8 * per_triple]
+    assert col(p, "worst T > provable") == [0, 0, 0]
     p = out / "viewcone.csv"
     header, rows = read_csv(p)
     assert len(rows) == len(viewcone.LABELS) * len(viewcone.HALF_ANGLES_DEG)

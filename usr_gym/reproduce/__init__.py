@@ -5,6 +5,7 @@
 Writes into ``DIR``: the tables as CSV and Markdown (``table5_path_following``,
 ``table6_velocity``, ``table7_triggering``, ``lookahead_settling``, ``initial_states``,
 ``observer_estimation``, ``observer_analysis``, ``suppression_sweep``, ``lemma4_settling``,
+``lemma4_grid``,
 ``viewcone``), the figures as PNG under ``DIR/figures``, ``params.json`` (every config used,
 complete, with the per-robot parameters, durations and seed) and ``summary.md`` (our numbers
 beside the paper's). ``--quick`` runs the same pipeline with short runs and small sweeps (for
@@ -44,6 +45,7 @@ EXPECTED_TABLES: tuple[str, ...] = (
     "observer_analysis",
     "suppression_sweep",
     "lemma4_settling",
+    "lemma4_grid",
     "viewcone",
 )
 

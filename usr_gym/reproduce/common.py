@@ -31,21 +31,29 @@ import usr_gym
 # --------------------------------------------------------------------------------------------
 # settings
 
+#: the paper's implied run length, s: Table 7's 53,745 time-triggered iterations at dt = 1 ms
+PAPER_RUN_S = 53.745
+
 
 @dataclass(frozen=True)
 class Settings:
     """Durations, sampling and sweep grids of one reproduction (full or ``--quick``).
 
     All times in s. ``t_main`` is the length of the path-following runs of Tables 5-7, the
-    look-ahead and the initial-state study: the time the Table 4 robot (about 0.06 m/s along the
-    path) needs to follow the whole default 33.0 m path. ``t_ss`` starts the steady-state window
-    used for "max steady-state error" and the steady velocity.
+    look-ahead and the initial-state study: 53.745 s, the run the paper implies (Table 7's
+    53,745 time-triggered solver iterations, one per 1 ms step). ``t_ss`` starts the
+    steady-state window used for "max steady-state error" and the steady velocity. ``t_long``
+    is the supplementary run of the same scenario (the time the Table 4 robot, about 0.06 m/s
+    along the path, needs to follow the whole default 33.0 m path), with its own steady window
+    from ``t_ss_long``; its rows are labelled as supplementary wherever they appear.
     """
 
     quick: bool
     seed: int
     t_main: float
     t_ss: float
+    t_long: float
+    t_ss_long: float
     record_dt: float
     fine_dt: float
     fine_until: float
@@ -71,6 +79,8 @@ class Settings:
                 seed=seed,
                 t_main=24.0,
                 t_ss=12.0,
+                t_long=36.0,
+                t_ss_long=18.0,
                 record_dt=0.05,
                 fine_dt=0.005,
                 fine_until=6.0,
@@ -89,8 +99,10 @@ class Settings:
         return Settings(
             quick=False,
             seed=seed,
-            t_main=520.0,
-            t_ss=60.0,
+            t_main=PAPER_RUN_S,
+            t_ss=30.0,
+            t_long=520.0,
+            t_ss_long=60.0,
             record_dt=0.1,
             fine_dt=0.002,
             fine_until=20.0,

@@ -60,23 +60,31 @@ def write(ctx: Context, info: dict[str, Any]) -> str:
     ]
 
     # Table 5
-    t5 = h["table5"]
     L += ["## Table 5: path-following error", ""]
     L += [
-        "| quantity | paper proposed | ours proposed | paper ref 1 | ours ref 1 | paper ref 2 "
-        "| ours ref 2 | ours ablation (FT law + linear ESO) |",
-        "|---|---|---|---|---|---|---|---|",
+        "| run | quantity | paper proposed | ours proposed | paper ref 1 | ours ref 1 | "
+        "paper ref 2 | ours ref 2 | ours PD | ours ablation (FT law + linear ESO) |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
-    for key, label in (
-        ("rmse", "RMSE (m)"),
-        ("max_ss", "max steady-state error (m)"),
-        ("settle", "settling time (s)"),
-    ):
-        row = [label]
-        for c in ("proposed", "ref1", "ref2"):
-            row += [fmt(PAPER_T5[c][key]), fmt(t5[c][key])]
-        row.append(fmt(t5["ablation"][key]))
-        L.append("| " + " | ".join(row) + " |")
+    for hk, run_label in (("table5", f"{s.t_main:g} s"), ("table5_long", f"{s.t_long:g} s")):
+        t5 = h[hk]
+        for key, label in (
+            ("rmse", "RMSE (m)"),
+            ("max_ss", "max steady-state error (m)"),
+            ("settle", "settling time (s)"),
+        ):
+            row = [run_label, label]
+            for c in ("proposed", "ref1", "ref2"):
+                paper = fmt(PAPER_T5[c][key]) if hk == "table5" else "—"
+                row += [paper, fmt(t5[c][key])]
+            row += [fmt(t5["pd"][key]), fmt(t5["ablation"][key])]
+            L.append("| " + " | ".join(row) + " |")
+    L.append("")
+    t5 = h["table5"]
+    L.append(
+        f"Rows of {s.t_main:g} s: the paper's implied run; rows of {s.t_long:g} s: the "
+        "supplementary run of the same scenario (the whole path)."
+    )
     L.append("")
     for key, label in (
         ("rmse", "RMSE"),
@@ -85,51 +93,58 @@ def write(ctx: Context, info: dict[str, Any]) -> str:
     ):
         ours = [t5[c][key] for c in ("proposed", "ref1", "ref2")]
         L.append(
-            f"- {label}: paper ordering proposed < ref 1 < ref 2 "
+            f"- {label} ({s.t_main:g} s): paper ordering proposed < ref 1 < ref 2 "
             f"{_yes(_ordered(ours))} in ours "
             f"({', '.join(fmt(x) for x in ours)}); ours ref 1 / proposed = "
             f"{fmt(ours[1] / ours[0]) if ours[0] else '—'} vs paper "
-            f"{fmt(PAPER_T5['ref1'][key] / PAPER_T5['proposed'][key])}."
+            f"{fmt(PAPER_T5['ref1'][key] / PAPER_T5['proposed'][key])}; PD "
+            f"{fmt(t5['pd'][key])}, below all three sliding-mode laws: "
+            f"{_yes(all(t5['pd'][key] < x for x in ours))}."
         )
     L.append("")
 
     # Table 6
     t6 = h["table6"]
     L += ["## Table 6: velocity (m/s)", ""]
+    keys6 = ("proposed", "ref1", "ref2", "pd")
     L += [
-        "| | no suppression (proposed) | proposed | reference 1 | reference 2 |",
-        "|---|---|---|---|---|",
+        "| | no suppression (proposed) | proposed | reference 1 | reference 2 | PD |",
+        "|---|---|---|---|---|---|",
     ]
     base = t6["proposed_no_suppression"]
     L.append(
         f"| paper | {PAPER_T6['none']} | {PAPER_T6['proposed']} | {PAPER_T6['ref1']} | "
-        f"{PAPER_T6['ref2']} |"
+        f"{PAPER_T6['ref2']} | — |"
     )
     L.append(
         "| paper % | 100 % | "
         + " | ".join(_pct(PAPER_T6[k], PAPER_T6["none"]) for k in ("proposed", "ref1", "ref2"))
-        + " |"
+        + " | — |"
     )
-    L.append(
-        f"| ours (mean v_t, whole run) | {fmt(base)} | "
-        + " | ".join(fmt(t6[f"{k}_suppression"]) for k in ("proposed", "ref1", "ref2"))
-        + " |"
-    )
-    L.append(
-        "| ours % | 100 % | "
-        + " | ".join(_pct(t6[f"{k}_suppression"], base) for k in ("proposed", "ref1", "ref2"))
-        + " |"
-    )
+    for hk, run_label in (("table6", f"{s.t_main:g} s"), ("table6_long", f"{s.t_long:g} s")):
+        tt = h[hk]
+        b = tt["proposed_no_suppression"]
+        L.append(
+            f"| ours, {run_label} (mean v_t, whole run) | {fmt(b)} | "
+            + " | ".join(fmt(tt[f"{k}_suppression"]) for k in keys6)
+            + " |"
+        )
+        L.append(
+            f"| ours, {run_label} % | 100 % | "
+            + " | ".join(_pct(tt[f"{k}_suppression"], b) for k in keys6)
+            + " |"
+        )
     bss = t6["proposed_no_suppression_steady"]
     L.append(
-        f"| ours (steady, t >= {s.t_ss:g} s) | {fmt(bss)} | "
-        + " | ".join(fmt(t6[f"{k}_suppression_steady"]) for k in ("proposed", "ref1", "ref2"))
+        f"| ours, {s.t_main:g} s (steady, t >= {s.t_ss:g} s) | {fmt(bss)} | "
+        + " | ".join(fmt(t6[f"{k}_suppression_steady"]) for k in keys6)
         + " |"
     )
     L.append("")
     vs = [t6[f"{k}_suppression"] for k in ("proposed", "ref1", "ref2")]
     L.append(
-        f"- Suppression slows the robot: {_yes(all(v < base for v in vs))} "
+        f"- Suppression slows the robot ({s.t_main:g} s): "
+        f"{_yes(all(t6[f'{k}_suppression'] < t6[f'{k}_no_suppression'] for k in keys6))} "
         f"(paper: -15.65 % with the proposed controller; ours "
         f"{fmt(100 * (vs[0] / base - 1))} %)."
     )
@@ -293,18 +308,34 @@ def write(ctx: Context, info: dict[str, Any]) -> str:
 
     # lemma 4
     lm = h["lemma4"]
+    lg = h["lemma4_grid"]
     L += ["## Lemma 4: settling time vs bounds", ""]
+    L += [
+        "| lam_in reading | admissible grid sets | worst T > (16) | max T / (16) | "
+        "worst T > provable |",
+        "|---|---|---|---|---|",
+    ]
+    for rule, d in lg.items():
+        L.append(
+            f"| {rule} | {d['n']} | {d['fail16']} ({_pct(d['fail16'], d['n'])}) | "
+            f"{fmt(d['max_ratio16'])} | {d['fail_provable']} |"
+        )
+    L.append("")
+    for rule, d in lg.items():
+        L.append(
+            f"- lam_in = {rule}: (16) bounds the measured settling time on every admissible "
+            f"grid set {_yes(d['fail16'] == 0)} ({d['fail16']} of {d['n']} exceed it)."
+        )
     L.append(
-        f"- Parameter sets x rules: {lm['n']}; measured worst settling time above (16) in "
-        f"{lm['fail16']} (by rule: {lm['fail16_by_rule']}), above (7) in {lm['fail7']}, "
-        f"above (9) in {lm['fail9']}, above the provable bound in {lm['fail_provable']}."
+        f"- Named sets x readings: {lm['n']}; above (16) in {lm['fail16']} (by reading: "
+        f"{lm['fail16_by_rule']}), above (7) in {lm['fail7']}, above (9) in {lm['fail9']}, "
+        f"above the provable bound in {lm['fail_provable']}."
     )
     ex = lm["example"]
     L.append(
-        f"- RECONSTRUCTION's example (controller gains): worst T = {fmt(ex['5q-2/k'])} s "
-        f"(lam_in = 5q-2/k), {fmt(ex['q'])} s (lam_in = q) against (16) = "
-        f"{fmt(lm['example_eq16'])} s. The paper's claim that (16) bounds the settling "
-        f"time {_yes(lm['fail16'] == 0)} in this reading."
+        f"- RECONSTRUCTION's example (controller gains, not admissible under 5q-4k): worst "
+        f"T = {fmt(ex['5q-2/k'])} s (lam_in = 5q-2/k), {fmt(ex['q'])} s (lam_in = q) against "
+        f"(16) = {fmt(lm['example_eq16'])} s."
     )
     L.append("")
 

@@ -3,11 +3,13 @@
 Main scenario (the project defaults, written out explicitly): Table 4 robot, default
 waypoint path (33.0 m, four 45-degree turns), Table 3 case 1 initial state, composite
 disturbance (Table 2), dynamic event trigger, variable look-ahead, head suppression
-``varsigma = kappa = 2``, ``t_main`` seconds.
+``varsigma = kappa = 2``, ``t_main`` = 53.745 s (the paper's implied run). Every table also has
+supplementary rows from ``t_long`` = 520 s runs of the same scenario (the whole path), labelled
+as such.
 
 - Table 5: proposed law + FTESO against reference 1 and reference 2, each with the linear ESO
-  (RECONSTRUCTION §5), plus an ablation column (proposed law + linear ESO) that separates the
-  law from the observer.
+  (RECONSTRUCTION §5), the feedback-linearising PD law, and an ablation column (proposed law +
+  linear ESO) that separates the law from the observer.
 - Table 6: each controller with and without suppression (one batch per controller, robots
   differing in ``suppression.enabled``).
 - Table 7: time, static and dynamic triggering under the proposed controller; the dynamic run
@@ -37,12 +39,39 @@ from .common import (
     time_weighted_rms,
 )
 
-#: (key, label, controller.kind, observer.kind)
-CONTROLLERS: tuple[tuple[str, str, str, str], ...] = (
-    ("proposed", "proposed (fixed-time law + FTESO)", "fixed_time", "fixed_time"),
-    ("ref1", "reference 1 (Tian law + linear ESO)", "ref1", "linear"),
-    ("ref2", "reference 2 (Chen law + linear ESO)", "ref2", "linear"),
-    ("ablation", "ablation (fixed-time law + linear ESO)", "fixed_time", "linear"),
+#: (key, label, dotted config overrides) of the Table 5-6 columns; the first three are the
+#: paper's, in its order (Figs. 8-11 draw those three)
+CONTROLLERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
+    (
+        "proposed",
+        "proposed (fixed-time law + FTESO)",
+        {"controller.kind": "fixed_time", "observer.kind": "fixed_time"},
+    ),
+    (
+        "ref1",
+        "reference 1 (Tian law + linear ESO)",
+        {"controller.kind": "ref1", "observer.kind": "linear"},
+    ),
+    (
+        "ref2",
+        "reference 2 (Chen law + linear ESO)",
+        {"controller.kind": "ref2", "observer.kind": "linear"},
+    ),
+    (
+        "pd",
+        "PD (feedback-linearising PD + FTESO)",
+        {"controller.kind": "pd", "observer.kind": "fixed_time"},
+    ),
+    (
+        "ablation",
+        "ablation (fixed-time law + linear ESO)",
+        {"controller.kind": "fixed_time", "observer.kind": "linear"},
+    ),
+)
+#: the two run lengths: (prefix of the run names, label)
+RUNS: tuple[tuple[str, str], ...] = (
+    ("main", "paper's run"),
+    ("long", "supplementary: whole path"),
 )
 
 #: the paper's Table 5 (RECONSTRUCTION §10)
@@ -85,35 +114,53 @@ def main_config(**overrides: Any) -> dict[str, Any]:
     return make_config(**base)
 
 
-def main_spec(s: Settings, key: str, labels: list[str] | None = None, **overrides: Any) -> RunSpec:
-    """A main-scenario run named ``main_<key>`` (robots: with and without suppression)."""
+def main_spec(
+    s: Settings, key: str, labels: list[str] | None = None, run: str = "main", **overrides: Any
+) -> RunSpec:
+    """A main-scenario run named ``<run>_<key>`` (robots: with and without suppression).
+
+    ``run = "main"``: ``t_main`` seconds (the paper's implied run), finely recorded at the
+    start; ``run = "long"``: the supplementary ``t_long`` run, recorded every ``record_dt``.
+    """
     labels = labels if labels is not None else SUPP_LABELS
     params = {"suppression.enabled": [1.0 if lb == "suppression" else 0.0 for lb in labels]}
+    if run not in ("main", "long"):
+        raise ValueError(f"run must be 'main' or 'long', got {run!r}")
+    long = run == "long"
     return RunSpec(
-        name=f"main_{key}",
+        name=f"{run}_{key}",
         config=main_config(**overrides),
-        duration=s.t_main,
+        duration=s.t_long if long else s.t_main,
         labels=labels,
         params=params,
         record_dt=s.record_dt,
-        fine_dt=s.fine_dt,
-        fine_until=s.fine_until,
+        fine_dt=None if long else s.fine_dt,
+        fine_until=0.0 if long else s.fine_until,
         seed=s.seed,
-        purpose="main scenario",
+        purpose="main scenario" + (" (supplementary long run)" if long else ""),
     )
+
+
+def run_window(s: Settings, run: str) -> tuple[float, float]:
+    """(duration, start of the steady window) of the ``main`` or ``long`` runs, s."""
+    return (s.t_long, s.t_ss_long) if run == "long" else (s.t_main, s.t_ss)
 
 
 def plan(s: Settings) -> list[RunSpec]:
     """Runs of Tables 5-7 and Figs. 8-13."""
     specs = []
-    for key, label, ck, ok in CONTROLLERS:
-        sp = main_spec(s, key, **{"controller.kind": ck, "observer.kind": ok})
-        sp.purpose = f"Tables 5-6, Figs. 8-11: {label}, with and without suppression"
-        specs.append(sp)
-    for kind in ("time", "static"):
-        sp = main_spec(s, f"trigger_{kind}", labels=["suppression"], **{"trigger.kind": kind})
-        sp.purpose = f"Table 7, Fig. 12: {kind} triggering, proposed controller"
-        specs.append(sp)
+    for run, run_label in RUNS:
+        for key, label, ov in CONTROLLERS:
+            sp = main_spec(s, key, run=run, **ov)
+            sp.purpose = f"Tables 5-6 ({run_label}): {label}, with and without suppression"
+            specs.append(sp)
+        for kind in ("time", "static"):
+            sp = main_spec(
+                s, f"trigger_{kind}", labels=["suppression"], run=run, **{"trigger.kind": kind}
+            )
+            sp.purpose = f"Table 7 ({run_label}): {kind} triggering, proposed controller"
+            specs.append(sp)
+    specs[0].purpose += "; Figs. 8-11"
     for kind in ("static", "dynamic"):
         specs.append(
             RunSpec(
@@ -172,103 +219,58 @@ def _intervals(res: RunResult) -> np.ndarray:
     return np.stack([t[idx[1:]], np.diff(t[idx])]) if len(idx) > 1 else np.zeros((2, 0))
 
 
-def report(ctx: Context) -> None:
-    """Write Tables 5-7 and Figs. 8-13."""
+def _t5_values(ctx: Context, run: str) -> dict[str, dict[str, float]]:
+    """Table 5's quantities of every controller column, from the ``run`` runs."""
     s = ctx.settings
-    R = ctx.results
-    band2 = 0.02
-    # ---- Table 5
-    cols = ["quantity"] + [lbl for _, lbl, _, _ in CONTROLLERS]
-    cols += ["paper: proposed", "paper: reference 1", "paper: reference 2"]
-    vals: dict[str, dict[str, float]] = {}
-    for key, _, _, _ in CONTROLLERS:
-        r = R[f"main_{key}"]
+    _, t_ss = run_window(s, run)
+    out: dict[str, dict[str, float]] = {}
+    for key, _, _ in CONTROLLERS:
+        r = ctx.results[f"{run}_{key}"]
         m = r.m("suppression")
         ts = r.ts("suppression")
-        st = steady_stats(ts, s.t_ss)
-        vals[key] = {
+        st = steady_stats(ts, t_ss)
+        early = ts["t"] <= t_ss
+        out[key] = {
             "rmse": m["rmse_e_s"],
             "max_ss": st["max_ss"],
             "max_after_settle": m["max_steady_e_s"],
             "settle": m["settling_time"] if m["settled"] > 0.5 else NAN,
-            "settle2": settling_time(ts["t"], ts["e_s"], band2),
+            "settle2": settling_time(ts["t"], ts["e_s"], 0.02),
             "rms_ss": st["rms_ss"],
-            "rmse_early": time_weighted_rms(
-                ts["t"][ts["t"] <= s.t_ss], ts["e_s"][ts["t"] <= s.t_ss]
-            ),
+            "rmse_early": time_weighted_rms(ts["t"][early], ts["e_s"][early]),
             "etheta_rms": st["etheta_rms"],
             "joint_rmse": m["joint_rmse"],
             "torque_rms": m["torque_rms"],
             "torque_tv": m["torque_tv"],
             "max_e_s": m["max_e_s"],
         }
-    thr = ctx.results["main_proposed"].spec.config["metrics"]["settle_threshold"]
-    rows_def = [
-        ("rmse", f"RMSE of e_s over 0-{s.t_main:g} s (m)", "rmse"),
-        ("rmse_early", f"RMSE of e_s over 0-{s.t_ss:g} s (m)", None),
-        ("max_ss", f"max |e_s| in steady state, t >= {s.t_ss:g} s (m)", "max_ss"),
-        ("max_after_settle", "max |e_s| after the settling time (m, <= band)", None),
-        ("settle", f"settling time to |e_s| <= {thr:g} m (s)", "settle"),
-        ("settle2", f"settling time to |e_s| <= {band2:g} m (s)", None),
-        ("rms_ss", f"RMS e_s in steady state, t >= {s.t_ss:g} s (m)", None),
-        ("etheta_rms", f"RMS heading error e_theta, t >= {s.t_ss:g} s (rad)", None),
-        ("joint_rmse", "joint tracking RMSE (rad)", None),
-        ("torque_rms", "RMS joint torque (N·m)", None),
-        ("torque_tv", "torque total variation (N·m)", None),
-    ]
-    rows = []
-    for k, label, pk in rows_def:
-        row: list[Any] = [label] + [vals[c][k] for c, _, _, _ in CONTROLLERS]
-        row += [PAPER_T5[c][pk] if pk else NAN for c in ("proposed", "ref1", "ref2")]
-        rows.append(row)
-    t5 = Table(
-        "table5_path_following",
-        "Table 5: path-following error (proposed vs references, same conditions)",
-        cols,
-        rows,
-        notes=[
-            "Conditions for every column: Table 3 case 1 initial state, composite disturbance "
-            "(Table 2), dynamic event trigger, head suppression varsigma = kappa = 2, default "
-            f"waypoint path, {s.t_main:g} s, dt = 1 ms.",
-            "References use the linear ESO (RECONSTRUCTION §5); the ablation column runs the "
-            "proposed law with the linear ESO.",
-        ],
-    )
-    ctx.add_table(t5)
-    ctx.headline["table5"] = vals
+    return out
 
-    # ---- Table 6
-    cols6 = [
-        "controller",
-        "suppression",
-        "mean v_t (m/s)",
-        "% of same controller without suppression",
-        "% of proposed without suppression",
-        f"steady mean v_t, t >= {s.t_ss:g} s (m/s)",
-        "steady % of same controller without suppression",
-        f"speed along path, t >= {s.t_ss:g} s until the path end (m/s)",
-        "path end reached at (s)",
-        "paper (m/s)",
-        "paper %",
-    ]
-    rows6 = []
-    v6: dict[str, dict[str, float]] = {}
-    base = R["main_proposed"].m("no_suppression")["mean_v_t"]
-    for key, label, _, _ in CONTROLLERS:
-        r = R[f"main_{key}"]
+
+def _t6_rows(ctx: Context, run: str, run_label: str) -> tuple[list[list[Any]], dict[str, float]]:
+    """Table 6's rows and values (``<key>_<suppression label>[_steady]``) of the ``run`` runs."""
+    s = ctx.settings
+    R = ctx.results
+    duration, t_ss = run_window(s, run)
+    rows: list[list[Any]] = []
+    vals: dict[str, float] = {}
+    base = R[f"{run}_proposed"].m("no_suppression")["mean_v_t"]
+    for key, label, _ in CONTROLLERS:
+        r = R[f"{run}_{key}"]
         v_no = r.m("no_suppression")["mean_v_t"]
-        vss_no = steady_stats(r.ts("no_suppression"), s.t_ss)["v_ss"]
+        vss_no = steady_stats(r.ts("no_suppression"), t_ss)["v_ss"]
         for lb in ("no_suppression", "suppression"):
             m = r.m(lb)
-            vss = steady_stats(r.ts(lb), s.t_ss)["v_ss"]
-            t_end, v_path = path_progress(r.ts(lb), path_length(r.path), s.t_ss)
+            vss = steady_stats(r.ts(lb), t_ss)["v_ss"]
+            t_end, v_path = path_progress(r.ts(lb), path_length(r.path), t_ss)
             paper = NAN
-            if lb == "suppression" and key in PAPER_T6:
+            if run == "main" and lb == "suppression" and key in PAPER_T6:
                 paper = PAPER_T6[key]
-            if lb == "no_suppression" and key == "proposed":
+            if run == "main" and lb == "no_suppression" and key == "proposed":
                 paper = PAPER_T6["none"]
-            rows6.append(
+            rows.append(
                 [
+                    f"{duration:g} s ({run_label})",
                     label,
                     lb == "suppression",
                     m["mean_v_t"],
@@ -282,8 +284,139 @@ def report(ctx: Context) -> None:
                     pct(paper, PAPER_T6["none"]),
                 ]
             )
-            v6[f"{key}_{lb}"] = m["mean_v_t"]
-            v6[f"{key}_{lb}_steady"] = vss
+            vals[f"{key}_{lb}"] = m["mean_v_t"]
+            vals[f"{key}_{lb}_steady"] = vss
+    return rows, vals
+
+
+def _t7_rows(
+    ctx: Context, run: str, run_label: str
+) -> tuple[list[list[Any]], dict[str, dict[str, float]]]:
+    """Table 7's rows and values of the ``run`` runs (time, static, dynamic)."""
+    s = ctx.settings
+    R = ctx.results
+    duration, _ = run_window(s, run)
+    trig = {
+        "time": R[f"{run}_trigger_time"],
+        "static": R[f"{run}_trigger_static"],
+        "dynamic": R[f"{run}_proposed"],
+    }
+    dt_ms = 1000 * R[f"{run}_proposed"].spec.config["dt"]
+    rows: list[list[Any]] = []
+    vals: dict[str, dict[str, float]] = {}
+    for kind, r in trig.items():
+        m = r.m("suppression")
+        steps = m["steps"]
+        ev = m["events"]
+        mean_iv = steps / ev * dt_ms if ev else NAN
+        win = f"{dt_ms:.0f} / {dt_ms:.1f} / {dt_ms:.0f}"
+        if kind in ("static", "dynamic"):
+            iv = _intervals(R[f"intervals_{kind}"])[1] * 1000
+            win = f"{iv.min():.0f} / {iv.mean():.1f} / {iv.max():.0f}" if iv.size else "—"
+        paper = PAPER_T7[kind] if run == "main" else {"iterations": NAN, "events": NAN}
+        rows.append(
+            [
+                f"{duration:g} s ({run_label})",
+                kind,
+                int(steps),
+                int(ev),
+                int(m["evaluations"]),
+                pct(m["evaluations"], steps),
+                m["min_interval_steps"] * dt_ms,
+                mean_iv,
+                win,
+                m["rmse_e_s"],
+                m["settling_time"] if m["settled"] > 0.5 else NAN,
+                m["joint_rmse"],
+                paper["iterations"],
+                paper["events"],
+                PAPER_T7[kind]["share"] if run == "main" else NAN,
+            ]
+        )
+        vals[kind] = {
+            "steps": steps,
+            "events": ev,
+            "evaluations": m["evaluations"],
+            "share": pct(m["evaluations"], steps),
+            "rmse": m["rmse_e_s"],
+            "settle": m["settling_time"],
+            "joint_rmse": m["joint_rmse"],
+            "min_interval_ms": m["min_interval_steps"] * dt_ms,
+            "mean_interval_ms": mean_iv,
+        }
+    return rows, vals
+
+
+def report(ctx: Context) -> None:
+    """Write Tables 5-7 and Figs. 8-13."""
+    s = ctx.settings
+    R = ctx.results
+    # ---- Table 5
+    cols = ["quantity"] + [lbl for _, lbl, _ in CONTROLLERS]
+    cols += ["paper: proposed", "paper: reference 1", "paper: reference 2"]
+    vals = {run: _t5_values(ctx, run) for run, _ in RUNS}
+    thr = R["main_proposed"].spec.config["metrics"]["settle_threshold"]
+    rows = []
+    for run, run_label in RUNS:
+        duration, t_ss = run_window(s, run)
+        tag = "" if run == "main" else f"[{duration:g} s run, {run_label}] "
+        rows_def = [
+            ("rmse", f"RMSE of e_s over 0-{duration:g} s (m)", "rmse"),
+            ("rmse_early", f"RMSE of e_s over 0-{t_ss:g} s (m)", None),
+            ("max_ss", f"max |e_s| in steady state, t >= {t_ss:g} s (m)", "max_ss"),
+            ("max_after_settle", "max |e_s| after the settling time (m, <= band)", None),
+            ("settle", f"settling time to |e_s| <= {thr:g} m (s)", "settle"),
+            ("settle2", "settling time to |e_s| <= 0.02 m (s)", None),
+            ("rms_ss", f"RMS e_s in steady state, t >= {t_ss:g} s (m)", None),
+            ("etheta_rms", f"RMS heading error e_theta, t >= {t_ss:g} s (rad)", None),
+            ("joint_rmse", "joint tracking RMSE (rad)", None),
+            ("torque_rms", "RMS joint torque (N·m)", None),
+            ("torque_tv", "torque total variation (N·m)", None),
+        ]
+        for k, label, pk in rows_def:
+            row: list[Any] = [tag + label] + [vals[run][c][k] for c, _, _ in CONTROLLERS]
+            paper_ok = pk is not None and run == "main"
+            row += [PAPER_T5[c][pk] if paper_ok else NAN for c in ("proposed", "ref1", "ref2")]
+            rows.append(row)
+    t5 = Table(
+        "table5_path_following",
+        "Table 5: path-following error (proposed vs references, same conditions)",
+        cols,
+        rows,
+        notes=[
+            "Conditions for every column: Table 3 case 1 initial state, composite disturbance "
+            "(Table 2), dynamic event trigger, head suppression varsigma = kappa = 2, default "
+            f"waypoint path, dt = 1 ms. Unlabelled rows: {s.t_main:g} s, the paper's implied "
+            "run (Table 7's 53,745 time-triggered iterations at 1 ms); rows in brackets: the "
+            f"supplementary {s.t_long:g} s run of the same scenario (the whole path).",
+            "References use the linear ESO (RECONSTRUCTION §5); PD and the proposed law use the "
+            "FTESO; the ablation column runs the proposed law with the linear ESO.",
+        ],
+    )
+    ctx.add_table(t5)
+    ctx.headline["table5"] = vals["main"]
+    ctx.headline["table5_long"] = vals["long"]
+
+    # ---- Table 6
+    cols6 = [
+        "run",
+        "controller",
+        "suppression",
+        "mean v_t (m/s)",
+        "% of same controller without suppression",
+        "% of proposed without suppression",
+        "steady mean v_t (m/s)",
+        "steady % of same controller without suppression",
+        "speed along path, steady window until the path end (m/s)",
+        "path end reached at (s)",
+        "paper (m/s)",
+        "paper %",
+    ]
+    rows6: list[list[Any]] = []
+    for run, run_label in RUNS:
+        r6, v6 = _t6_rows(ctx, run, run_label)
+        rows6 += r6
+        ctx.headline["table6" if run == "main" else "table6_long"] = v6
     ctx.add_table(
         Table(
             "table6_velocity",
@@ -292,23 +425,19 @@ def report(ctx: Context) -> None:
             rows6,
             notes=[
                 "mean v_t: the tangential body velocity averaged over the whole run (Rust metric "
-                "mean_v_t); steady: averaged over the steady window; speed along path: progress "
-                "of the virtual particle per second, measured until it reaches the path's end "
+                f"mean_v_t); steady: averaged over t >= {s.t_ss:g} s ({s.t_ss_long:g} s in the "
+                "supplementary run); speed along path: progress of the virtual particle per "
+                "second, measured until it reaches the path's end "
                 f"({path_length(R['main_proposed'].path):.2f} m; robots that reach it earlier "
                 "swim on along the end tangent, from which e_s is then measured).",
                 "Suppression: Eq. 27-28 with varsigma = kappa = 2 (the paper's Webots values).",
             ],
         )
     )
-    ctx.headline["table6"] = v6
 
     # ---- Table 7
-    trig = {
-        "time": R["main_trigger_time"],
-        "static": R["main_trigger_static"],
-        "dynamic": R["main_proposed"],
-    }
     cols7 = [
+        "run",
         "trigger",
         "steps",
         "events",
@@ -324,49 +453,11 @@ def report(ctx: Context) -> None:
         "paper trigger count",
         "paper share (%)",
     ]
-    rows7 = []
-    v7: dict[str, dict[str, float]] = {}
-    dt_ms = 1000 * R["main_proposed"].spec.config["dt"]
-    for kind, r in trig.items():
-        m = r.m("suppression")
-        steps = m["steps"]
-        ev = m["events"]
-        mean_iv = steps / ev * dt_ms if ev else NAN
-        win = "—"
-        if kind in ("static", "dynamic"):
-            iv = _intervals(R[f"intervals_{kind}"])[1] * 1000
-            if iv.size:
-                win = f"{iv.min():.0f} / {iv.mean():.1f} / {iv.max():.0f}"
-        else:
-            win = f"{dt_ms:.0f} / {dt_ms:.1f} / {dt_ms:.0f}"
-        row7 = [
-            kind,
-            int(steps),
-            int(ev),
-            int(m["evaluations"]),
-            pct(m["evaluations"], steps),
-            m["min_interval_steps"] * dt_ms,
-            mean_iv,
-            win,
-            m["rmse_e_s"],
-            m["settling_time"] if m["settled"] > 0.5 else NAN,
-            m["joint_rmse"],
-            PAPER_T7[kind]["iterations"],
-            PAPER_T7[kind]["events"],
-            PAPER_T7[kind]["share"],
-        ]
-        rows7.append(row7)
-        v7[kind] = {
-            "steps": steps,
-            "events": ev,
-            "evaluations": m["evaluations"],
-            "share": pct(m["evaluations"], steps),
-            "rmse": m["rmse_e_s"],
-            "settle": m["settling_time"],
-            "joint_rmse": m["joint_rmse"],
-            "min_interval_ms": m["min_interval_steps"] * dt_ms,
-            "mean_interval_ms": mean_iv,
-        }
+    rows7: list[list[Any]] = []
+    for run, run_label in RUNS:
+        r7, v7 = _t7_rows(ctx, run, run_label)
+        rows7 += r7
+        ctx.headline["table7" if run == "main" else "table7_long"] = v7
     ctx.add_table(
         Table(
             "table7_triggering",
@@ -384,15 +475,18 @@ def report(ctx: Context) -> None:
             ],
         )
     )
-    ctx.headline["table7"] = v7
-
+    trig = {
+        "time": R["main_trigger_time"],
+        "static": R["main_trigger_static"],
+        "dynamic": R["main_proposed"],
+    }
     _figures(ctx, trig)
 
 
 def _figures(ctx: Context, trig: dict[str, RunResult]) -> None:
     s = ctx.settings
     R = ctx.results
-    ctrl = [(lbl, R[f"main_{k}"].ts("suppression")) for k, lbl, _, _ in CONTROLLERS[:3]]
+    ctrl = [(lbl, R[f"main_{k}"].ts("suppression")) for k, lbl, _ in CONTROLLERS[:3]]
     path = R["main_proposed"].path
     gait_T = 2 * np.pi / R["main_proposed"].spec.config["gait"]["omega"]
     zoom = min(s.t_main, 60.0)
