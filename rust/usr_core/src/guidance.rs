@@ -6,6 +6,7 @@
 //! S        = nearest path point, warm-started from the last s*             (virtual particle)
 //! e_s      = -(px - S_x) sin(gamma) + (py - S_y) cos(gamma)                 (22)
 //! Delta    = Delta_max - (Delta_max - Delta_min) tanh(K e_s^2)^p            (25) (reconstruction)
+//!            (delta_halved: the whole right-hand side divided by 2)
 //! theta_ref= gamma - atan((e_s + sigma_1 y_int) / Delta)
 //! e_theta  = wrap(theta - theta_ref)                                        (23)
 //! y_int'   = Delta e_s / ((e_s + sigma_1 y_int)^2 + Delta^2)                (24)
@@ -58,6 +59,11 @@ pub struct GuidanceParams {
     /// reads `tanh(K e_s^2) 2`; the default 1 takes the trailing 2 as the superscript of `e_s`
     /// already written, 2 reads it as `tanh^2`. Allowed [0.5, 4].
     pub tanh_exponent: f64,
+    /// Eq. 25 with the trailing `2` of the printed `tanh(K e_s^2) 2` read as a divisor of the
+    /// whole right-hand side (reconstruction): `Delta = (Delta_max - (Delta_max - Delta_min)
+    /// tanh(K e_s^2)^p) / 2`, so `Delta` lies in `[Delta_min/2, Delta_max/2]`. Default `false`
+    /// (no division).
+    pub delta_halved: bool,
     /// m/s, integral gain `sigma_1` of Eq. 23-24 (the paper gives no value). Default 0.01:
     /// linearised on a straight path the `(e_s, y_int)` loop has damping ratio
     /// `sqrt(U / (4 sigma_1))` (1.9 at U = 0.15 m/s), so the integral removes a current-induced
@@ -78,6 +84,7 @@ impl Default for GuidanceParams {
             delta_min_factor: 0.8,
             k_delta: 200.0,
             tanh_exponent: 1.0,
+            delta_halved: false,
             sigma_1: 0.01,
             y_int_max: 500.0,
         }
@@ -246,7 +253,7 @@ impl Guidance {
     }
 
     /// m, the look-ahead distance for cross-track error `e_s` (m): Eq. 25 (reconstruction) for
-    /// the variable kind, the fixed value otherwise.
+    /// the variable kind, halved when `delta_halved`, the fixed value otherwise.
     pub fn delta(&self, e_s: f64) -> f64 {
         match self.g.lookahead {
             LookaheadKind::Fixed => self.delta_fixed,
@@ -257,7 +264,12 @@ impl Guidance {
                 } else {
                     t.powf(self.g.tanh_exponent)
                 };
-                self.delta_max - (self.delta_max - self.delta_min) * t
+                let d = self.delta_max - (self.delta_max - self.delta_min) * t;
+                if self.g.delta_halved {
+                    0.5 * d
+                } else {
+                    d
+                }
             }
         }
     }
@@ -332,9 +344,14 @@ impl Guidance {
         self.y_int = y_int;
     }
 
-    /// m, `(Delta_min, Delta_max)` of Eq. 25.
+    /// m, the range `(lowest, highest)` of the variable look-ahead of Eq. 25: `(Delta_min,
+    /// Delta_max)`, or half of each when `delta_halved`.
     pub fn delta_bounds(&self) -> (f64, f64) {
-        (self.delta_min, self.delta_max)
+        if self.g.delta_halved {
+            (0.5 * self.delta_min, 0.5 * self.delta_max)
+        } else {
+            (self.delta_min, self.delta_max)
+        }
     }
 }
 
@@ -452,6 +469,91 @@ mod tests {
             phi_max_t4(),
         );
         assert!(sq.delta(0.2) > g.delta(0.2));
+    }
+
+    /// The three readings of the printed `tanh(K e_s^2) 2` in Eq. 25: `tanh`, `tanh^2`, and
+    /// the whole right-hand side halved.
+    fn reading(p: f64, halved: bool) -> Guidance {
+        Guidance::new(
+            &GuidanceParams {
+                tanh_exponent: p,
+                delta_halved: halved,
+                ..GuidanceParams::default()
+            },
+            &HeadingParams::default(),
+            N,
+            L,
+            phi_max_t4(),
+        )
+    }
+
+    #[test]
+    fn eq25_readings_bounds_monotone_and_value_at_zero() {
+        // Table 4: Delta_max = 6 N l = 8.4 m, Delta_min = 0.8 N l = 1.12 m
+        for (p, halved, lo, hi) in [
+            (1.0, false, 1.12, 8.4),
+            (2.0, false, 1.12, 8.4),
+            (1.0, true, 0.56, 4.2),
+            (2.0, true, 0.56, 4.2),
+        ] {
+            let g = reading(p, halved);
+            let (dmin, dmax) = g.delta_bounds();
+            assert!((dmin - lo).abs() < 1e-12 && (dmax - hi).abs() < 1e-12);
+            assert_eq!(g.delta(0.0), dmax, "value at e_s = 0 ({p}, {halved})");
+            let mut prev = dmax;
+            for i in 1..400 {
+                let e = f64::from(i) * 0.0025;
+                let (a, b) = (g.delta(e), g.delta(-e));
+                assert_eq!(a, b, "even in e_s");
+                assert!(a >= dmin && a <= dmax, "bounds ({p}, {halved}) at {e}: {a}");
+                assert!(a <= prev, "monotone in |e_s| ({p}, {halved}) at {e}");
+                prev = a;
+            }
+            assert!(
+                (g.delta(10.0) - dmin).abs() < 1e-9,
+                "Delta_min far from the path"
+            );
+        }
+        // the halved reading is exactly half of the undivided one, for each exponent
+        for p in [1.0, 2.0] {
+            let (full, half) = (reading(p, false), reading(p, true));
+            for e in [0.0, 0.01, 0.05, 0.1, 0.3, -0.7] {
+                assert_eq!(half.delta(e), 0.5 * full.delta(e));
+            }
+        }
+        // tanh^2 stays longer than tanh between the bounds (tanh < 1 there)
+        let (t1, t2) = (reading(1.0, false), reading(2.0, false));
+        for e in [0.02, 0.05, 0.1] {
+            assert!(t2.delta(e) > t1.delta(e));
+        }
+        // the default is the undivided tanh reading, bit for bit
+        let d = guidance(LookaheadKind::Variable);
+        for e in [0.0, 0.03, 0.052, 0.2, -1.5] {
+            assert_eq!(d.delta(e).to_bits(), t1.delta(e).to_bits());
+        }
+        assert!(!GuidanceParams::default().delta_halved);
+    }
+
+    proptest! {
+        #[test]
+        fn eq25_delta_in_bounds_for_any_gains(e in -5.0f64..5.0, k in 0.0f64..1e6,
+                                               p in 0.5f64..4.0, halved in any::<bool>(),
+                                               dmax in 0.02f64..100.0, frac in 0.0f64..1.0) {
+            let gp = GuidanceParams {
+                k_delta: k,
+                tanh_exponent: p,
+                delta_halved: halved,
+                delta_max_factor: dmax,
+                delta_min_factor: (frac * dmax).max(0.01),
+                ..GuidanceParams::default()
+            };
+            prop_assert!(gp.validate("guidance").is_ok());
+            let g = Guidance::new(&gp, &HeadingParams::default(), N, L, phi_max_t4());
+            let (lo, hi) = g.delta_bounds();
+            let d = g.delta(e);
+            prop_assert!(d >= lo * (1.0 - 1e-12) && d <= hi * (1.0 + 1e-12), "{d} not in [{lo}, {hi}]");
+            prop_assert!(g.delta(e.abs() + 0.1) <= d + 1e-12, "monotone in |e_s|");
+        }
     }
 
     #[test]
