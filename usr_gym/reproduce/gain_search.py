@@ -1,0 +1,582 @@
+"""Search for the guidance gains the paper leaves free (Eq. 25-26), on a scenario of its own.
+
+``python -m usr_gym.reproduce.gain_search --out DIR [--quick] [--seed S] [--threads T]``
+
+The paper gives no value for ``k_s``, ``k_theta`` (Eq. 26) or ``K`` (Eq. 25) and prints Eq. 25 as
+``Delta = Delta_max - (Delta_max - Delta_min) tanh(K e_s^2) 2``. This module chooses those gains
+by a search whose scenario, objective, space and method are fixed here, independently of the
+scenario of Tables 5-7 (the default path and Table 3 case 1). docs/gain-search.md reports it.
+
+Scenario (``search_scenarios``)
+    Path: a sinusoid from the origin along +x, amplitude 0.5 m, wavelength 12 m, 40 m long
+    (initial tangent 14.7 degrees, largest curvature 0.137 1/m). Three starts: Table 3 case 3
+    (``(-0.5, -0.3)`` m, ``(0.1, 0.1)`` m/s, heading pi/4: it crosses the path), and two
+    explicit starts at rest, ``(-0.5, 0.5)`` m heading 0 and ``(0, -0.6)`` m heading 0.4 rad.
+    Noise seeds 1 and 2 (each robot's stream 0, as a lone ``simulate`` run). The paper stack:
+    NTSM controller (``controller.kind = "fixed_time"``), FTESO, dynamic trigger, composite
+    disturbance; everything else at the project defaults. Run length 53.745 s, the paper's
+    implied run (Table 7's 53,745 time-triggered iterations at dt = 1 ms).
+
+Objective (``run_cost``, ``objective``)
+    Per run: ``t_settle + W rmse_e_s + P (1 - settled)``, with ``t_settle`` the settling time to
+    ``|e_s| <= 0.05`` m (the metric ``settling_time``: the run length if it does not settle),
+    ``rmse_e_s`` the RMS cross-track error over the run, ``W = 100`` s/m, and ``P = 53.745`` s
+    for a run that ends outside the band. A diverged run costs ``C_div = 1000`` s. The objective
+    ``J`` (s) is the mean cost over the 6 runs (3 starts x 2 seeds).
+
+Space (``SPACE``; a point is a vector ``u`` in the unit cube, mapped per dimension)
+    ``heading.k_s`` log-uniform in [0.1, 20] 1/m; ``heading.k_theta`` log-uniform in
+    [0.01, 1] rad; ``guidance.k_delta`` (``K``) log-uniform in [1, 1e4] 1/m^2;
+    ``guidance.delta_max_factor`` uniform in [2, 12]; ``guidance.delta_min_factor`` uniform in
+    [0.1, 2]. For each of the three readings of Eq. 25 (``READINGS``): ``tanh`` (project default,
+    ``tanh_exponent = 1``), ``tanh2`` (``tanh_exponent = 2``) and ``halved`` (``delta_halved``:
+    the whole right-hand side divided by 2). ``sigma_1``, ``y_int_max`` and ``phi_0_max`` stay at
+    their defaults.
+
+Method (``search``)
+    1. A scrambled Sobol design (``scipy.stats.qmc.Sobol``, seeded) of ``2^m`` points, the same
+       points for every reading (64 points; ``--quick``: 4), evaluated in one batch.
+    2. Per reading, Nelder-Mead (``scipy.optimize.minimize``, bounded to the unit cube, initial
+       simplex of side 0.1 at the best Sobol point) for at most 50 evaluations (``--quick``: 4).
+    3. Sensitivity around each reading's optimum: each coordinate moved by +-0.05 and +-0.15 in
+       the unit cube (one at a time), and the share of Sobol points within 10 % and 25 % of the
+       best ``J``.
+    4. The chosen set: the lowest ``J`` over all readings.
+    Every candidate's 6 runs are robots of one ``usr_gym.BatchSimulator`` (``reconfigure`` with
+    seed and stream 0 per robot), so a whole design is one batch; the search is deterministic
+    for a seed (the Sobol scrambling seed; the simulator is bit-identical for any thread count).
+
+Afterwards, and separately from the choice:
+    5. The default scenario (``usr_gym.simulate({...}, duration=53.745)``, seed 0) with each
+       reading's best set, the chosen set and the project defaults.
+    6. Reachability: the same space, design and Nelder-Mead, minimising the settling time on
+       the default scenario itself (seed 0). This answers whether the paper's 3.2 s settling
+       to 0.05 m is reachable in the space; it does not choose the gains.
+
+Outputs in DIR: ``gain_search.json`` (everything), ``gain_search.md`` (the summary tables),
+``evaluations.csv`` (every evaluated candidate of the search).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import usr_gym
+
+RUN_LENGTH = 53.745
+"""s, the paper's implied run: Table 7's 53,745 time-triggered iterations at dt = 1 ms."""
+
+SETTLE_BAND = 0.05
+"""m, the settling band of the objective (the project's ``metrics.settle_threshold``)."""
+
+W_RMSE = 100.0
+"""s/m, weight of the RMS cross-track error in the per-run cost."""
+
+C_DIVERGED = 1000.0
+"""s, the cost of a diverged run."""
+
+PAPER_STACK: dict[str, Any] = {
+    "controller.kind": "fixed_time",
+    "observer.kind": "fixed_time",
+    "trigger.kind": "dynamic",
+    "disturbance.kind": "composite",
+}
+"""The paper's stack (all project defaults), stated explicitly so the scenario is fixed."""
+
+SEARCH_PATH: dict[str, Any] = {
+    "path.kind": "sinusoid",
+    "path.start": [0.0, 0.0],
+    "path.heading": 0.0,
+    "path.amplitude": 0.5,
+    "path.wavelength": 12.0,
+    "path.length": 40.0,
+}
+
+SEARCH_STARTS: tuple[dict[str, Any], ...] = (
+    {"initial.case": 3},
+    {
+        "initial.case": 0,
+        "initial.px": -0.5,
+        "initial.py": 0.5,
+        "initial.theta": 0.0,
+        "initial.vx": 0.0,
+        "initial.vy": 0.0,
+    },
+    {
+        "initial.case": 0,
+        "initial.px": 0.0,
+        "initial.py": -0.6,
+        "initial.theta": 0.4,
+        "initial.vx": 0.0,
+        "initial.vy": 0.0,
+    },
+)
+
+SEARCH_SEEDS: tuple[int, ...] = (1, 2)
+
+DEFAULT_SEED = 0
+"""Noise seed of the default scenario (``usr_gym.simulate``'s default)."""
+
+
+@dataclass(frozen=True)
+class Dim:
+    """One searched key: ``lo``..``hi``, log-uniform when ``log``."""
+
+    key: str
+    lo: float
+    hi: float
+    log: bool
+
+    def value(self, u: float) -> float:
+        """The key's value at ``u`` in [0, 1]."""
+        u = min(max(float(u), 0.0), 1.0)
+        if self.log:
+            return float(math.exp(math.log(self.lo) + u * (math.log(self.hi) - math.log(self.lo))))
+        return float(self.lo + u * (self.hi - self.lo))
+
+    def coord(self, v: float) -> float:
+        """The unit-cube coordinate of value ``v`` (inverse of :meth:`value`)."""
+        if self.log:
+            return (math.log(v) - math.log(self.lo)) / (math.log(self.hi) - math.log(self.lo))
+        return (v - self.lo) / (self.hi - self.lo)
+
+
+SPACE: tuple[Dim, ...] = (
+    Dim("heading.k_s", 0.1, 20.0, True),
+    Dim("heading.k_theta", 0.01, 1.0, True),
+    Dim("guidance.k_delta", 1.0, 1e4, True),
+    Dim("guidance.delta_max_factor", 2.0, 12.0, False),
+    Dim("guidance.delta_min_factor", 0.1, 2.0, False),
+)
+
+READINGS: dict[str, dict[str, Any]] = {
+    "tanh": {"guidance.tanh_exponent": 1.0, "guidance.delta_halved": False},
+    "tanh2": {"guidance.tanh_exponent": 2.0, "guidance.delta_halved": False},
+    "halved": {"guidance.tanh_exponent": 1.0, "guidance.delta_halved": True},
+}
+"""The readings of the printed ``tanh(K e_s^2) 2`` in Eq. 25 (docs/model.md §3.2)."""
+
+DEFAULT_GAINS: dict[str, Any] = {
+    "heading.k_s": 1.0,
+    "heading.k_theta": 0.3,
+    "guidance.k_delta": 200.0,
+    "guidance.delta_max_factor": 6.0,
+    "guidance.delta_min_factor": 0.8,
+    "guidance.tanh_exponent": 1.0,
+    "guidance.delta_halved": False,
+}
+"""The project defaults of the searched keys (config.rs), the baseline."""
+
+
+@dataclass(frozen=True)
+class SearchSettings:
+    """Sizes of one search (full or ``--quick``)."""
+
+    quick: bool
+    seed: int
+    run_length: float
+    sobol_log2: int
+    nm_maxfev: int
+    sens_steps: tuple[float, ...]
+    starts: tuple[int, ...]
+    seeds: tuple[int, ...]
+    threads: int | None
+
+    @staticmethod
+    def make(quick: bool, seed: int = 0, threads: int | None = None) -> SearchSettings:
+        """The full search, or the ``--quick`` one (4 s runs, one start, one seed)."""
+        if quick:
+            return SearchSettings(True, seed, 4.0, 2, 4, (0.1,), (0,), SEARCH_SEEDS[:1], threads)
+        return SearchSettings(
+            False,
+            seed,
+            RUN_LENGTH,
+            6,
+            50,
+            (0.05, 0.15),
+            tuple(range(len(SEARCH_STARTS))),
+            SEARCH_SEEDS,
+            threads,
+        )
+
+
+def gains_at(u: Sequence[float], reading: str) -> dict[str, Any]:
+    """The dotted config keys of point ``u`` of the unit cube under ``reading``."""
+    g: dict[str, Any] = {d.key: d.value(x) for d, x in zip(SPACE, u, strict=True)}
+    g.update(READINGS[reading])
+    return g
+
+
+def search_scenarios(st: SearchSettings) -> list[tuple[dict[str, Any], int]]:
+    """The search scenario's runs: (dotted overrides, noise seed) per start and seed."""
+    out = []
+    for i in st.starts:
+        for s in st.seeds:
+            out.append(({**PAPER_STACK, **SEARCH_PATH, **SEARCH_STARTS[i]}, s))
+    return out
+
+
+def default_scenario() -> list[tuple[dict[str, Any], int]]:
+    """The scenario of Tables 5-7: the project defaults, seed 0."""
+    return [({}, DEFAULT_SEED)]
+
+
+def run_cost(m: dict[str, float], diverged: bool, run_length: float) -> float:
+    """Per-run cost (s): settling time + ``W_RMSE`` RMSE + ``run_length`` if not settled."""
+    if diverged or not all(math.isfinite(m[k]) for k in ("settling_time", "rmse_e_s")):
+        return C_DIVERGED
+    return m["settling_time"] + W_RMSE * m["rmse_e_s"] + run_length * (1.0 - m["settled"])
+
+
+class Evaluator:
+    """Runs candidate gain sets on a list of scenario runs, batched, with a cache."""
+
+    def __init__(
+        self,
+        scenarios: list[tuple[dict[str, Any], int]],
+        run_length: float,
+        threads: int | None,
+        cost: Callable[[dict[str, float], bool, float], float] = run_cost,
+    ) -> None:
+        self.scenarios = scenarios
+        self.run_length = run_length
+        self.threads = threads
+        self.cost = cost
+        self.cache: dict[str, dict[str, Any]] = {}
+        self.runs = 0
+
+    @staticmethod
+    def _key(gains: dict[str, Any]) -> str:
+        return json.dumps(gains, sort_keys=True)
+
+    def evaluate(self, candidates: list[dict[str, Any]]) -> list[dict[str, Any]]:
+        """Objective and per-run metrics of each candidate (dotted gain keys), in order."""
+        todo = [g for g in dict.fromkeys(self._key(g) for g in candidates) if g not in self.cache]
+        if todo:
+            configs: list[tuple[dict[str, Any], int]] = []
+            for k in todo:
+                g = json.loads(k)
+                for over, seed in self.scenarios:
+                    configs.append((usr_gym.load_config(None, **over, **g), seed))
+            sim = usr_gym.BatchSimulator(
+                configs[0][0], num_envs=len(configs), seed=0, num_threads=self.threads
+            )
+            for i, (cfg, seed) in enumerate(configs):
+                sim.reconfigure(i, cfg, seed=seed, stream=0)
+            sim.step(round(self.run_length / float(configs[0][0]["dt"])))
+            self.runs += len(configs)
+            mets = sim.metrics()
+            div = sim.diverged_reasons()
+            n = len(self.scenarios)
+            for j, k in enumerate(todo):
+                rows = []
+                for r in range(n):
+                    i = j * n + r
+                    m = {name: float(v[i]) for name, v in mets.items()}
+                    m["diverged"] = div[i] is not None
+                    m["cost"] = self.cost(m, div[i] is not None, self.run_length)
+                    rows.append(m)
+                self.cache[k] = {
+                    "J": float(np.mean([r["cost"] for r in rows])),
+                    "settling_time": float(np.mean([r["settling_time"] for r in rows])),
+                    "settled": float(np.mean([r["settled"] for r in rows])),
+                    "rmse_e_s": float(np.mean([r["rmse_e_s"] for r in rows])),
+                    "max_steady_e_s": float(np.max([r["max_steady_e_s"] for r in rows])),
+                    "diverged": int(sum(r["diverged"] for r in rows)),
+                    "runs": rows,
+                }
+        return [self.cache[self._key(g)] for g in candidates]
+
+
+def _nelder_mead(
+    ev: Evaluator, reading: str, u0: np.ndarray, maxfev: int
+) -> tuple[np.ndarray, list[dict[str, Any]]]:
+    """Bounded Nelder-Mead in the unit cube from ``u0``; returns the best point and history."""
+    from scipy.optimize import minimize
+
+    hist: list[dict[str, Any]] = []
+
+    def f(u: np.ndarray) -> float:
+        u = np.clip(u, 0.0, 1.0)
+        r = ev.evaluate([gains_at(u, reading)])[0]
+        hist.append({"u": [float(x) for x in u], "J": r["J"]})
+        return r["J"]
+
+    d = len(SPACE)
+    simplex = np.repeat(u0[None, :], d + 1, axis=0)
+    for i in range(d):
+        # step toward the interior so the simplex stays inside the cube
+        simplex[i + 1, i] += 0.1 if u0[i] <= 0.5 else -0.1
+    minimize(
+        f,
+        u0,
+        method="Nelder-Mead",
+        bounds=[(0.0, 1.0)] * d,
+        options={"maxfev": maxfev, "initial_simplex": simplex, "xatol": 1e-3, "fatol": 1e-3},
+    )
+    j0 = ev.evaluate([gains_at(u0, reading)])[0]["J"]
+    best = min(hist, key=lambda h: h["J"]) if hist else None
+    u_best = np.array(best["u"]) if best is not None and best["J"] < j0 else u0
+    return u_best, hist
+
+
+def _minimise(
+    ev: Evaluator, design: np.ndarray, st: SearchSettings, log: Callable[[str], None]
+) -> dict[str, Any]:
+    """Stages 1-3 of the method for every reading on evaluator ``ev``."""
+    out: dict[str, Any] = {}
+    for reading in READINGS:
+        t0 = time.perf_counter()
+        res = ev.evaluate([gains_at(u, reading) for u in design])
+        js = np.array([r["J"] for r in res])
+        i0 = int(np.argmin(js))
+        u_best, hist = _nelder_mead(ev, reading, design[i0].copy(), st.nm_maxfev)
+        best = ev.evaluate([gains_at(u_best, reading)])[0]
+        # sensitivity: one coordinate at a time
+        sens = []
+        for dim, d in enumerate(SPACE):
+            for step in st.sens_steps:
+                for sgn in (-1.0, 1.0):
+                    u = u_best.copy()
+                    u[dim] = min(max(u[dim] + sgn * step, 0.0), 1.0)
+                    if u[dim] == u_best[dim]:
+                        continue
+                    r = ev.evaluate([gains_at(u, reading)])[0]
+                    sens.append(
+                        {
+                            "key": d.key,
+                            "du": float(u[dim] - u_best[dim]),
+                            "value": d.value(u[dim]),
+                            "J": r["J"],
+                            "rel": r["J"] / best["J"] - 1.0,
+                        }
+                    )
+        jb = best["J"]
+        out[reading] = {
+            "gains": gains_at(u_best, reading),
+            "u": [float(x) for x in u_best],
+            "J": jb,
+            "settling_time": best["settling_time"],
+            "settled": best["settled"],
+            "rmse_e_s": best["rmse_e_s"],
+            "max_steady_e_s": best["max_steady_e_s"],
+            "diverged": best["diverged"],
+            "runs": best["runs"],
+            "sobol_best": {"u": [float(x) for x in design[i0]], "J": float(js[i0])},
+            "sobol_J": [float(x) for x in js],
+            "sobol_within_10pct": float(np.mean(js <= 1.10 * jb)),
+            "sobol_within_25pct": float(np.mean(js <= 1.25 * jb)),
+            "nelder_mead": hist,
+            "sensitivity": sens,
+        }
+        log(
+            f"  {reading}: J = {jb:.3f} s (Sobol best {js[i0]:.3f}), settling "
+            f"{best['settling_time']:.2f} s, RMSE {best['rmse_e_s']:.4f} m "
+            f"({time.perf_counter() - t0:.0f} s)"
+        )
+    return out
+
+
+def search(st: SearchSettings, log: Callable[[str], None] = print) -> dict[str, Any]:
+    """Run the whole method (module docstring) and return every result as plain data."""
+    from scipy.stats import qmc
+
+    t0 = time.perf_counter()
+    design = qmc.Sobol(d=len(SPACE), scramble=True, seed=st.seed).random_base2(st.sobol_log2)
+    ev = Evaluator(search_scenarios(st), st.run_length, st.threads)
+    log(f"search scenario: {len(ev.scenarios)} runs per candidate, {st.run_length:g} s")
+    base = ev.evaluate([DEFAULT_GAINS])[0]
+    per_reading = _minimise(ev, design, st, log)
+    chosen_reading = min(per_reading, key=lambda r: per_reading[r]["J"])
+    chosen = per_reading[chosen_reading]["gains"]
+    search_runs = ev.runs
+
+    # 5. the default scenario (Tables 5-7), after the choice
+    dv = Evaluator(default_scenario(), st.run_length, st.threads)
+    sets = {"defaults": DEFAULT_GAINS, "chosen": chosen}
+    sets.update({f"best_{r}": per_reading[r]["gains"] for r in per_reading})
+    on_default = {}
+    for name, g in sets.items():
+        r = dv.evaluate([g])[0]["runs"][0]
+        on_default[name] = {
+            "gains": g,
+            "settling_time": r["settling_time"],
+            "settled": r["settled"],
+            "rmse_e_s": r["rmse_e_s"],
+            "max_steady_e_s": r["max_steady_e_s"],
+            "diverged": r["diverged"],
+        }
+    log(
+        "default scenario: defaults settle in "
+        f"{on_default['defaults']['settling_time']:.2f} s, chosen set in "
+        f"{on_default['chosen']['settling_time']:.2f} s"
+    )
+
+    # 6. reachability on the default scenario (does not choose the gains)
+    def settle_cost(m: dict[str, float], diverged: bool, run_length: float) -> float:
+        if diverged or not math.isfinite(m["settling_time"]):
+            return C_DIVERGED
+        return m["settling_time"] + run_length * (1.0 - m["settled"])
+
+    rv = Evaluator(default_scenario(), st.run_length, st.threads, settle_cost)
+    log("reachability on the default scenario (objective: settling time only)")
+    reach = _minimise(rv, design, st, log)
+    for r in reach.values():
+        for k in ("nelder_mead", "sobol_J"):
+            r[k + "_count"] = len(r[k])
+        r["sobol_settling"] = sorted(r.pop("sobol_J"))[:10]
+        r.pop("nelder_mead")
+
+    return {
+        "settings": asdict(st),
+        "scenario": {
+            "paper_stack": PAPER_STACK,
+            "path": SEARCH_PATH,
+            "starts": [SEARCH_STARTS[i] for i in st.starts],
+            "seeds": list(st.seeds),
+            "run_length": st.run_length,
+        },
+        "objective": {
+            "settle_band": SETTLE_BAND,
+            "w_rmse": W_RMSE,
+            "unsettled_penalty": st.run_length,
+            "diverged_cost": C_DIVERGED,
+        },
+        "space": [asdict(d) for d in SPACE],
+        "readings": READINGS,
+        "design": design.tolist(),
+        "baseline": {k: v for k, v in base.items()},
+        "per_reading": per_reading,
+        "chosen_reading": chosen_reading,
+        "chosen": chosen,
+        "on_default": on_default,
+        "reach": reach,
+        "runs": {"search": search_runs, "default": dv.runs, "reach": rv.runs},
+        "wall_s": time.perf_counter() - t0,
+        "evaluations": [
+            {"gains": json.loads(k), **{m: v[m] for m in ("J", "settling_time", "rmse_e_s")}}
+            for k, v in ev.cache.items()
+        ],
+    }
+
+
+def _fmt(g: dict[str, Any]) -> str:
+    return ", ".join(
+        f"{k.split('.')[1]}={v:.4g}" if isinstance(v, float) else f"{k.split('.')[1]}={v}"
+        for k, v in g.items()
+    )
+
+
+def summary_md(res: dict[str, Any]) -> str:
+    """The summary tables of a search result."""
+    L = [
+        f"# Gain search ({'quick' if res['settings']['quick'] else 'full'}, seed "
+        f"{res['settings']['seed']})",
+        "",
+        "## Search scenario",
+        "",
+        "| set | J (s) | settling to 0.05 m, mean (s) | settled share | RMSE e_s, mean (m) | "
+        "Sobol points within 10 % / 25 % of J |",
+        "|---|---|---|---|---|---|",
+    ]
+    b = res["baseline"]
+    L.append(
+        f"| project defaults | {b['J']:.3f} | {b['settling_time']:.2f} | {b['settled']:.2f} | "
+        f"{b['rmse_e_s']:.4f} | – |"
+    )
+    for r, v in res["per_reading"].items():
+        L.append(
+            f"| best `{r}` | {v['J']:.3f} | {v['settling_time']:.2f} | {v['settled']:.2f} | "
+            f"{v['rmse_e_s']:.4f} | {100 * v['sobol_within_10pct']:.0f} % / "
+            f"{100 * v['sobol_within_25pct']:.0f} % |"
+        )
+    L += ["", "Best sets:", ""]
+    for r, v in res["per_reading"].items():
+        L.append(f"- `{r}`: {_fmt(v['gains'])}")
+    L += [
+        "",
+        f"Chosen: `{res['chosen_reading']}`.",
+        "",
+        "## Sensitivity (J relative to the optimum, one coordinate moved)",
+        "",
+        "| reading | key | du | value | J (s) | change |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r, v in res["per_reading"].items():
+        for s in v["sensitivity"]:
+            L.append(
+                f"| {r} | `{s['key']}` | {s['du']:+.2f} | {s['value']:.4g} | {s['J']:.3f} | "
+                f"{100 * s['rel']:+.1f} % |"
+            )
+    L += [
+        "",
+        "## Default scenario (Tables 5-7: project defaults, seed 0)",
+        "",
+        "| set | settling to 0.05 m (s) | settled | RMSE e_s (m) | max steady e_s (m) |",
+        "|---|---|---|---|---|",
+    ]
+    for name, v in res["on_default"].items():
+        L.append(
+            f"| {name} | {v['settling_time']:.3f} | {int(v['settled'])} | {v['rmse_e_s']:.4f} | "
+            f"{v['max_steady_e_s']:.4f} |"
+        )
+    L += [
+        "",
+        "## Reachability: settling time minimised on the default scenario",
+        "",
+        "| reading | best settling (s) | settled | RMSE e_s (m) | gains |",
+        "|---|---|---|---|---|",
+    ]
+    for r, v in res["reach"].items():
+        L.append(
+            f"| {r} | {v['settling_time']:.3f} | {int(v['settled'])} | {v['rmse_e_s']:.4f} | "
+            f"{_fmt({k: x for k, x in v['gains'].items() if k in {d.key for d in SPACE}})} |"
+        )
+    L += ["", f"Runs: {res['runs']}; wall time {res['wall_s']:.0f} s.", ""]
+    return "\n".join(L)
+
+
+def write_outputs(res: dict[str, Any], out: Path) -> None:
+    """Write ``gain_search.json``, ``gain_search.md`` and ``evaluations.csv`` into ``out``."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "gain_search.json").write_text(json.dumps(res, indent=1) + "\n")
+    (out / "gain_search.md").write_text(summary_md(res))
+    keys = [d.key for d in SPACE] + ["guidance.tanh_exponent", "guidance.delta_halved"]
+    with open(out / "evaluations.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow([*keys, "J", "settling_time", "rmse_e_s"])
+        for e in res["evaluations"]:
+            w.writerow([e["gains"][k] for k in keys] + [e["J"], e["settling_time"], e["rmse_e_s"]])
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m usr_gym.reproduce.gain_search",
+        description="Search the free guidance gains (Eq. 25-26) on a scenario that is not a "
+        "table's, then report them on the default scenario (docs/gain-search.md).",
+    )
+    p.add_argument("--out", type=Path, required=True, help="output directory")
+    p.add_argument("--quick", action="store_true", help="4 s runs, tiny design (a smoke test)")
+    p.add_argument("--seed", type=int, default=0, help="Sobol scrambling seed (default 0)")
+    p.add_argument("--threads", type=int, default=None, help="simulator threads (default all)")
+    a = p.parse_args(argv)
+    st = SearchSettings.make(a.quick, a.seed, a.threads)
+    res = search(st, log=lambda s: print(s, flush=True))
+    write_outputs(res, a.out)
+    print(f"wrote {a.out}/gain_search.json, gain_search.md, evaluations.csv")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
