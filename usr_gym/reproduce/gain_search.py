@@ -86,6 +86,14 @@ W_RMSE = 100.0
 C_DIVERGED = 1000.0
 """s, the cost of a diverged run."""
 
+TAIL = 20.0
+"""s, the trailing window of the diagnostic ``tail_rmse_e_s`` (not in the objective; half the
+run when the run is shorter than 40 s)."""
+
+PROFILE = (0.0, 0.25, 0.5, 0.75, 1.0)
+"""Unit-cube coordinates of the profiles: each key over its whole range, the others at the
+optimum."""
+
 PAPER_STACK: dict[str, Any] = {
     "controller.kind": "fixed_time",
     "observer.kind": "fixed_time",
@@ -274,9 +282,15 @@ class Evaluator:
             )
             for i, (cfg, seed) in enumerate(configs):
                 sim.reconfigure(i, cfg, seed=seed, stream=0)
-            sim.step(round(self.run_length / float(configs[0][0]["dt"])))
+            dt = float(configs[0][0]["dt"])
+            n_steps = round(self.run_length / dt)
+            n_tail = round(min(TAIL, 0.5 * self.run_length) / dt)
+            sim.step(n_steps - n_tail)
+            sim.clear_interval_metrics()
+            sim.step(n_tail)
             self.runs += len(configs)
             mets = sim.metrics()
+            tail = sim.metrics("interval")
             div = sim.diverged_reasons()
             n = len(self.scenarios)
             for j, k in enumerate(todo):
@@ -284,6 +298,7 @@ class Evaluator:
                 for r in range(n):
                     i = j * n + r
                     m = {name: float(v[i]) for name, v in mets.items()}
+                    m["tail_rmse_e_s"] = float(tail["rmse_e_s"][i])
                     m["diverged"] = div[i] is not None
                     m["cost"] = self.cost(m, div[i] is not None, self.run_length)
                     rows.append(m)
@@ -292,11 +307,26 @@ class Evaluator:
                     "settling_time": float(np.mean([r["settling_time"] for r in rows])),
                     "settled": float(np.mean([r["settled"] for r in rows])),
                     "rmse_e_s": float(np.mean([r["rmse_e_s"] for r in rows])),
-                    "max_steady_e_s": float(np.max([r["max_steady_e_s"] for r in rows])),
+                    "tail_rmse_e_s": float(np.mean([r["tail_rmse_e_s"] for r in rows])),
+                    "torque_rms": float(np.mean([r["torque_rms"] for r in rows])),
+                    "joint_rmse": float(np.mean([r["joint_rmse"] for r in rows])),
                     "diverged": int(sum(r["diverged"] for r in rows)),
                     "runs": rows,
                 }
         return [self.cache[self._key(g)] for g in candidates]
+
+
+DIAGNOSTICS = (
+    "J",
+    "settling_time",
+    "settled",
+    "rmse_e_s",
+    "tail_rmse_e_s",
+    "torque_rms",
+    "joint_rmse",
+    "diverged",
+)
+"""Per-candidate results kept in the reports (means over the candidate's runs)."""
 
 
 def _nelder_mead(
@@ -362,16 +392,24 @@ def _minimise(
                             "rel": r["J"] / best["J"] - 1.0,
                         }
                     )
+        profile = []
+        for dim, d in enumerate(SPACE):
+            for x in PROFILE:
+                u = u_best.copy()
+                u[dim] = x
+                r = ev.evaluate([gains_at(u, reading)])[0]
+                profile.append(
+                    {
+                        "key": d.key,
+                        "value": d.value(x),
+                        **{k: r[k] for k in DIAGNOSTICS},
+                    }
+                )
         jb = best["J"]
         out[reading] = {
             "gains": gains_at(u_best, reading),
             "u": [float(x) for x in u_best],
-            "J": jb,
-            "settling_time": best["settling_time"],
-            "settled": best["settled"],
-            "rmse_e_s": best["rmse_e_s"],
-            "max_steady_e_s": best["max_steady_e_s"],
-            "diverged": best["diverged"],
+            **{k: best[k] for k in DIAGNOSTICS},
             "runs": best["runs"],
             "sobol_best": {"u": [float(x) for x in design[i0]], "J": float(js[i0])},
             "sobol_J": [float(x) for x in js],
@@ -379,6 +417,7 @@ def _minimise(
             "sobol_within_25pct": float(np.mean(js <= 1.25 * jb)),
             "nelder_mead": hist,
             "sensitivity": sens,
+            "profile": profile,
         }
         log(
             f"  {reading}: J = {jb:.3f} s (Sobol best {js[i0]:.3f}), settling "
@@ -386,6 +425,22 @@ def _minimise(
             f"({time.perf_counter() - t0:.0f} s)"
         )
     return out
+
+
+def phi_0_max_default(config: dict[str, Any] | None = None) -> float:
+    """rad, the default bound of Eq. 26 (Liljeback's ``N/(2(N-1)) sqrt(c_t c_n)/c_p``)."""
+    r = usr_gym.load_config(config)["robot"]
+    n = r["n_links"]
+    c_p = (r["c_n"] - r["c_t"]) / (2.0 * r["l"])
+    return n / (2.0 * (n - 1)) * math.sqrt(r["c_t"] * r["c_n"]) / c_p
+
+
+def first_entry(gains: dict[str, Any], duration: float) -> float:
+    """s, the first time ``|e_s| <= SETTLE_BAND`` on the default scenario (seed 0), at 5 ms
+    resolution; NaN if it never enters."""
+    run = usr_gym.simulate(usr_gym.load_config(None, **gains), duration, record_every=5)
+    inside = np.nonzero(np.abs(run["e_s"]) <= SETTLE_BAND)[0]
+    return float(run["t"][inside[0]]) if inside.size else float("nan")
 
 
 def search(st: SearchSettings, log: Callable[[str], None] = print) -> dict[str, Any]:
@@ -408,15 +463,8 @@ def search(st: SearchSettings, log: Callable[[str], None] = print) -> dict[str, 
     sets.update({f"best_{r}": per_reading[r]["gains"] for r in per_reading})
     on_default = {}
     for name, g in sets.items():
-        r = dv.evaluate([g])[0]["runs"][0]
-        on_default[name] = {
-            "gains": g,
-            "settling_time": r["settling_time"],
-            "settled": r["settled"],
-            "rmse_e_s": r["rmse_e_s"],
-            "max_steady_e_s": r["max_steady_e_s"],
-            "diverged": r["diverged"],
-        }
+        r = dv.evaluate([g])[0]
+        on_default[name] = {"gains": g, **{k: r[k] for k in DIAGNOSTICS if k != "J"}}
     log(
         "default scenario: defaults settle in "
         f"{on_default['defaults']['settling_time']:.2f} s, chosen set in "
@@ -437,6 +485,14 @@ def search(st: SearchSettings, log: Callable[[str], None] = print) -> dict[str, 
             r[k + "_count"] = len(r[k])
         r["sobol_settling"] = sorted(r.pop("sobol_J"))[:10]
         r.pop("nelder_mead")
+
+    # what limits it: first entry into the band, and a constant full turn toward the path
+    limit = {name: first_entry(v["gains"], st.run_length) for name, v in reach.items()}
+    limit["full_turn"] = first_entry(
+        {"heading.kind": "off", "heading.phi_0": -phi_0_max_default()}, st.run_length
+    )
+    limit["phi_0_max"] = phi_0_max_default()
+    log(f"first entry into the band: {limit}")
 
     return {
         "settings": asdict(st),
@@ -462,6 +518,7 @@ def search(st: SearchSettings, log: Callable[[str], None] = print) -> dict[str, 
         "chosen": chosen,
         "on_default": on_default,
         "reach": reach,
+        "limit": limit,
         "runs": {"search": search_runs, "default": dv.runs, "reach": rv.runs},
         "wall_s": time.perf_counter() - t0,
         "evaluations": [
@@ -478,72 +535,106 @@ def _fmt(g: dict[str, Any]) -> str:
     )
 
 
+def _row(name: str, v: dict[str, Any], j: bool = True) -> str:
+    cells = [name]
+    if j:
+        cells.append(f"{v['J']:.3f}")
+    cells += [
+        f"{v['settling_time']:.3f}",
+        f"{v['settled']:.2f}",
+        f"{v['rmse_e_s']:.4f}",
+        f"{v['tail_rmse_e_s']:.4f}",
+        f"{v['joint_rmse']:.4f}",
+        f"{v['torque_rms']:.3f}",
+    ]
+    return "| " + " | ".join(cells) + " |"
+
+
+_HEAD = (
+    "settling to 0.05 m (s) | settled share | RMSE e_s (m) | RMSE e_s, last 20 s (m) | "
+    "joint RMSE (rad) | torque RMS (N m) |"
+)
+
+
 def summary_md(res: dict[str, Any]) -> str:
     """The summary tables of a search result."""
+    space = {d.key for d in SPACE}
     L = [
         f"# Gain search ({'quick' if res['settings']['quick'] else 'full'}, seed "
         f"{res['settings']['seed']})",
         "",
-        "## Search scenario",
+        "## Search scenario (means over its runs)",
         "",
-        "| set | J (s) | settling to 0.05 m, mean (s) | settled share | RMSE e_s, mean (m) | "
-        "Sobol points within 10 % / 25 % of J |",
-        "|---|---|---|---|---|---|",
+        f"| set | J (s) | {_HEAD}",
+        "|---|---|---|---|---|---|---|---|",
+        _row("project defaults", res["baseline"]),
     ]
-    b = res["baseline"]
-    L.append(
-        f"| project defaults | {b['J']:.3f} | {b['settling_time']:.2f} | {b['settled']:.2f} | "
-        f"{b['rmse_e_s']:.4f} | – |"
-    )
     for r, v in res["per_reading"].items():
-        L.append(
-            f"| best `{r}` | {v['J']:.3f} | {v['settling_time']:.2f} | {v['settled']:.2f} | "
-            f"{v['rmse_e_s']:.4f} | {100 * v['sobol_within_10pct']:.0f} % / "
-            f"{100 * v['sobol_within_25pct']:.0f} % |"
-        )
-    L += ["", "Best sets:", ""]
-    for r, v in res["per_reading"].items():
-        L.append(f"- `{r}`: {_fmt(v['gains'])}")
+        L.append(_row(f"best `{r}`", v))
     L += [
         "",
-        f"Chosen: `{res['chosen_reading']}`.",
+        "| reading | best set | Sobol best J (s) | Sobol points within 10 % / 25 % of J |",
+        "|---|---|---|---|",
+    ]
+    for r, v in res["per_reading"].items():
+        L.append(
+            f"| `{r}` | {_fmt({k: x for k, x in v['gains'].items() if k in space})} | "
+            f"{v['sobol_best']['J']:.3f} | {100 * v['sobol_within_10pct']:.0f} % / "
+            f"{100 * v['sobol_within_25pct']:.0f} % |"
+        )
+    L += [
         "",
-        "## Sensitivity (J relative to the optimum, one coordinate moved)",
+        f"Chosen: `{res['chosen_reading']}`: {_fmt(res['chosen'])}.",
+        "",
+        "## Sensitivity (J relative to the optimum, one coordinate moved in the unit cube)",
         "",
         "| reading | key | du | value | J (s) | change |",
         "|---|---|---|---|---|---|",
     ]
     for r, v in res["per_reading"].items():
-        for s in v["sensitivity"]:
+        for x in v["sensitivity"]:
             L.append(
-                f"| {r} | `{s['key']}` | {s['du']:+.2f} | {s['value']:.4g} | {s['J']:.3f} | "
-                f"{100 * s['rel']:+.1f} % |"
+                f"| {r} | `{x['key']}` | {x['du']:+.2f} | {x['value']:.4g} | {x['J']:.3f} | "
+                f"{100 * x['rel']:+.1f} % |"
             )
+    L += [
+        "",
+        "## Profiles (each key over its range, the others at the optimum)",
+        "",
+        f"| reading | key | value | J (s) | {_HEAD}",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r, v in res["per_reading"].items():
+        for x in v["profile"]:
+            L.append(_row(f"{r} | `{x['key']}` | {x['value']:.4g}", x))
     L += [
         "",
         "## Default scenario (Tables 5-7: project defaults, seed 0)",
         "",
-        "| set | settling to 0.05 m (s) | settled | RMSE e_s (m) | max steady e_s (m) |",
-        "|---|---|---|---|---|",
+        f"| set | {_HEAD}",
+        "|---|---|---|---|---|---|---|",
     ]
     for name, v in res["on_default"].items():
-        L.append(
-            f"| {name} | {v['settling_time']:.3f} | {int(v['settled'])} | {v['rmse_e_s']:.4f} | "
-            f"{v['max_steady_e_s']:.4f} |"
-        )
+        L.append(_row(name, v, j=False))
     L += [
         "",
         "## Reachability: settling time minimised on the default scenario",
         "",
-        "| reading | best settling (s) | settled | RMSE e_s (m) | gains |",
-        "|---|---|---|---|---|",
+        f"| reading | {_HEAD} first entry into 0.05 m (s) | gains |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for r, v in res["reach"].items():
-        L.append(
-            f"| {r} | {v['settling_time']:.3f} | {int(v['settled'])} | {v['rmse_e_s']:.4f} | "
-            f"{_fmt({k: x for k, x in v['gains'].items() if k in {d.key for d in SPACE}})} |"
-        )
-    L += ["", f"Runs: {res['runs']}; wall time {res['wall_s']:.0f} s.", ""]
+        gains = _fmt({k: x for k, x in v["gains"].items() if k in space})
+        L.append(_row(r, v, j=False) + f" {res['limit'][r]:.3f} | {gains} |")
+    lim = res["limit"]
+    L += [
+        "",
+        f"Constant full turn toward the path (`heading.kind = off`, `phi_0 = "
+        f"-{lim['phi_0_max']:.4f}` rad): first entry into 0.05 m at {lim['full_turn']:.3f} s.",
+        "",
+        f"Runs: {res['runs']}; wall time {res['wall_s']:.0f} s.",
+        "",
+    ]
     return "\n".join(L)
 
 
