@@ -17,7 +17,7 @@ Scenario (``search_scenarios``)
     disturbance; everything else at the project defaults. Run length 53.745 s, the paper's
     implied run (Table 7's 53,745 time-triggered iterations at dt = 1 ms).
 
-Objective (``run_cost``, ``objective``)
+Objective (``run_cost``, ``Evaluator``)
     Per run: ``t_settle + W rmse_e_s + P (1 - settled)``, with ``t_settle`` the settling time to
     ``|e_s| <= 0.05`` m (the metric ``settling_time``: the run length if it does not settle),
     ``rmse_e_s`` the RMS cross-track error over the run, ``W = 100`` s/m, and ``P = 53.745`` s
@@ -39,8 +39,10 @@ Method (``search``)
     2. Per reading, Nelder-Mead (``scipy.optimize.minimize``, bounded to the unit cube, initial
        simplex of side 0.1 at the best Sobol point) for at most 50 evaluations (``--quick``: 4).
     3. Sensitivity around each reading's optimum: each coordinate moved by +-0.05 and +-0.15 in
-       the unit cube (one at a time), and the share of Sobol points within 10 % and 25 % of the
-       best ``J``.
+       the unit cube (one at a time); a profile of each key over its whole range (``PROFILE``)
+       with the others at the optimum; the share of Sobol points within 10 % and 25 % of the
+       best ``J``. Diagnostics outside the objective are reported beside it: the RMSE of
+       ``e_s`` over the last 20 s, the joint RMSE and the torque RMS.
     4. The chosen set: the lowest ``J`` over all readings.
     Every candidate's 6 runs are robots of one ``usr_gym.BatchSimulator`` (``reconfigure`` with
     seed and stream 0 per robot), so a whole design is one batch; the search is deterministic
@@ -51,7 +53,9 @@ Afterwards, and separately from the choice:
        reading's best set, the chosen set and the project defaults.
     6. Reachability: the same space, design and Nelder-Mead, minimising the settling time on
        the default scenario itself (seed 0). This answers whether the paper's 3.2 s settling
-       to 0.05 m is reachable in the space; it does not choose the gains.
+       to 0.05 m is reachable in the space; it does not choose the gains. Beside it, the first
+       entry into the band of each reading's best, and of a constant full turn toward the path
+       (``heading.kind = "off"``, ``phi_0 = -phi_0_max``).
 
 Outputs in DIR: ``gain_search.json`` (everything), ``gain_search.md`` (the summary tables),
 ``evaluations.csv`` (every evaluated candidate of the search).
