@@ -3,13 +3,12 @@
     python -m usr_gym.reproduce --out DIR [--quick] [--seed S] [--workers W]
 
 Writes into ``DIR``: the tables as CSV and Markdown (``table5_path_following``,
-``table6_velocity``, ``table7_triggering``, ``lookahead_settling``, ``initial_states``,
-``observer_estimation``, ``observer_analysis``, ``suppression_sweep``, ``lemma4_settling``,
-``lemma4_grid``,
-``viewcone``), the figures as PNG under ``DIR/figures``, ``params.json`` (every config used,
-complete, with the per-robot parameters, durations and seed) and ``summary.md`` (our numbers
-beside the paper's). ``--quick`` runs the same pipeline with short runs and small sweeps (for
-tests; its numbers are not meaningful).
+``table6_velocity``, ``table7_triggering``, ``guidance_gains``, ``lookahead_settling``,
+``initial_states``, ``observer_estimation``, ``observer_analysis``, ``suppression_sweep``,
+``lemma4_settling``, ``lemma4_grid``, ``viewcone``), the figures as PNG under
+``DIR/figures``, ``params.json`` (every config used, complete, with the per-robot parameters,
+durations and seed) and ``summary.md`` (our numbers beside the paper's). ``--quick`` runs the
+same pipeline with short runs and small sweeps (for tests; its numbers are not meaningful).
 
 Modules: :mod:`.common` (settings, runner, progress bar, tables), :mod:`.tables` (Tables 5-7,
 Figs. 8-13), :mod:`.lookahead` (Figs. 4-5), :mod:`.initial_states` (Figs. 6-7),
@@ -39,6 +38,7 @@ EXPECTED_TABLES: tuple[str, ...] = (
     "table5_path_following",
     "table6_velocity",
     "table7_triggering",
+    "guidance_gains",
     "lookahead_settling",
     "initial_states",
     "observer_estimation",

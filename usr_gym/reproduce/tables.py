@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+import usr_gym
+
 from . import figures as F
 from .common import (
     Context,
@@ -38,6 +40,7 @@ from .common import (
     time_weighted_mean,
     time_weighted_rms,
 )
+from .gains import SEARCHED_GAINS, SEARCHED_GAINS_BY_READING
 
 #: (key, label, dotted config overrides) of the Table 5-6 columns; the first three are the
 #: paper's, in its order (Figs. 8-11 draw those three)
@@ -95,12 +98,22 @@ PAPER_T7: dict[str, dict[str, float]] = {
 }
 
 SUPP_LABELS = ["suppression", "no_suppression"]
+#: Eq. 25-26 gain sets of the ``guidance_gains`` table: (name, label); ``defaults`` is the
+#: project's own set, the others the search's best set under each reading of Eq. 25
+GAIN_SETS: tuple[tuple[str, str], ...] = (
+    ("defaults", "project defaults"),
+    ("tanh", "search, tanh reading (chosen)"),
+    ("tanh2", "search, tanh^2 reading"),
+    ("halved", "search, halved reading"),
+)
 NAN = float("nan")
 
 
 def main_config(**overrides: Any) -> dict[str, Any]:
-    """The main scenario's config (defaults made explicit) with dotted-key overrides."""
+    """The main scenario's config (defaults made explicit, the guidance gains from the search of
+    :mod:`.gain_search`) with dotted-key overrides."""
     base: dict[str, Any] = {
+        **SEARCHED_GAINS,
         "controller.kind": "fixed_time",
         "observer.kind": "fixed_time",
         "trigger.kind": "dynamic",
@@ -141,6 +154,19 @@ def main_spec(
     )
 
 
+def gain_overrides(name: str) -> dict[str, Any]:
+    """The dotted Eq. 25-26 keys of a :data:`GAIN_SETS` entry."""
+    if name == "defaults":
+        d = usr_gym.default_config()
+        return {k: d[k.split(".")[0]][k.split(".")[1]] for k in SEARCHED_GAINS}
+    return dict(SEARCHED_GAINS_BY_READING[name])
+
+
+def gain_run(name: str) -> str:
+    """Name of the run of a :data:`GAIN_SETS` entry (the chosen set is ``main_proposed``)."""
+    return "main_proposed" if gain_overrides(name) == SEARCHED_GAINS else f"main_gains_{name}"
+
+
 def run_window(s: Settings, run: str) -> tuple[float, float]:
     """(duration, start of the steady window) of the ``main`` or ``long`` runs, s."""
     return (s.t_long, s.t_ss_long) if run == "long" else (s.t_main, s.t_ss)
@@ -161,6 +187,12 @@ def plan(s: Settings) -> list[RunSpec]:
             sp.purpose = f"Table 7 ({run_label}): {kind} triggering, proposed controller"
             specs.append(sp)
     specs[0].purpose += "; Figs. 8-11"
+    for name, label in GAIN_SETS:
+        ov = gain_overrides(name)
+        if ov != SEARCHED_GAINS:
+            sp = main_spec(s, f"gains_{name}", labels=["suppression"], **ov)
+            sp.purpose = f"guidance gains: {label}, proposed controller"
+            specs.append(sp)
     for kind in ("static", "dynamic"):
         specs.append(
             RunSpec(
@@ -475,6 +507,55 @@ def report(ctx: Context) -> None:
             ],
         )
     )
+    # ---- the guidance gains under each reading of Eq. 25
+    keys = list(SEARCHED_GAINS)
+    rows_g: list[list[Any]] = []
+    vg: dict[str, dict[str, float]] = {}
+    for name, label in GAIN_SETS:
+        ov = gain_overrides(name)
+        r = R[gain_run(name)]
+        m = r.m("suppression")
+        rows_g.append(
+            [label]
+            + [ov[k] for k in keys]
+            + [
+                m["rmse_e_s"],
+                m["settling_time"] if m["settled"] > 0.5 else NAN,
+                steady_stats(r.ts("suppression"), s.t_ss)["max_ss"],
+                m["joint_rmse"],
+                m["torque_rms"],
+                m["mean_v_t"],
+            ]
+        )
+        vg[name] = {
+            "rmse": m["rmse_e_s"],
+            "settle": m["settling_time"] if m["settled"] > 0.5 else NAN,
+            "joint_rmse": m["joint_rmse"],
+            "torque_rms": m["torque_rms"],
+        }
+    ctx.add_table(
+        Table(
+            "guidance_gains",
+            "Eq. 25-26 gains: the project defaults and the search's best set per reading",
+            [
+                "gain set",
+                *keys,
+                "RMSE e_s (m)",
+                "settling time (s)",
+                f"max |e_s|, t >= {s.t_ss:g} s (m)",
+                "joint RMSE (rad)",
+                "RMS joint torque (N·m)",
+                "mean v_t (m/s)",
+            ],
+            rows_g,
+            notes=[
+                f"Proposed controller, main scenario, {s.t_main:g} s. The search "
+                "(usr_gym.reproduce.gain_search, docs/gain-search.md) ran on its own scenario "
+                "(a sinusoid path, three starts); every other table uses the chosen set.",
+            ],
+        )
+    )
+    ctx.headline["guidance_gains"] = vg
     trig = {
         "time": R["main_trigger_time"],
         "static": R["main_trigger_static"],
