@@ -15,11 +15,12 @@ pub mod ntsm;
 pub mod pd;
 pub mod tian;
 
-pub use chen::Ref2Params;
+pub use chen::{Ref2Form, Ref2Params};
 pub use ntsm::PatchedSurface;
-pub use tian::Ref1Params;
+pub use tian::{Ref1Form, Ref1Params};
 
 use crate::error::{check_nonneg, check_positive, Error, Result};
+pub use crate::fixed_time::ExponentForm;
 use crate::fixed_time::{sign, FtGains};
 use crate::linalg::{adt_mul, DdtSolver};
 use serde::{Deserialize, Serialize};
@@ -51,6 +52,10 @@ pub struct ControllerParams {
     pub surface: FtGains,
     /// Reaching-law gains of (34): `a_3, b_3, c_3, l_5, l_6, p_3, q_3, k_3`; `R(s)` in rad/s^2.
     pub reaching: FtGains,
+    /// Exponent form of the surface (30) and the reaching law (34), (36): `"lemma4"` (the
+    /// system (15) itself, default) or `"printed"` (`xi^(1/k) l sig^(2 eps - 1/k)` per term,
+    /// as typeset). See [`ExponentForm`] and docs/model.md §6.1.
+    pub exponent_form: ExponentForm,
     /// rad, in (0, 1): below `|e| = upsilon` the C^1 patch `Xi sin|e| + Psi |e|^iota` replaces
     /// `h` **(reconstruction of the switch (29)-(31))**.
     pub upsilon: f64,
@@ -80,7 +85,8 @@ impl Default for ControllerParams {
             kind: ControllerKind::FixedTime,
             surface: FtGains::default(),
             reaching: FtGains::default(),
-            upsilon: 0.01,
+            exponent_form: ExponentForm::Lemma4,
+            upsilon: 3e-5,
             iota: 1.5,
             eta_tilde: 0.2,
             boundary_layer: 0.0,
@@ -101,9 +107,17 @@ impl ControllerParams {
     /// Errors name `prefix.field`.
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let f = |n: &str| format!("{prefix}.{n}");
-        self.surface.validate(&f("surface"))?;
-        self.reaching.validate(&f("reaching"))?;
-        PatchedSurface::new(self.surface, self.upsilon, self.iota, &format!("{prefix}."))?;
+        self.surface
+            .validate_form(&f("surface"), self.exponent_form)?;
+        self.reaching
+            .validate_form(&f("reaching"), self.exponent_form)?;
+        PatchedSurface::new(
+            self.surface,
+            self.exponent_form,
+            self.upsilon,
+            self.iota,
+            &format!("{prefix}."),
+        )?;
         check_nonneg(&f("eta_tilde"), self.eta_tilde)?;
         check_nonneg(&f("boundary_layer"), self.boundary_layer)?;
         self.ref1.validate(&f("ref1"))?;
@@ -196,6 +210,9 @@ pub struct Controller {
     adt: Vec<f64>,
     big_u: Vec<f64>,
     s: Vec<f64>,
+    /// Joints whose error lay inside the law's singularity patch or guard at the last
+    /// evaluation ([`Controller::guard_share`]).
+    guarded: usize,
 }
 
 impl Controller {
@@ -226,17 +243,20 @@ impl Controller {
             ControllerKind::FixedTime => Law::Ntsm(ntsm::Ntsm {
                 surface: PatchedSurface::new(
                     params.surface,
+                    params.exponent_form,
                     params.upsilon,
                     params.iota,
                     "controller.",
                 )?,
                 reaching: params.reaching,
+                form: params.exponent_form,
                 eta: params.eta_tilde,
                 boundary_layer: bl,
             }),
             ControllerKind::Ref1 => Law::Tian(tian::Tian {
                 p: params.ref1.clone(),
                 boundary_layer: bl,
+                adt_d: vec![0.0; n],
             }),
             ControllerKind::Ref2 => Law::Chen(chen::Chen {
                 p: params.ref2.clone(),
@@ -257,6 +277,7 @@ impl Controller {
             adt: vec![0.0; n],
             big_u: vec![0.0; n],
             s: vec![0.0; n],
+            guarded: 0,
         })
     }
 
@@ -281,6 +302,7 @@ impl Controller {
             c.state.fill(0.0);
         }
         self.s.fill(0.0);
+        self.guarded = 0;
     }
 
     /// Evaluate the control law once (called only at events; the caller holds `u` in between).
@@ -297,12 +319,18 @@ impl Controller {
                 && u.len() == n
         );
         adt_mul(inp.phi, &mut self.adt);
-        match &mut self.law {
+        self.guarded = match &mut self.law {
             Law::Ntsm(l) => l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s),
             Law::Tian(l) => l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s),
-            Law::Chen(l) => l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s),
-            Law::Pd(l) => l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s),
-        }
+            Law::Chen(l) => {
+                l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s);
+                0
+            }
+            Law::Pd(l) => {
+                l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s);
+                0
+            }
+        };
         self.solver.solve(&self.big_u, u);
         if self.torque_limit > 0.0 {
             let lim = self.torque_limit;
@@ -327,6 +355,32 @@ impl Controller {
     /// Restore the sliding variable of the last evaluation (save/restore; same length).
     pub fn set_sliding(&mut self, s: &[f64]) {
         self.s.copy_from_slice(s);
+    }
+
+    /// Share of joints, in [0, 1], whose error lay inside the law's singularity patch or guard
+    /// at the last evaluation: the proposed law's C^1 patch (`|e| < upsilon`), reference 1's
+    /// floor in `g'(e)` (`|e| < e_floor`, derived form only: the printed (45) has no `g'`).
+    /// Always 0 for reference 2 (no singular term: `G(e_2)` of (47) is integrated, never
+    /// differentiated) and the PD law. 0 after `new`/`reset`.
+    pub fn guard_share(&self) -> f64 {
+        self.guarded as f64 / self.s.len() as f64
+    }
+
+    /// The number of guarded joints of the last evaluation (save/restore).
+    pub fn guarded(&self) -> usize {
+        self.guarded
+    }
+
+    /// Restore [`Controller::guarded`]; values above the joint count are an error.
+    pub fn set_guarded(&mut self, guarded: usize) -> Result<()> {
+        if guarded > self.s.len() {
+            return Err(Error::Invalid(format!(
+                "controller guarded-joint count must be <= {}, got {guarded}",
+                self.s.len()
+            )));
+        }
+        self.guarded = guarded;
+        Ok(())
     }
 
     /// The dynamic state for save/restore: reference 2's `[s_1 (n, rad·s), I (n, rad/s)]`;
@@ -500,6 +554,13 @@ mod tests {
         }
     }
 
+    // (min, max) of the closed-loop RMS error of the printed forms in
+    // `printed_forms_run_and_differ_from_the_default_forms` (measured in the comments)
+    const PRINTED_FT_RMS: (f64, f64) = (0.0, 2e-8); // 4.1e-9
+    const PRINTED_REF1_RMS: (f64, f64) = (3e-3, 1e-2); // 5.8e-3: + d_hat doubles d
+    const PRINTED_REF1M_RMS: (f64, f64) = (0.0, 2e-4); // 3.8e-5
+    const PRINTED_REF2_RMS: (f64, f64) = (0.0, 8e-4); // 4.0e-4
+
     const SMC: [ControllerKind; 3] = [
         ControllerKind::FixedTime,
         ControllerKind::Ref1,
@@ -549,11 +610,11 @@ mod tests {
     fn proposed_tracks_with_ideal_and_without_disturbance_estimate() {
         let p = params(ControllerKind::FixedTime);
         let ideal = simulate(&p, true, DHat::True);
-        assert!(ideal.rms_e < 1e-5, "rms {}", ideal.rms_e); // measured 5.2e-7
+        assert!(ideal.rms_e < 1e-6, "rms {}", ideal.rms_e); // measured 1.05e-7
         assert!(ideal.t_settle < 1.0, "settle {}", ideal.t_settle); // measured 0.43 s
-        assert!(ideal.max_u < 12.0 && ideal.rms_u_late < 4.0);
+        assert!(ideal.max_u < 12.0 && ideal.rms_u_late < 4.0); // measured 8.7, 2.85
         let blind = simulate(&p, true, DHat::Zero);
-        assert!(blind.rms_e < 3e-3, "rms {}", blind.rms_e); // measured 1.0e-3
+        assert!(blind.rms_e < 2e-3, "rms {}", blind.rms_e); // measured 7.6e-4
     }
 
     #[test]
@@ -683,7 +744,9 @@ mod tests {
                 let fd = (s1[i] - s) / delta;
                 let pred = match p.kind {
                     ControllerKind::FixedTime => {
-                        -p.reaching.apply(s) - p.eta_tilde / jm.m * sw(s) - jm.c_n / jm.m * s
+                        -p.reaching.form_apply(s, p.exponent_form)
+                            - p.eta_tilde / jm.m * sw(s)
+                            - jm.c_n / jm.m * s
                             + dh_off
                     }
                     ControllerKind::Ref1 => {
@@ -717,6 +780,7 @@ mod tests {
             dh_off in -0.3f64..0.3,
             kind_i in 0usize..4,
             bl in prop_oneof![Just(0.0), Just(0.05)],
+            printed in any::<bool>(),
         ) {
             let kind = [
                 ControllerKind::FixedTime,
@@ -726,6 +790,9 @@ mod tests {
             ][kind_i];
             let mut p = params(kind);
             p.boundary_layer = bl;
+            if printed {
+                p.exponent_form = ExponentForm::Printed;
+            }
             for (fd, pred, s) in reaching_check(&p, &seed, t, dh_off) {
                 if bl == 0.0 && s.abs() < 1e-4 {
                     continue; // sign(s) may flip within the difference step
@@ -734,6 +801,117 @@ mod tests {
                 prop_assert!((fd - pred).abs() < tol, "{kind:?}: fd {fd} vs law {pred} (s = {s})");
             }
         }
+    }
+
+    /// The printed forms of (36), (45), (48) run in closed loop (10 s, `d` on, `d_hat = d`)
+    /// and differ from the default forms; the RMS error after 5 s lies in the measured band
+    /// (`cargo test --release -p usr_core printed_forms -- --nocapture` prints it). Measured:
+    /// proposed printed 4.1e-9 rad (max `u` 190 N·m: `h'(e) e'` with `Xi` = 1600 1/s when `e`
+    /// crosses 0 in the transient), ref1 printed 5.8e-3 (never within 10 % of the amplitude:
+    /// `+ d_hat` doubles the disturbance), ref1 printed with `- d_hat` 3.8e-5, ref2 printed
+    /// 4.0e-4 (derived 4.1e-4).
+    #[test]
+    fn printed_forms_run_and_differ_from_the_default_forms() {
+        let variants: [(&str, ControllerParams, (f64, f64)); 4] = [
+            (
+                "fixed_time printed",
+                ControllerParams {
+                    exponent_form: ExponentForm::Printed,
+                    ..params(ControllerKind::FixedTime)
+                },
+                PRINTED_FT_RMS,
+            ),
+            (
+                "ref1 printed",
+                {
+                    let mut p = params(ControllerKind::Ref1);
+                    p.ref1.form = Ref1Form::Printed;
+                    p
+                },
+                PRINTED_REF1_RMS,
+            ),
+            (
+                "ref1 printed_minus_dhat",
+                {
+                    let mut p = params(ControllerKind::Ref1);
+                    p.ref1.form = Ref1Form::PrintedMinusDhat;
+                    p
+                },
+                PRINTED_REF1M_RMS,
+            ),
+            (
+                "ref2 printed",
+                {
+                    let mut p = params(ControllerKind::Ref2);
+                    p.ref2.form = Ref2Form::Printed;
+                    p
+                },
+                PRINTED_REF2_RMS,
+            ),
+        ];
+        for (name, p, (rms_min, rms_max)) in variants {
+            let r = simulate(&p, true, DHat::True);
+            let base = simulate(&params(p.kind), true, DHat::True);
+            eprintln!(
+                "{name}: rms_e {:.3e} (default form {:.3e}), max_e {:.3e}, t10% {:.2}, max_u {:.2}",
+                r.rms_e, base.rms_e, r.max_e_late, r.t_settle, r.max_u
+            );
+            assert!(
+                r.rms_e.is_finite() && r.rms_e >= rms_min && r.rms_e < rms_max,
+                "{name}: {}",
+                r.rms_e
+            );
+            assert!(r.rms_e != base.rms_e, "{name}: same as the default form");
+            assert_ne!(one_eval(&p), one_eval(&params(p.kind)), "{name}");
+        }
+    }
+
+    #[test]
+    fn guard_share_counts_joints_inside_the_patch_or_floor() {
+        let n = N_J;
+        let (mut pd, mut pdd, mut pddd) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        reference(0.3, &mut pd, &mut pdd, &mut pddd);
+        // errors: joints 0-2 at 1e-5 rad, the rest at 0.02 rad
+        let phi: Vec<f64> = (0..n)
+            .map(|i| pd[i] + if i < 3 { 1e-5 } else { 0.02 })
+            .collect();
+        let zero = vec![0.0; n];
+        let inp = ControlInput {
+            phi: &phi,
+            v_phi: &pdd,
+            d_hat: &zero,
+            phi_d: &pd,
+            phi_d_dot: &pdd,
+            phi_d_ddot: &pddd,
+            v_t: V_T,
+            dt_since_last: 0.0,
+        };
+        let mut u = vec![0.0; n];
+        let share = |p: &ControllerParams| {
+            let mut c = Controller::new(n, p, model()).unwrap();
+            assert_eq!(c.guard_share(), 0.0);
+            c.compute(&inp, &mut u.clone());
+            let s = c.guard_share();
+            c.reset();
+            assert_eq!(c.guard_share(), 0.0);
+            s
+        };
+        let mut ft = params(ControllerKind::FixedTime);
+        ft.upsilon = 1e-4;
+        assert_eq!(share(&ft), 3.0 / n as f64);
+        ft.upsilon = 0.05;
+        assert_eq!(share(&ft), 1.0);
+        let mut r1 = params(ControllerKind::Ref1);
+        assert_eq!(share(&r1), 3.0 / n as f64); // e_floor = 1e-3
+        r1.ref1.form = Ref1Form::Printed; // no g'(e): no guard
+        assert_eq!(share(&r1), 0.0);
+        assert_eq!(share(&params(ControllerKind::Ref2)), 0.0);
+        assert_eq!(share(&params(ControllerKind::Pd)), 0.0);
+        let mut c = Controller::new(n, &params(ControllerKind::FixedTime), model()).unwrap();
+        c.compute(&inp, &mut u);
+        assert!(c.set_guarded(n + 1).is_err());
+        c.set_guarded(2).unwrap();
+        assert_eq!(c.guarded(), 2);
     }
 
     #[test]
@@ -775,6 +953,16 @@ mod tests {
         let mut p = d();
         p.ref2.k_6 = 1.5;
         cases.push((p, "controller.ref2.k_6"));
+        // the printed exponent form needs 2 q k > 1 (q k = 0.48 is admissible for Lemma 4)
+        let mut p = d();
+        p.exponent_form = ExponentForm::Printed;
+        p.reaching.q = 0.4;
+        cases.push((p, "controller.reaching.q"));
+        let mut p = d();
+        p.exponent_form = ExponentForm::Printed;
+        p.surface.lam_in_rule = crate::fixed_time::LamInRule::Explicit;
+        p.surface.lam_in = 0.2;
+        cases.push((p, "controller.surface.lam_in"));
         cases.push((ControllerParams { kp: 0.0, ..d() }, "controller.kp"));
         cases.push((ControllerParams { kd: -5.0, ..d() }, "controller.kd"));
         cases.push((
@@ -813,6 +1001,28 @@ mod tests {
             let q: ControllerParams =
                 serde_json::from_str(&format!(r#"{{"kind": "{k}"}}"#)).unwrap();
             assert_eq!(serde_json::to_value(q.kind).unwrap(), k);
+        }
+        let p: ControllerParams = serde_json::from_str(
+            r#"{"exponent_form": "printed", "ref1": {"form": "printed_minus_dhat"},
+                "ref2": {"form": "printed"}}"#,
+        )
+        .unwrap();
+        assert_eq!(p.exponent_form, ExponentForm::Printed);
+        assert_eq!(p.ref1.form, Ref1Form::PrintedMinusDhat);
+        assert_eq!(p.ref2.form, Ref2Form::Printed);
+        let d = ControllerParams::default();
+        assert_eq!(d.exponent_form, ExponentForm::Lemma4);
+        assert_eq!(d.ref1.form, Ref1Form::Derived);
+        assert_eq!(d.ref2.form, Ref2Form::Derived);
+        for bad in [
+            r#"{"exponent_form": "paper"}"#,
+            r#"{"ref1": {"form": "typeset"}}"#,
+            r#"{"ref2": {"form": "printed_minus_dhat"}}"#,
+        ] {
+            assert!(
+                serde_json::from_str::<ControllerParams>(bad).is_err(),
+                "{bad}"
+            );
         }
         assert!(serde_json::from_str::<ControllerParams>(r#"{"eta": 1.0}"#).is_err());
         assert!(serde_json::from_str::<ControllerParams>(r#"{"ref1": {"k_8": 1.0}}"#).is_err());

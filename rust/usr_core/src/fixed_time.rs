@@ -57,6 +57,28 @@ pub enum LamInRule {
     Explicit,
 }
 
+/// Which exponent form the proposed law's surface (30) and reaching law (34), (36) use. Both
+/// are odd profiles `F(|z|) sign(z)` built from the same gains and the same `eps`, `lam`
+/// switching rules; they differ in the exponents and in where `xi` sits.
+///
+/// - `Lemma4`: the system (15) itself, `F(r) = xi(r) (l_1 r^eps + l_2 r^lam)^k`.
+/// - `Printed`: the form typeset in (30), (34), (36),
+///   `xi^(1/k) l_1 sig^(2 eps - 1/k)(z) + xi^(1/k) l_2 sig^(2 lam - 1/k)(z)` raised to `k`, i.e.
+///   `F(r) = xi(r) (l_1 r^(2 eps - 1/k) + l_2 r^(2 lam - 1/k))^k`. It is the form for which
+///   `z F(|z|) sign(z) = xi(z) (l_1 |z|^(2 eps) + l_2 |z|^(2 lam))^k`, the Lemma 4 system in
+///   `V = z^2 / 2` of (A.20)-(A.21) and (A.23). Near 0 it behaves as `r^(2 q k - 1)` (needs
+///   `2 q k > 1`), outside the unit ball as `r^(2 p k - 1)`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub enum ExponentForm {
+    /// `F(r) = xi (l_1 r^eps + l_2 r^lam)^k` (Lemma 4, Eq. 15; default).
+    #[default]
+    #[serde(rename = "lemma4")]
+    Lemma4,
+    /// `F(r) = xi (l_1 r^(2 eps - 1/k) + l_2 r^(2 lam - 1/k))^k` (Eq. 30, 34, 36 as printed).
+    #[serde(rename = "printed")]
+    Printed,
+}
+
 /// Parameters of one instance of the Lemma 4 family (Eq. 15). Dimensionless unless the state it
 /// acts on has units; then `l_1`, `l_2` carry `[state]^(1 - exponent) / s` as needed.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -254,6 +276,103 @@ impl FtGains {
                 dxi * ik + xi * self.k * inner.powf(self.k - 1.0) * dinner,
             )
         }
+    }
+
+    /// The exponents `(2 eps - 1/k, 2 lam - 1/k)` of the printed form inside the unit ball
+    /// (`r < 1`: `eps = q`, `lam = lam_in`); outside both are `2 p - 1/k`.
+    #[inline]
+    pub fn printed_inner_exponents(&self) -> (f64, f64) {
+        let ik = 1.0 / self.k;
+        (2.0 * self.q - ik, 2.0 * self.lam_in() - ik)
+    }
+
+    /// The printed-form profile `(F(r), F'(r))` for `r > 0` ([`ExponentForm::Printed`]):
+    /// `xi (l_1 + l_2)^k r^(2 p k - 1)` for `r >= 1`, `xi (l_1 r^a + l_2 r^b)^k` with
+    /// `(a, b)` = [`FtGains::printed_inner_exponents`] for `r < 1`. Continuous at `r = 1`.
+    #[inline]
+    pub fn printed_value_deriv(&self, r: f64) -> (f64, f64) {
+        let (xi, dxi) = self.xi(r);
+        if r >= 1.0 {
+            let g = (self.l_1 + self.l_2).powf(self.k);
+            let e = 2.0 * self.p * self.k - 1.0;
+            let re = r.powf(e);
+            (xi * g * re, dxi * g * re + xi * g * e * re / r)
+        } else {
+            let (ea, eb) = self.printed_inner_exponents();
+            let ra = r.powf(ea);
+            let rb = r.powf(eb);
+            let inner = self.l_1 * ra + self.l_2 * rb;
+            let dinner = (self.l_1 * ea * ra + self.l_2 * eb * rb) / r;
+            let ik = inner.powf(self.k);
+            (
+                xi * ik,
+                dxi * ik + xi * self.k * inner.powf(self.k - 1.0) * dinner,
+            )
+        }
+    }
+
+    /// `(F(r), F'(r))` for `r > 0` in the given form (`Lemma4` is [`FtGains::value_deriv`],
+    /// bit for bit).
+    #[inline]
+    pub fn form_value_deriv(&self, r: f64, form: ExponentForm) -> (f64, f64) {
+        match form {
+            ExponentForm::Lemma4 => self.value_deriv(r),
+            ExponentForm::Printed => self.printed_value_deriv(r),
+        }
+    }
+
+    /// `F(|z|) sign(z)` in the given form (`Lemma4` is [`FtGains::apply`], bit for bit).
+    #[inline]
+    pub fn form_apply(&self, z: f64, form: ExponentForm) -> f64 {
+        match form {
+            ExponentForm::Lemma4 => self.apply(z),
+            ExponentForm::Printed => {
+                if z == 0.0 {
+                    0.0
+                } else {
+                    self.printed_value_deriv(z.abs()).0.copysign(z)
+                }
+            }
+        }
+    }
+
+    /// [`FtGains::validate`] plus, for the printed form, the conditions that its profile
+    /// vanishes at 0 and is finite: `2 q - 1/k > 0` (i.e. `2 q k > 1`; error names
+    /// `prefix.q`) and `2 lam_in - 1/k > 0` (error names `prefix.lam_in`).
+    pub fn validate_form(&self, prefix: &str, form: ExponentForm) -> Result<()> {
+        self.validate(prefix)?;
+        if form == ExponentForm::Printed {
+            let f = |name: &str| {
+                if prefix.is_empty() {
+                    name.to_string()
+                } else {
+                    format!("{prefix}.{name}")
+                }
+            };
+            let (ea, eb) = self.printed_inner_exponents();
+            if !(ea.is_finite() && ea > 0.0) {
+                return Err(config_err(
+                    f("q"),
+                    format!(
+                        "the printed exponent form needs 2 q - 1/k > 0 (2 q k > 1): q = {}, \
+                         k = {}, 2 q - 1/k = {ea}",
+                        self.q, self.k
+                    ),
+                ));
+            }
+            if !(eb.is_finite() && eb > 0.0) {
+                return Err(config_err(
+                    f("lam_in"),
+                    format!(
+                        "the printed exponent form needs 2 lam_in - 1/k > 0: lam_in = {}, \
+                         k = {}, 2 lam_in - 1/k = {eb}",
+                        self.lam_in(),
+                        self.k
+                    ),
+                ));
+            }
+        }
+        Ok(())
     }
 
     /// The odd function `phi(z) = F(|z|) sign(z)`, so that (15) reads `z' = -phi(z)`.
@@ -463,6 +582,91 @@ mod tests {
             prop_assert_eq!(v.to_bits(), g.value(r).to_bits());
             prop_assert!(d.is_finite() && d > 0.0);
         }
+    }
+
+    proptest! {
+        /// The printed form's slope is the derivative of its value (central differences,
+        /// inside and outside the unit ball), it is positive, and `r F(r)` is the Lemma 4
+        /// system in `V = r^2 / 2` of (A.20)-(A.23): `xi (l_1 r^(2 eps) + l_2 r^(2 lam))^k`.
+        #[test]
+        fn printed_form_slope_is_its_derivative_and_gives_the_lemma4_system_in_v(
+            a in 1.0f64..3.0, b in 0.1f64..5.0, c in 0.5f64..2.0, l_1 in 0.1f64..20.0,
+            l_2 in 0.1f64..20.0, p in 1.01f64..2.0, q in 0.3f64..0.99, k in 0.8f64..1.5,
+            log_r in -6.0f64..1.0,
+        ) {
+            let g = FtGains { a, b, c, l_1, l_2, p, q, k, ..FtGains::default() };
+            prop_assume!(g.validate_form("g", ExponentForm::Printed).is_ok());
+            let r = 10f64.powf(log_r);
+            prop_assume!((r - 1.0).abs() > 1e-4); // the exponents switch at r = 1
+            let (v, d) = g.printed_value_deriv(r);
+            prop_assert!(v > 0.0 && d > 0.0 && d.is_finite());
+            let h = 1e-6 * r;
+            let fd = (g.printed_value_deriv(r + h).0 - g.printed_value_deriv(r - h).0) / (2.0 * h);
+            prop_assert!((fd - d).abs() <= 1e-5 * d.abs().max(1e-6), "fd {} vs {}", fd, d);
+            let (eps, lam) = if r >= 1.0 { (p, p) } else { (q, g.lam_in()) };
+            let want = g.xi(r).0 * (l_1 * r.powf(2.0 * eps) + l_2 * r.powf(2.0 * lam)).powf(k);
+            prop_assert!((r * v - want).abs() <= 1e-12 * want, "{} vs {}", r * v, want);
+            // the printed profile is odd through form_apply
+            prop_assert_eq!(g.form_apply(-r, ExponentForm::Printed), -v);
+        }
+    }
+
+    #[test]
+    fn lemma4_form_is_the_bits_of_value_deriv_and_apply() {
+        let g = FtGains::default();
+        for r in [1e-9, 0.003, 0.5, 1.0, 7.0] {
+            let (v, d) = g.form_value_deriv(r, ExponentForm::Lemma4);
+            assert_eq!(v.to_bits(), g.value_deriv(r).0.to_bits());
+            assert_eq!(d.to_bits(), g.value_deriv(r).1.to_bits());
+            for z in [r, -r] {
+                assert_eq!(
+                    g.form_apply(z, ExponentForm::Lemma4).to_bits(),
+                    g.apply(z).to_bits()
+                );
+            }
+            // the two forms differ away from r = 1
+            if (r - 1.0).abs() > 1e-9 {
+                assert_ne!(g.printed_value_deriv(r).0, v);
+            }
+        }
+        assert_eq!(g.form_apply(0.0, ExponentForm::Printed), 0.0);
+        // continuous at r = 1 where the exponents switch
+        let lo = g.printed_value_deriv(1.0 - 1e-12).0;
+        let hi = g.printed_value_deriv(1.0).0;
+        assert!((lo - hi).abs() < 1e-9, "{lo} vs {hi}");
+    }
+
+    #[test]
+    fn printed_form_validation_names_q_and_lam_in() {
+        let ok = FtGains::default();
+        assert!(ok.validate_form("x", ExponentForm::Printed).is_ok());
+        // 2 q k = 0.96 <= 1: admissible for Lemma 4, not for the printed form
+        let g = FtGains { q: 0.4, ..ok };
+        assert!(g.validate_form("x", ExponentForm::Lemma4).is_ok());
+        let e = g
+            .validate_form("x", ExponentForm::Printed)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("x.q:") && e.contains("2 q k > 1"), "{e}");
+        // 2 lam_in - 1/k <= 0 with an explicit small lam_in
+        let g = FtGains {
+            lam_in_rule: LamInRule::Explicit,
+            lam_in: 0.3,
+            ..ok
+        };
+        assert!(g.validate_form("x", ExponentForm::Lemma4).is_ok());
+        let e = g
+            .validate_form("x", ExponentForm::Printed)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("x.lam_in:"), "{e}");
+        // the Lemma 4 constraints still come first
+        let g = FtGains { q: 0.9, ..ok };
+        let e = g
+            .validate_form("x", ExponentForm::Printed)
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("x.q:") && e.contains("q*k < 1"), "{e}");
     }
 
     #[test]

@@ -18,6 +18,12 @@
 //!   (estimates and true state both at the end of each step; `d` is the disturbance of the step)
 //!   `phi' - zhat_2` (rad/s), `d - zhat_3` (rad/s^2).
 //! - `invalid_fraction`: share of steps with `|e^T phi|` beyond the model's valid region.
+//! - `patch_share`: time share, in [0, 1], of the joint torques computed inside the joint law's
+//!   singularity patch or guard, averaged over joints: per step the share of joints whose held
+//!   torque came from an evaluation with the error inside it ([`crate::controller::Controller::guard_share`]:
+//!   the proposed law's C^1 patch `|e| < upsilon`, reference 1's `|e| < e_floor` in `g'(e)`;
+//!   0 for reference 2 and PD, which have none). Equal to the share of evaluations under
+//!   time triggering.
 
 use crate::error::{check_positive, Result};
 use serde::{Deserialize, Serialize};
@@ -73,6 +79,9 @@ pub struct Sample<'a> {
     pub obs_vphi: &'a [f64],
     /// Whether `|e^T phi|` was beyond the valid region.
     pub invalid: bool,
+    /// Share of joints inside the joint law's singularity patch or guard at the evaluation
+    /// whose torque is held over the step, in [0, 1].
+    pub guard: f64,
 }
 
 /// Running sums for one robot.
@@ -101,10 +110,11 @@ pub struct Metrics {
     sum_obs_vphi: f64,
     sum_obs_d: f64,
     invalid_steps: u64,
+    sum_guard: f64,
 }
 
 /// The names of [`Metrics::values`], in order.
-pub const METRIC_NAMES: [&str; 17] = [
+pub const METRIC_NAMES: [&str; 18] = [
     "duration",
     "rmse_e_s",
     "max_e_s",
@@ -122,6 +132,7 @@ pub const METRIC_NAMES: [&str; 17] = [
     "obs_err_vphi",
     "obs_err_d",
     "invalid_fraction",
+    "patch_share",
 ];
 
 impl Metrics {
@@ -203,14 +214,15 @@ impl Metrics {
         if s.invalid {
             self.invalid_steps += 1;
         }
+        self.sum_guard += s.guard;
     }
 
     /// The metrics in the order of [`METRIC_NAMES`]. All finite (zeros for an empty window): a
     /// value that overflowed (a diverged robot's astronomically large but finite estimates,
     /// squared) saturates at `f64::MAX`.
-    pub fn values(&self) -> [f64; 17] {
+    pub fn values(&self) -> [f64; 18] {
         if self.n == 0 {
-            return [0.0; 17];
+            return [0.0; 18];
         }
         let n = self.n as f64;
         let rms = |s: f64| (s / n).max(0.0).sqrt();
@@ -253,6 +265,7 @@ impl Metrics {
             rms(self.sum_obs_vphi),
             rms(self.sum_obs_d),
             self.invalid_steps as f64 / n,
+            (self.sum_guard / n).clamp(0.0, 1.0),
         ]
         .map(|v| {
             if v.is_finite() {
@@ -341,6 +354,7 @@ mod tests {
             obs_phi: &z,
             obs_vphi: &z,
             invalid: false,
+            guard: if e_s > 0.1 { 1.0 } else { 0.5 },
         });
     }
 
@@ -370,6 +384,7 @@ mod tests {
         let v = m.values();
         assert_eq!(v[4], 0.0);
         assert_eq!(v[3], 10.0);
+        assert_eq!(v[17], 1.0); // guard share 1 in every sample
     }
 
     #[test]
@@ -380,7 +395,8 @@ mod tests {
         let v = m.values();
         assert!((v[11] - 1.0).abs() < 1e-12);
         assert!((v[12] - 4.0).abs() < 1e-12); // two joints, each |(-1) - 1| = 2
+        assert_eq!(v[17], 0.5); // guard share 0.5 in both samples
         m.clear();
-        assert_eq!(m.values(), [0.0; 17]);
+        assert_eq!(m.values(), [0.0; 18]);
     }
 }

@@ -547,6 +547,7 @@ impl Robot {
             obs_phi: &self.x[i.phi()],
             obs_vphi: &self.x[i.v_phi()],
             invalid,
+            guard: self.controller.guard_share(),
         };
         let interval = Sample {
             t: self.t - self.interval_t0,

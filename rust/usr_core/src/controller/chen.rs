@@ -1,13 +1,19 @@
 //! Reference controller 2 (Chen et al., the paper's Eq. 46-48): integral sliding surface.
 //!
 //! `s_1 = int e` (46), `e_2 = e' + k_7 e + s_1`, `s_2 = e_2 + int( alpha_3 sig^(k_5)(e_2) +
-//! beta_3 sig^(k_6)(e_2) )` (47). Control, derived (docs/model.md §6) so that
-//! `s_2' = -(k_8/m) s_2 - (eta/m) sgn(s_2) + (d - d_hat)`:
-//! `U = c_n v_phi - c_p v_t (A D^T) phi - m d_hat - k_8 s_2 - eta sgn(s_2)
-//!      + m (phi_d'' - k_7 e' - e - alpha_3 sig^(k_5)(e_2) - beta_3 sig^(k_6)(e_2))`.
-//! The printed (48) has `c_n/m`, `c_p/m` and `d_hat` without `m` (identical for `m = 1`) and
-//! `zeta = k_7 s_1 + phi_d'`, whose signs are lost; the derivation gives
-//! `zeta' = phi_d'' - k_7 e' - e`, i.e. `e_2 = v_phi - zeta` with `zeta = phi_d' - k_7 e - s_1`.
+//! beta_3 sig^(k_6)(e_2) )` (47). Control ([`Ref2Form`], key `controller.ref2.form`):
+//! - `derived` (default, docs/model.md §6.3), so that
+//!   `s_2' = -(k_8/m) s_2 - (eta/m) sgn(s_2) + (d - d_hat)`:
+//!   `U = c_n v_phi - c_p v_t (A D^T) phi - m d_hat - k_8 s_2 - eta sgn(s_2)
+//!        + m (phi_d'' - k_7 e' - e - alpha_3 sig^(k_5)(e_2) - beta_3 sig^(k_6)(e_2))`.
+//! - `printed`: (48) as typeset, `U = (c_n/m) v_phi - (c_p/m) v_t (A D^T) phi - d_hat - k_8 s_2
+//!   - eta sgn(s_2) + m (zeta' + alpha_3 sig^(k_5)(e_2) + beta_3 sig^(k_6)(e_2))`: `+ G(e_2)`
+//!   where the derivation needs `- G(e_2)`, and `c_n/m`, `c_p/m`, `d_hat` without `m`
+//!   (identical to the derived placement for `m = 1`). Then
+//!   `s_2' = -(k_8/m) s_2 - (eta/m) sgn(s_2) + 2 G(e_2) + (d - d_hat)` for `m = 1`.
+//!
+//! Both forms use `zeta' = phi_d'' - k_7 e' - e`: the printed `zeta = k_7 s_1 + phi_d'` has lost
+//! its signs, and (47)'s `e_2 = v_phi - zeta` fixes `zeta = phi_d' - k_7 e - s_1`.
 //!
 //! **Integration** (the control is evaluated only at events): at each evaluation both integrals
 //! are advanced by the right-rectangle rule with the current integrand,
@@ -19,6 +25,17 @@ use super::{cancel_terms, switching, ControlInput, JointModel};
 use crate::error::{check_nonneg, check_positive, config_err, Result};
 use crate::fixed_time::sig;
 use serde::{Deserialize, Serialize};
+
+/// Which form of the control (48) reference 2 runs (module docs, docs/model.md §6.3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ref2Form {
+    /// Derived from the model (1) so that `s_2` obeys the reaching law (default).
+    #[default]
+    Derived,
+    /// (48) as typeset: `+ G(e_2)`, and `c_n/m`, `c_p/m`, `d_hat` without `m`.
+    Printed,
+}
 
 /// Gains of reference controller 2 (config section `controller.ref2`). Defaults chosen here (the
 /// paper gives none): comparable bandwidth to the proposed controller (docs/model.md §6).
@@ -40,6 +57,8 @@ pub struct Ref2Params {
     pub beta_3: f64,
     /// `eta >= 0`: switching gain of (48), N·m.
     pub eta: f64,
+    /// Form of the control (48): `"derived"` (default) or `"printed"`.
+    pub form: Ref2Form,
 }
 
 impl Default for Ref2Params {
@@ -52,6 +71,7 @@ impl Default for Ref2Params {
             alpha_3: 3.0,
             beta_3: 2.5,
             eta: 0.2,
+            form: Ref2Form::Derived,
         }
     }
 }
@@ -98,7 +118,7 @@ pub(super) struct Chen {
 }
 
 impl Chen {
-    /// Derived form of (48): advances the integrals, writes desired `U` and `s = s_2`.
+    /// (48) in the configured form: advances the integrals, writes desired `U` and `s = s_2`.
     pub(super) fn desired(
         &mut self,
         inp: &ControlInput,
@@ -123,11 +143,22 @@ impl Chen {
             let g = self.p.integrand(e2);
             integ[i] += dt * g;
             let s2 = e2 + integ[i];
-            big_u[i] = cancel_terms(model, inp, adt, i)
-                - m * inp.d_hat[i]
-                - self.p.k_8 * s2
-                - self.p.eta * switching(s2, self.boundary_layer)
-                + m * (inp.phi_d_ddot[i] - self.p.k_7 * ed - e - g);
+            big_u[i] = match self.p.form {
+                Ref2Form::Derived => {
+                    cancel_terms(model, inp, adt, i)
+                        - m * inp.d_hat[i]
+                        - self.p.k_8 * s2
+                        - self.p.eta * switching(s2, self.boundary_layer)
+                        + m * (inp.phi_d_ddot[i] - self.p.k_7 * ed - e - g)
+                }
+                Ref2Form::Printed => {
+                    (model.c_n * inp.v_phi[i] - model.c_p * inp.v_t * adt[i]) / m
+                        - inp.d_hat[i]
+                        - self.p.k_8 * s2
+                        - self.p.eta * switching(s2, self.boundary_layer)
+                        + m * (inp.phi_d_ddot[i] - self.p.k_7 * ed - e + g)
+                }
+            };
             s[i] = s2;
         }
     }

@@ -1,25 +1,28 @@
 //! The proposed joint controller: fixed-time nonsingular terminal sliding mode, Eq. 29-36.
 //!
-//! Surface (29)-(31) **(reconstruction)**: `s = e' + h(e)` with `h(e) = F_2(|e|) sign(e)` (the
-//! Lemma 4 profile of [`FtGains`] with the surface gains `a_2, b_2, c_2, l_3, l_4, p_2, q_2, k_2`)
-//! for `|e| >= upsilon`, and the patch `h(e) = (Xi sin|e| + Psi |e|^iota) sign(e)` for
-//! `|e| < upsilon`, `1 < iota < 2`. `Xi, Psi` solve the two conditions that the patch matches `F_2`
-//! in value and slope at `|e| = upsilon`, so `h` is C^1 there and `h'` is bounded at `e = 0`
-//! (`h'(0) = Xi`), which removes the singularity of `F_2'(r) ~ r^(q_2 k_2 - 1)`.
+//! Surface (29)-(31) **(reconstruction)**: `s = e' + h(e)` with `h(e) = F_2(|e|) sign(e)` (a
+//! profile of [`FtGains`] with the surface gains `a_2, b_2, c_2, l_3, l_4, p_2, q_2, k_2`, in the
+//! exponent form [`ExponentForm`]: Lemma 4's (15) or the printed (30)) for `|e| >= upsilon`, and
+//! the patch `h(e) = (Xi sin|e| + Psi |e|^iota) sign(e)` for `|e| < upsilon`, `1 < iota < 2`.
+//! `Xi, Psi` solve the two conditions that the patch matches `F_2` in value and slope at
+//! `|e| = upsilon`, so `h` is C^1 there and `h'` is bounded at `e = 0` (`h'(0) = Xi`), which
+//! removes the singularity of `F_2'(r)` (`~ r^(q_2 k_2 - 1)` in the Lemma 4 form,
+//! `~ r^(2 q_2 k_2 - 2)` in the printed form).
 //!
 //! Reaching law (34) plus the robust terms of (36): `s' = -R(s) - (eta_tilde/m) sgn(s) -
-//! (c_n/m) s + (d - zhat_3)` with `R(s) = F_3(|s|) sign(s)` (reaching gains).
+//! (c_n/m) s + (d - zhat_3)` with `R(s) = F_3(|s|) sign(s)` (reaching gains, same form).
 //! Control (35)-(36): `v = phi_d'' - h'(e) e'`,
 //! `U = m v + c_n v_phi - c_p v_t (A D^T) phi - m zhat_3 - m R(s) - eta_tilde sgn(s) - c_n s`.
 
 use super::{cancel_terms, switching, ControlInput, JointModel};
 use crate::error::{config_err, Result};
-use crate::fixed_time::FtGains;
+use crate::fixed_time::{ExponentForm, FtGains};
 
 /// The patched surface function `h(e)` of (29)-(31) **(reconstruction)**.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PatchedSurface {
     gains: FtGains,
+    form: ExponentForm,
     upsilon: f64,
     iota: f64,
     xi: f64,
@@ -28,12 +31,20 @@ pub struct PatchedSurface {
 
 impl PatchedSurface {
     /// Solve the 2x2 value-and-slope matching system at `|e| = upsilon`:
-    /// `Xi sin(Y) + Psi Y^iota = F(Y)`, `Xi cos(Y) + Psi iota Y^(iota-1) = F'(Y)`.
+    /// `Xi sin(Y) + Psi Y^iota = F(Y)`, `Xi cos(Y) + Psi iota Y^(iota-1) = F'(Y)`, with `F` the
+    /// profile of `gains` in `form` (the same system for either form: only `F(Y)`, `F'(Y)`
+    /// differ).
     /// Its determinant `Y^(iota-1) (iota sin Y - Y cos Y)` is positive for `0 < Y < 1 < iota`.
     /// Requires `Xi > 0` (slope of `h` at 0), which with `F' > 0` makes `h` strictly increasing,
     /// so that the surface `e' = -h(e)` still drives `e` to 0. Errors name `prefix.upsilon` /
     /// `prefix.iota`.
-    pub fn new(gains: FtGains, upsilon: f64, iota: f64, prefix: &str) -> Result<Self> {
+    pub fn new(
+        gains: FtGains,
+        form: ExponentForm,
+        upsilon: f64,
+        iota: f64,
+        prefix: &str,
+    ) -> Result<Self> {
         if !(upsilon.is_finite() && upsilon > 0.0 && upsilon < 1.0) {
             return Err(config_err(
                 format!("{prefix}upsilon"),
@@ -47,8 +58,11 @@ impl PatchedSurface {
             ));
         }
         let y = upsilon;
-        let f = gains.value(y);
-        let fp = gains.deriv(y);
+        let (f, fp) = match form {
+            // the bits of the profile's own value and slope functions
+            ExponentForm::Lemma4 => (gains.value(y), gains.deriv(y)),
+            ExponentForm::Printed => gains.printed_value_deriv(y),
+        };
         let yi1 = y.powf(iota - 1.0);
         let yi = yi1 * y;
         let det = iota * yi1 * y.sin() - yi * y.cos();
@@ -65,6 +79,7 @@ impl PatchedSurface {
         }
         Ok(Self {
             gains,
+            form,
             upsilon,
             iota,
             xi,
@@ -77,12 +92,28 @@ impl PatchedSurface {
         (self.xi, self.psi)
     }
 
+    /// The patch radius `upsilon`, rad.
+    pub fn upsilon(&self) -> f64 {
+        self.upsilon
+    }
+
+    /// The exponent form of the profile outside the patch.
+    pub fn form(&self) -> ExponentForm {
+        self.form
+    }
+
+    /// Whether `e` lies inside the patch (`|e| < upsilon`).
+    #[inline]
+    pub fn in_patch(&self, e: f64) -> bool {
+        e.abs() < self.upsilon
+    }
+
     /// `h(e)` (rad/s) and `h'(e)` (1/s).
     #[inline]
     pub fn value_slope(&self, e: f64) -> (f64, f64) {
         let r = e.abs();
         if r >= self.upsilon {
-            let (v, d) = self.gains.value_deriv(r);
+            let (v, d) = self.gains.form_value_deriv(r, self.form);
             (v.copysign(e), d)
         } else if r == 0.0 {
             (0.0, self.xi)
@@ -100,12 +131,14 @@ impl PatchedSurface {
 pub(super) struct Ntsm {
     pub(super) surface: PatchedSurface,
     pub(super) reaching: FtGains,
+    pub(super) form: ExponentForm,
     pub(super) eta: f64,
     pub(super) boundary_layer: f64,
 }
 
 impl Ntsm {
-    /// Eq. 36: desired `U = (D D^T) u` per joint and the sliding variable `s` (31).
+    /// Eq. 36: desired `U = (D D^T) u` per joint and the sliding variable `s` (31). Returns
+    /// the number of joints whose error lies inside the patch (`|e| < upsilon`).
     pub(super) fn desired(
         &self,
         inp: &ControlInput,
@@ -113,22 +146,25 @@ impl Ntsm {
         model: &JointModel,
         big_u: &mut [f64],
         s: &mut [f64],
-    ) {
+    ) -> usize {
         let m = model.m;
+        let mut inside = 0;
         for i in 0..big_u.len() {
             let e = inp.phi[i] - inp.phi_d[i];
             let ed = inp.v_phi[i] - inp.phi_d_dot[i];
             let (h, hp) = self.surface.value_slope(e);
+            inside += usize::from(self.surface.in_patch(e));
             let si = ed + h;
             // (35): v = phi_d'' - d/dt h(e) = phi_d'' - h'(e) e'
             let v = inp.phi_d_ddot[i] - hp * ed;
             big_u[i] = m * v + cancel_terms(model, inp, adt, i)
                 - m * inp.d_hat[i]
-                - m * self.reaching.apply(si)
+                - m * self.reaching.form_apply(si, self.form)
                 - self.eta * switching(si, self.boundary_layer)
                 - model.c_n * si;
             s[i] = si;
         }
+        inside
     }
 }
 
@@ -138,7 +174,13 @@ mod tests {
     use proptest::prelude::*;
 
     fn surf(upsilon: f64, iota: f64) -> Result<PatchedSurface> {
-        PatchedSurface::new(FtGains::default(), upsilon, iota, "c.")
+        PatchedSurface::new(
+            FtGains::default(),
+            ExponentForm::Lemma4,
+            upsilon,
+            iota,
+            "c.",
+        )
     }
 
     #[test]
@@ -182,18 +224,68 @@ mod tests {
             l_2: 5.0,
             ..FtGains::default()
         };
-        let e = PatchedSurface::new(steep, 0.9, 1.05, "c.")
+        let e = PatchedSurface::new(steep, ExponentForm::Lemma4, 0.9, 1.05, "c.")
             .unwrap_err()
             .to_string();
         assert!(e.starts_with("c.upsilon"), "{e}");
     }
 
+    #[test]
+    fn printed_patch_matches_the_printed_profile_and_differs_from_lemma4() {
+        let g = FtGains::default();
+        let y = 1e-3;
+        let p = PatchedSurface::new(g, ExponentForm::Printed, y, 1.5, "c.").unwrap();
+        let q = PatchedSurface::new(g, ExponentForm::Lemma4, y, 1.5, "c.").unwrap();
+        assert_eq!(p.form(), ExponentForm::Printed);
+        assert_eq!(p.upsilon(), y);
+        let (xi, psi) = p.coefficients();
+        let (f, fp) = g.printed_value_deriv(y);
+        assert!((xi * y.sin() + psi * y.powf(1.5) - f).abs() < 1e-12 * f);
+        assert!((xi * y.cos() + psi * 1.5 * y.sqrt() - fp).abs() < 1e-9 * fp);
+        // the printed surface is much steeper near 0 (r^(2qk-1) against r^(qk))
+        assert!(
+            xi > 5.0 * q.coefficients().0,
+            "{xi} vs {:?}",
+            q.coefficients()
+        );
+        assert!(p.in_patch(-0.5 * y) && !p.in_patch(y) && !p.in_patch(2.0 * y));
+        for e in [-0.3, 0.5 * y, 0.02] {
+            assert_ne!(p.value_slope(e), q.value_slope(e));
+        }
+    }
+
     proptest! {
-        /// C^1 at |e| = upsilon: one-sided finite differences just inside (patch) and just
-        /// outside (F_2) agree, and the value does not jump.
+        /// `h'(e)` of either form is the derivative of `h(e)` (central differences away from
+        /// `|e| = upsilon` and `|e| = 1`), so (35)'s `h'(e) e'` is `d/dt h(e)`.
         #[test]
-        fn patched_surface_is_c1(upsilon in 0.001f64..0.9, iota in 1.05f64..1.95, neg in any::<bool>()) {
-            let p = surf(upsilon, iota);
+        fn surface_slope_is_the_derivative_of_the_surface(
+            log_u in -5.0f64..-0.5, iota in 1.05f64..1.95, printed in any::<bool>(),
+            log_e in -6.0f64..0.5, neg in any::<bool>(),
+        ) {
+            let form = if printed { ExponentForm::Printed } else { ExponentForm::Lemma4 };
+            let upsilon = 10f64.powf(log_u);
+            let p = PatchedSurface::new(FtGains::default(), form, upsilon, iota, "c.");
+            prop_assume!(p.is_ok());
+            let p = p.unwrap();
+            let r = 10f64.powf(log_e);
+            prop_assume!((r / upsilon - 1.0).abs() > 1e-3 && (r - 1.0).abs() > 1e-3);
+            let e = if neg { -r } else { r };
+            let h = 1e-7 * r;
+            let fd = (p.value_slope(e + h).0 - p.value_slope(e - h).0) / (2.0 * h);
+            let (_, sl) = p.value_slope(e);
+            prop_assert!(sl > 0.0);
+            prop_assert!((fd - sl).abs() <= 1e-5 * sl, "e={} fd {} vs {}", e, fd, sl);
+        }
+
+        /// C^1 at |e| = upsilon: one-sided finite differences just inside (patch) and just
+        /// outside (F_2) agree, and the value does not jump; either exponent form.
+        #[test]
+        fn patched_surface_is_c1(
+            upsilon in 0.001f64..0.9, iota in 1.05f64..1.95, neg in any::<bool>(),
+            printed in any::<bool>(),
+        ) {
+            let form = if printed { ExponentForm::Printed } else { ExponentForm::Lemma4 };
+            let p = PatchedSurface::new(FtGains::default(), form, upsilon, iota, "c.");
             prop_assume!(p.is_ok());
             let p = p.unwrap();
             let sgn = if neg { -1.0 } else { 1.0 };

@@ -6,12 +6,19 @@
 //! Reaching law of Lemma 3's form: `L(s) = alpha_2 sig^(k_3)(s) + beta_2 sig^(k_4)(s)`,
 //! `(k_3, k_4) = (a_3, 1)` for `|s| >= 1` and `(1, a_4)` otherwise, `a_3 > 1`, `0.5 < a_4 < 1`.
 //!
-//! Control, derived (docs/model.md §6) so that
-//! `s' = -L(s) - (eta/m) sgn(s) - (c_n/m) s + (d - d_hat)`:
-//! `U = m (phi_d'' - g'(e) e') + c_n v_phi - c_p v_t (A D^T) phi - m d_hat - m L(s) - eta sgn(s) - c_n s`.
-//! The printed (45) differs in form: it has no `-m g'(e) e'` term, `c_n (v_phi - phi_d')` for
-//! `c_n v_phi`, and `(A D^T)(phi - phi_d)` for `(A D^T) phi`; with those the stated reaching law
-//! does not follow from the model (1), so the derived form is used.
+//! Control ([`Ref1Form`], key `controller.ref1.form`):
+//! - `derived` (default, docs/model.md §6.2), so that
+//!   `s' = -L(s) - (eta/m) sgn(s) - (c_n/m) s + (d - d_hat)`:
+//!   `U = m (phi_d'' - g'(e) e') + c_n v_phi - c_p v_t (A D^T) phi - m d_hat - m L(s) - eta sgn(s) - c_n s`.
+//! - `printed`: (45) term by term as typeset,
+//!   `U = m phi_d'' + c_n (v_phi - phi_d') - c_p v_t (A D^T)(phi - phi_d) + d_hat - L(s) - eta sgn(s) - c_n s`:
+//!   no `-m g'(e) e'` term, the model terms at the error instead of at the state, `+ d_hat`
+//!   (the sign the extraction keeps), `d_hat` and `L(s)` without `m`.
+//! - `printed_minus_dhat`: the same with `- d_hat`, the compensating sign of (36) and (48).
+//!
+//! With either printed form the stated reaching law does not follow from the model (1): `s'`
+//! gains `g'(e) e' - (c_n/m) phi_d' + (c_p/m) v_t (A D^T) phi_d` (and `2 d` instead of
+//! `d - d_hat` with `+ d_hat`).
 //!
 //! `g'(e) = alpha_1 + beta_1 a_2 |e|^(a_2 - 1)` for `|e| < 1` is unbounded at `e = 0`; the
 //! derivative uses `max(|e|, e_floor)` in place of `|e|` (**named parameter** `e_floor`, rad).
@@ -19,7 +26,21 @@
 use super::{cancel_terms, switching, ControlInput, JointModel};
 use crate::error::{check_nonneg, check_positive, config_err, Result};
 use crate::fixed_time::{lemma3_apply, lemma3_exponents, sig};
+use crate::linalg::adt_mul;
 use serde::{Deserialize, Serialize};
+
+/// Which form of the control (45) reference 1 runs (module docs, docs/model.md §6.2).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Ref1Form {
+    /// Derived from the model (1) so that `s` obeys the reaching law (default).
+    #[default]
+    Derived,
+    /// (45) as typeset, `+ d_hat` included.
+    Printed,
+    /// (45) as typeset but with `- d_hat`.
+    PrintedMinusDhat,
+}
 
 /// Gains of reference controller 1 (config section `controller.ref1`). Defaults chosen here (the
 /// paper gives none) to give the same bandwidth as the proposed controller's defaults at the
@@ -51,6 +72,8 @@ pub struct Ref1Params {
     /// switches on the reaching law's own argument `|s|`. `false` (default): switch on `|s|`;
     /// `true`: switch on `|e|` as printed. Identical while `|s|, |e| < 1`.
     pub reaching_switch_on_e: bool,
+    /// Form of the control (45): `"derived"` (default), `"printed"`, `"printed_minus_dhat"`.
+    pub form: Ref1Form,
 }
 
 impl Default for Ref1Params {
@@ -67,6 +90,7 @@ impl Default for Ref1Params {
             eta: 0.2,
             e_floor: 1e-3,
             reaching_switch_on_e: false,
+            form: Ref1Form::Derived,
         }
     }
 }
@@ -146,31 +170,60 @@ impl Ref1Params {
 pub(super) struct Tian {
     pub(super) p: Ref1Params,
     pub(super) boundary_layer: f64,
+    /// Scratch `(A D^T) phi_d` for the printed forms.
+    pub(super) adt_d: Vec<f64>,
 }
 
 impl Tian {
-    /// Derived form of (45): desired `U` per joint and the sliding variable `s` (44).
+    /// (45) in the configured form: desired `U` per joint and the sliding variable `s` (44).
+    /// Returns the number of joints whose `g'(e)` used the floor (`|e| < e_floor`; derived
+    /// form only, the printed forms have no `g'`).
     pub(super) fn desired(
-        &self,
+        &mut self,
         inp: &ControlInput,
         adt: &[f64],
         model: &JointModel,
         big_u: &mut [f64],
         s: &mut [f64],
-    ) {
+    ) -> usize {
         let m = model.m;
+        let mut floored = 0;
+        if self.p.form == Ref1Form::Derived {
+            for i in 0..big_u.len() {
+                let e = inp.phi[i] - inp.phi_d[i];
+                let ed = inp.v_phi[i] - inp.phi_d_dot[i];
+                let (g, gp) = self.p.surface(e);
+                floored += usize::from(e.abs() < self.p.e_floor);
+                let si = ed + g;
+                big_u[i] = m * (inp.phi_d_ddot[i] - gp * ed) + cancel_terms(model, inp, adt, i)
+                    - m * inp.d_hat[i]
+                    - m * self.p.reaching(si, e)
+                    - self.p.eta * switching(si, self.boundary_layer)
+                    - model.c_n * si;
+                s[i] = si;
+            }
+            return floored;
+        }
+        let dhat_sign = if self.p.form == Ref1Form::Printed {
+            1.0
+        } else {
+            -1.0
+        };
+        adt_mul(inp.phi_d, &mut self.adt_d);
         for i in 0..big_u.len() {
             let e = inp.phi[i] - inp.phi_d[i];
             let ed = inp.v_phi[i] - inp.phi_d_dot[i];
-            let (g, gp) = self.p.surface(e);
+            let (g, _) = self.p.surface(e);
             let si = ed + g;
-            big_u[i] = m * (inp.phi_d_ddot[i] - gp * ed) + cancel_terms(model, inp, adt, i)
-                - m * inp.d_hat[i]
-                - m * self.p.reaching(si, e)
+            big_u[i] = m * inp.phi_d_ddot[i] + model.c_n * ed
+                - model.c_p * inp.v_t * (adt[i] - self.adt_d[i])
+                + dhat_sign * inp.d_hat[i]
+                - self.p.reaching(si, e)
                 - self.p.eta * switching(si, self.boundary_layer)
                 - model.c_n * si;
             s[i] = si;
         }
+        floored
     }
 }
 

@@ -70,6 +70,7 @@ pub struct RobotSnapshot {
     observer: (Vec<f64>, Vec<f64>, Vec<f64>),
     controller: Vec<f64>,
     sliding: Vec<f64>,
+    controller_guarded: usize,
     trigger: TriggerState,
     disturbance_rng: ChaCha8Rng,
     fault_rng: ChaCha8Rng,
@@ -141,6 +142,7 @@ impl Robot {
             ),
             controller: self.controller.state().to_vec(),
             sliding: self.controller.sliding().to_vec(),
+            controller_guarded: self.controller.guarded(),
             trigger: self.trigger.state(),
             disturbance_rng: self.disturbance.rng().clone(),
             fault_rng: self.fault.rng().clone(),
@@ -204,6 +206,7 @@ impl Robot {
             .set_state(&snap.observer.0, &snap.observer.1, &snap.observer.2);
         r.controller.set_state(&snap.controller)?;
         r.controller.set_sliding(&snap.sliding);
+        r.controller.set_guarded(snap.controller_guarded)?;
         r.x.clone_from(&snap.x);
         r.x_prev.clone_from(&snap.x_prev);
         r.t = snap.t;
