@@ -32,9 +32,9 @@ pub enum ControllerKind {
     /// The paper's fixed-time nonsingular terminal sliding mode controller, Eq. 29-36.
     #[default]
     FixedTime,
-    /// Reference 1, Tian et al., Eq. 44-45 (derived form).
+    /// Reference 1, Tian et al., Eq. 44-45 (form `ref1.form`, default derived).
     Ref1,
-    /// Reference 2, Chen et al., Eq. 46-48 (derived form).
+    /// Reference 2, Chen et al., Eq. 46-48 (form `ref2.form`, default derived).
     Ref2,
     /// Feedback-linearising PD (no disturbance compensation).
     Pd,
@@ -57,7 +57,9 @@ pub struct ControllerParams {
     /// as typeset). See [`ExponentForm`] and docs/model.md §6.1.
     pub exponent_form: ExponentForm,
     /// rad, in (0, 1): below `|e| = upsilon` the C^1 patch `Xi sin|e| + Psi |e|^iota` replaces
-    /// `h` **(reconstruction of the switch (29)-(31))**.
+    /// `h` **(reconstruction of the switch (29)-(31))**. Default 3e-5: where the default
+    /// (Lemma 4 form) surface's slope `F_2'` reaches the observer bandwidth 30 rad/s
+    /// (docs/model.md §6.1).
     pub upsilon: f64,
     /// Exponent of the patch, dimensionless, in (1, 2).
     pub iota: f64,
@@ -101,7 +103,8 @@ impl Default for ControllerParams {
 
 impl ControllerParams {
     /// Validate every section (whatever `kind` is): the fixed-time constraints of Lemma 4 for
-    /// `surface` and `reaching`, `upsilon` in (0, 1) with a patch slope `Xi > 0`, `iota` in
+    /// `surface` and `reaching` (with `exponent_form = "printed"` also `2 q k > 1` and
+    /// `2 lam_in - 1/k > 0`, [`FtGains::validate_form`]), `upsilon` in (0, 1) with a patch slope `Xi > 0`, `iota` in
     /// (1, 2), Lemma 3 constraints for `ref1`, the constraints of (47) for `ref2`, positive PD
     /// gains and non-negative `eta_tilde`, `boundary_layer`, `torque_limit`.
     /// Errors name `prefix.field`.
