@@ -63,7 +63,7 @@ def test_table5_rows_columns_and_values(quick_run: dict[str, Any]) -> None:
     header, rows = read_csv(path)
     assert header[0] == "quantity"
     assert len(header) == 1 + len(tables.CONTROLLERS) + 3
-    n_q = 11
+    n_q = 12
     assert len(rows) == n_q * len(tables.RUNS)
     for r in rows:
         vals = [float(v) for v in r[1 : 1 + len(tables.CONTROLLERS)]]

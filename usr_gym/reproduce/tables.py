@@ -70,6 +70,34 @@ CONTROLLERS: tuple[tuple[str, str, dict[str, Any]], ...] = (
         "ablation (fixed-time law + linear ESO)",
         {"controller.kind": "fixed_time", "observer.kind": "linear"},
     ),
+    (
+        "proposed_printed",
+        "proposed, printed exponents (Eq. 30/34/36) + FTESO",
+        {
+            "controller.kind": "fixed_time",
+            "observer.kind": "fixed_time",
+            "controller.exponent_form": "printed",
+        },
+    ),
+    (
+        "ref1_printed",
+        "reference 1, printed Eq. 45 + linear ESO",
+        {"controller.kind": "ref1", "observer.kind": "linear", "controller.ref1.form": "printed"},
+    ),
+    (
+        "ref1_printed_minus_dhat",
+        "reference 1, printed Eq. 45 with - d_hat + linear ESO",
+        {
+            "controller.kind": "ref1",
+            "observer.kind": "linear",
+            "controller.ref1.form": "printed_minus_dhat",
+        },
+    ),
+    (
+        "ref2_printed",
+        "reference 2, printed Eq. 48 + linear ESO",
+        {"controller.kind": "ref2", "observer.kind": "linear", "controller.ref2.form": "printed"},
+    ),
 )
 #: the two run lengths: (prefix of the run names, label)
 RUNS: tuple[tuple[str, str], ...] = (
@@ -275,6 +303,7 @@ def _t5_values(ctx: Context, run: str) -> dict[str, dict[str, float]]:
             "torque_rms": m["torque_rms"],
             "torque_tv": m["torque_tv"],
             "max_e_s": m["max_e_s"],
+            "patch_share": m["patch_share"],
         }
     return out
 
@@ -404,6 +433,7 @@ def report(ctx: Context) -> None:
             ("joint_rmse", "joint tracking RMSE (rad)", None),
             ("torque_rms", "RMS joint torque (N·m)", None),
             ("torque_tv", "torque total variation (N·m)", None),
+            ("patch_share", "share of torques computed inside the law's singularity patch", None),
         ]
         for k, label, pk in rows_def:
             row: list[Any] = [tag + label] + [vals[run][c][k] for c, _, _ in CONTROLLERS]
@@ -422,7 +452,13 @@ def report(ctx: Context) -> None:
             "run (Table 7's 53,745 time-triggered iterations at 1 ms); rows in brackets: the "
             f"supplementary {s.t_long:g} s run of the same scenario (the whole path).",
             "References use the linear ESO (RECONSTRUCTION §5); PD and the proposed law use the "
-            "FTESO; the ablation column runs the proposed law with the linear ESO.",
+            "FTESO; the ablation column runs the proposed law with the linear ESO. The last four "
+            "columns run the laws as typeset (docs/model.md §6.1-6.3): the surface and reaching "
+            "law in the printed exponent form, Eq. 45 with + d_hat as printed and with - d_hat, "
+            "Eq. 48 with + G.",
+            "Singularity patch: the C1 patch of the proposed law's surface (|e| < "
+            "controller.upsilon), reference 1's floor on |e| in g'(e); reference 2 and PD have "
+            "none.",
         ],
     )
     ctx.add_table(t5)
