@@ -1,5 +1,6 @@
 """The single env and the vector env's public API: checkers, registration, spaces, actions."""
 
+import os
 import warnings
 
 import numpy as np
@@ -36,13 +37,16 @@ ALL_MODES = [
 ]
 
 
-def test_gymnasium_check_env_passes_without_warnings():
+def test_gymnasium_check_env_passes_without_warnings(monkeypatch):
     from gymnasium.utils.env_checker import check_env
 
+    pytest.importorskip("pygame")  # the render check makes an env of every render mode
+    # render_mode="human" opens a window: off-screen where there is no display
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
     env = gym.make(ENV_ID, **FAST)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        # the render check runs too when render.py exists (spec.make(render_mode="rgb_array"))
         check_env(env.unwrapped)
 
 
@@ -221,7 +225,7 @@ def test_step_before_reset_and_constructor_errors():
     with pytest.raises(ValueError):
         PathFollowingVectorEnv(0)
     with pytest.raises(ValueError):
-        PathFollowingVectorEnv(1, render_mode="human")
+        PathFollowingVectorEnv(1, render_mode="ansi")
     with pytest.raises(ValueError):
         PathFollowingVectorEnv(1, action_mode="torque")
     with pytest.raises(ValueError):

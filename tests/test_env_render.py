@@ -56,7 +56,11 @@ def test_vector_env_renders_each_env_with_its_own_path():
         assert not np.array_equal(frames[0], frames[1])
     venv2 = PathFollowingVectorEnv(3, render_mode="rgb_array", render_envs=1, **FAST)
     venv2.reset(seed=0)
-    assert len(venv2.render()) == 1
+    # a tuple of num_envs frames (so that gymnasium's vector RecordVideo takes it); the envs
+    # beyond render_envs share one black frame
+    frames2 = venv2.render()
+    assert len(frames2) == 3 and frames2[0].any()
+    assert frames2[1] is frames2[2] and not frames2[1].any()
 
 
 def test_record_video_writes_a_file(tmp_path):

@@ -114,7 +114,8 @@ def test_event_rate_counts_transmissions_per_step():
 
 
 def test_termination_off_track_divergence_and_success():
-    env = PathFollowingEnv(max_cross_track=0.1, **FAST)  # the cases start 0.3 m off the path
+    # the cases start 0.3 m off the path
+    env = PathFollowingEnv(max_cross_track=0.1, episode_stats=True, **FAST)
     env.reset(seed=0)
     _, _, te, tr, info = env.step(np.zeros(5, np.float32))
     assert te and not tr and info["off_track"] and not info["diverged"]
@@ -136,6 +137,7 @@ def test_termination_off_track_divergence_and_success():
         initial="config",
         decision_interval=0.5,
         max_episode_time=30.0,
+        episode_stats=True,
     )
     env.reset(seed=0)
     a = env.params_to_action(PAPER_GAIT)

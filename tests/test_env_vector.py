@@ -42,7 +42,7 @@ def check_masked_info(info, k):
 
 
 def test_next_step_autoreset_resets_on_the_following_step():
-    venv = PathFollowingVectorEnv(2, **FAST)
+    venv = PathFollowingVectorEnv(2, episode_stats=True, **FAST)
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
     venv.reset(seed=3)
     acts = actions_for(venv, 5)
@@ -93,7 +93,9 @@ def test_vector_env_equals_single_envs_across_autoresets():
 
 
 def test_same_step_autoreset_gives_final_obs_and_final_info():
-    same = PathFollowingVectorEnv(2, autoreset_mode=AutoresetMode.SAME_STEP, **FAST)
+    same = PathFollowingVectorEnv(
+        2, autoreset_mode=AutoresetMode.SAME_STEP, episode_stats=True, **FAST
+    )
     nxt = PathFollowingVectorEnv(2, **FAST)
     assert same.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
     acts = actions_for(same, 6)
@@ -261,13 +263,13 @@ def test_infos_are_masked_dicts_of_arrays():
 def test_gymnasium_vector_wrappers_work():
     from gymnasium.wrappers.vector import RecordEpisodeStatistics
 
-    venv = RecordEpisodeStatistics(PathFollowingVectorEnv(2, episode_stats=False, **FAST))
+    venv = RecordEpisodeStatistics(PathFollowingVectorEnv(2, **FAST))  # episode_stats off
     venv.reset(seed=0)
     for a in actions_for(venv, 3):
         _, _, _, tr, info = venv.step(a)
     assert tr.all() and info["_episode"].all() and info["episode"]["l"].tolist() == [3, 3]
     # with the env's own episode stats the wrapper refuses to overwrite the key
-    clash = RecordEpisodeStatistics(PathFollowingVectorEnv(2, **FAST))
+    clash = RecordEpisodeStatistics(PathFollowingVectorEnv(2, episode_stats=True, **FAST))
     clash.reset(seed=0)
     with pytest.raises(ValueError, match="episode"):
         for a in actions_for(clash, 3):

@@ -8,8 +8,11 @@ decision is wasted) and follows SB3's conventions:
   is reset at once, ``obs[i]`` is its reset observation, and ``infos[i]`` is the info of its last
   step plus ``"terminal_observation"`` (the last observation) and ``"TimeLimit.truncated"``
   (``truncated and not terminated``), which PPO/A2C/SAC use to bootstrap the value of episodes
-  cut by the time limit. ``infos[i]["episode"]`` (``r``, ``l``, ``t``) feeds SB3's episode
-  logging without a ``VecMonitor`` (``t`` is simulated time).
+  cut by the time limit. ``infos[i]["episode"]`` feeds SB3's episode logging without a
+  ``Monitor``/``VecMonitor``, with SB3's meaning: ``r`` the return (the sum of the float32
+  rewards returned, rounded to 6 decimals like ``Monitor``), ``l`` the length in steps, ``t``
+  the wall-clock seconds since the adapter was built; ``t_sim`` is the episode's simulated
+  time, s. A ``VecMonitor`` around the adapter overwrites the key with its own counts.
 - ``seed(s)`` makes the next ``reset()`` seed env ``i`` with ``s + i`` (as the vector env does).
 - ``get_attr`` / ``set_attr`` / ``env_method`` act on the one batched env: ``get_attr`` returns its
   attribute once per requested index, ``env_method`` calls the method once and repeats the result.
@@ -26,6 +29,7 @@ Example::
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -72,6 +76,9 @@ class SB3VecEnv(VecEnv):
             )
         self.venv = venv
         self._actions: np.ndarray | None = None
+        self._t_start = time.time()
+        self._ep_return = np.zeros(venv.num_envs)
+        self._ep_len = np.zeros(venv.num_envs, dtype=np.int64)
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
 
     # ---- core API ----
@@ -84,6 +91,8 @@ class SB3VecEnv(VecEnv):
             raise ValueError("SB3VecEnv: per-env reset options must be equal for every env")
         obs, info = self.venv.reset(seed=seed, options=dict(opts[0]) if opts else None)
         self.reset_infos = _unbatch_all(info, self.num_envs)
+        self._ep_return[:] = 0.0
+        self._ep_len[:] = 0
         self._reset_seeds()
         self._reset_options()
         return obs
@@ -98,15 +107,30 @@ class SB3VecEnv(VecEnv):
             raise RuntimeError("step_async must be called before step_wait")
         actions, self._actions = self._actions, None
         obs, rewards, terminated, truncated, info = self.venv.step(actions)
+        rewards32 = rewards.astype(np.float32)
         dones = terminated | truncated
         infos = _unbatch_all(info, self.num_envs)
+        self._ep_return += rewards32
+        self._ep_len += 1
+        wall = round(time.time() - self._t_start, 6)
         for i in np.flatnonzero(dones).tolist():
             d = _unbatch(info["final_info"], i)
             d["terminal_observation"] = info["final_obs"][i]
             d["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
-            self.reset_infos[i] = infos[i]
+            d["episode"] = {
+                "r": round(float(self._ep_return[i]), 6),
+                "l": int(self._ep_len[i]),
+                "t": wall,
+                "t_sim": float(d["t"]),
+            }
+            self._ep_return[i] = 0.0
+            self._ep_len[i] = 0
+            reset_info = infos[i]
+            reset_info.pop("final_info", None)
+            reset_info.pop("final_obs", None)
+            self.reset_infos[i] = reset_info
             infos[i] = d
-        return obs, rewards.astype(np.float32), dones, infos
+        return obs, rewards32, dones, infos
 
     def close(self) -> None:
         """Close the vector env."""

@@ -24,12 +24,17 @@ from .path_following import PathFollowingEnv
 from .rewards import DEFAULT_REWARD_WEIGHTS, REWARD_TERMS
 from .scenario import ScenarioOptions, sample_scenario
 from .vector import OBS_LIMIT, PathFollowingVectorEnv, observation_names
+from .video import RecordVectorVideo, RecordVideo
 
 ENV_ID = "usr_gym/PathFollowing-v0"
+DEFAULT_MAX_EPISODE_STEPS = 240
+"""``spec.max_episode_steps``: the default ``max_episode_time`` (120 s) over the default
+``decision_interval`` (0.5 s)."""
 
 __all__ = [
     "ACTION_MODES",
     "ACTION_PARAMS",
+    "DEFAULT_MAX_EPISODE_STEPS",
     "DEFAULT_REWARD_WEIGHTS",
     "ENV_ID",
     "OBS_LIMIT",
@@ -38,6 +43,8 @@ __all__ = [
     "ActionMap",
     "PathFollowingEnv",
     "PathFollowingVectorEnv",
+    "RecordVectorVideo",
+    "RecordVideo",
     "ScenarioOptions",
     "observation_names",
     "parse_action_mode",
@@ -56,4 +63,6 @@ def register_envs() -> None:
         id=ENV_ID,
         entry_point="usr_gym.envs.path_following:PathFollowingEnv",
         vector_entry_point="usr_gym.envs.vector:PathFollowingVectorEnv",
+        # the default horizon: max_episode_time 120 s / decision_interval 0.5 s
+        max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
     )

@@ -29,7 +29,10 @@ class PathFollowingEnv(gym.Env):
     Keyword arguments: those of the vector env except ``num_envs`` and ``autoreset_mode``.
     """
 
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 2}  # noqa: RUF012
+    metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's convention)
+        "render_modes": ["rgb_array", "rgb_array_list", "human"],
+        "render_fps": 2,
+    }
 
     def __init__(self, *, render_mode: str | None = None, **kwargs: Any) -> None:
         for bad in ("num_envs", "autoreset_mode"):
@@ -115,10 +118,16 @@ class PathFollowingEnv(gym.Env):
         obs, rew, term, trunc, info = self.vector_env.step(np.asarray(action).reshape(1, -1))
         return obs[0], float(rew[0]), bool(term[0]), bool(trunc[0]), _unbatch(info, 0)
 
-    def render(self) -> np.ndarray | None:
-        """The robot's frame, ``(H, W, 3)`` uint8 (``render_mode="rgb_array"``), else None."""
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
+        """``"rgb_array"``: the robot's frame, ``(height, width, 3)`` uint8; ``"rgb_array_list"``:
+        the frames drawn since the last call or reset (several per step, see the vector env's
+        Rendering); ``"human"`` or no render mode: None."""
         frames = self.vector_env.render()
-        return None if frames is None else frames[0]
+        if frames is None:
+            return None
+        if self.render_mode == "rgb_array_list":
+            return [f[0] for f in frames]
+        return frames[0]
 
     def close(self) -> None:
         """Release the simulator's caches."""

@@ -301,9 +301,23 @@ class PathFollowingVectorEnv(VectorEnv):
     joint_rmse, torque_rms, torque_tv, events, evaluations, steps, ...) and ``episode``
     (``r`` return, ``l`` decisions, ``t`` simulated seconds). After a reset: ``t``, ``e_s`` and
     ``scenario`` (path, disturbance, initial_case, current_x, current_y, n_links, controller,
-    torque_limit, joint_failure, failed_joint). Pass ``episode_stats=False`` to drop
-    ``episode`` when wrapping with gymnasium's ``RecordEpisodeStatistics`` (it refuses to
-    overwrite the key).
+    torque_limit, joint_failure, failed_joint). ``episode`` is off by default, so that
+    gymnasium's ``RecordEpisodeStatistics`` (which refuses to overwrite the key) works;
+    ``episode_stats=True`` adds it.
+
+    ## Rendering
+
+    ``render_mode="rgb_array"``: :meth:`render` returns one ``(height, width, 3)`` uint8 frame per
+    env, the state after the last step (``metadata["render_fps"] = 1 / decision_interval``, so a
+    video of one frame per step plays at real speed). ``"rgb_array_list"``: every step draws
+    ``round(decision_interval * render_fps)`` frames at equally spaced times inside the interval
+    (the core is stepped in as many parts; the results are the same bits), and :meth:`render`
+    returns the frames drawn since the last call or reset, one tuple per time
+    (``metadata["render_fps"]`` is their rate; :class:`usr_gym.envs.RecordVideo` and
+    :class:`usr_gym.envs.RecordVectorVideo` write them). ``"human"``: those frames are shown in
+    a pygame window as they are drawn, paced to real time. Only the first ``render_envs`` envs
+    are drawn; the others get one shared black frame, so that a tuple always has ``num_envs``
+    frames.
 
     ## Arguments
 
@@ -329,20 +343,22 @@ class PathFollowingVectorEnv(VectorEnv):
     | `controller`        | `"fixed_time"`       | fixed_time, ref1, ref2, pd, config           |
     | `torque_limit`      | 0.0                  | N·m per joint, or (lo, hi); 0: keep config   |
     | `joint_failure`     | `"none"`             | none, lock, limp, random, config             |
-    | `render_mode`       | None                 | `"rgb_array"`                                |
+    | `render_mode`       | None                 | rgb_array, rgb_array_list, human             |
+    | `width`, `height`   | 480, 480             | frame size, pixels, in [16, 8192]            |
+    | `render_fps`        | 20.0                 | frames per simulated s (list and human)      |
     | `num_threads`       | None                 | Rust worker threads (None: all cores)        |
     | `autoreset_mode`    | NEXT_STEP            | see Autoreset                                |
     | `action_ranges`     | None                 | `{name: (lo, hi)}` overriding the table      |
     | `curvature_horizon` | 3.0                  | m, look-ahead of observation 7               |
     | `max_episode_steps` | None                 | decisions, an extra truncation               |
     | `render_envs`       | None                 | render only the first envs                   |
-    | `episode_stats`     | True                 | report `episode` at episode end              |
+    | `episode_stats`     | False                | report `episode` at episode end              |
 
     Scenario options are explained in :mod:`usr_gym.envs.scenario`.
     """
 
     metadata: dict[str, Any] = {  # noqa: RUF012 (gymnasium's convention)
-        "render_modes": ["rgb_array"],
+        "render_modes": ["rgb_array", "rgb_array_list", "human"],
         "render_fps": 2,
         "autoreset_mode": AutoresetMode.NEXT_STEP,
     }
@@ -376,14 +392,25 @@ class PathFollowingVectorEnv(VectorEnv):
         curvature_horizon: float = 3.0,
         max_episode_steps: int | None = None,
         render_envs: int | None = None,
-        episode_stats: bool = True,
+        episode_stats: bool = False,
+        width: int = 480,
+        height: int = 480,
+        render_fps: float = 20.0,
     ) -> None:
         if isinstance(num_envs, bool) or not isinstance(num_envs, int | np.integer):
             raise TypeError(f"num_envs must be an int >= 1, got {num_envs!r}")
         if not 1 <= num_envs <= 1 << 20:
             raise ValueError(f"num_envs must be an int in [1, {1 << 20}], got {num_envs}")
-        if render_mode not in (None, "rgb_array"):
-            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not isinstance(v, int | np.integer):
+                raise TypeError(f"{name} must be an int in [16, 8192] (pixels), got {v!r}")
+            if not 16 <= v <= 8192:
+                raise ValueError(f"{name} must be an int in [16, 8192] (pixels), got {v}")
         if max_episode_steps is not None and (
             isinstance(max_episode_steps, bool)
             or not isinstance(max_episode_steps, int | np.integer)
@@ -437,12 +464,19 @@ class PathFollowingVectorEnv(VectorEnv):
             raise ValueError(f"curvature_horizon must be >= 0 (m), got {curvature_horizon!r}")
         self.render_envs = render_envs
         self.episode_stats = bool(episode_stats)
+        self.width, self.height = int(width), int(height)
 
         self.dt = float(self.base_config["dt"])
         interval = _positive("decision_interval", decision_interval)
         self.n_inner_steps = max(1, round(interval / self.dt))
         self.decision_interval = self.n_inner_steps * self.dt
         """Actual simulated time of one step, s (``decision_interval`` rounded to whole ``dt``)."""
+        fps = _positive("render_fps", render_fps)
+        n_frames = min(self.n_inner_steps, max(1, round(self.decision_interval * fps)))
+        # inner-step counts at which the frames of one step are drawn (the last is the step's end)
+        self._frame_steps = [
+            round(j * self.n_inner_steps / n_frames) for j in range(1, n_frames + 1)
+        ]
 
         # every path kind x link count must give a valid config (errors now, not at reset)
         first = None
@@ -464,9 +498,10 @@ class PathFollowingVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (self._amap.dim,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
+        per_step = 1 if render_mode in (None, "rgb_array") else len(self._frame_steps)
         self.metadata = {
             **type(self).metadata,
-            "render_fps": 1.0 / self.decision_interval,
+            "render_fps": per_step / self.decision_interval,
             "autoreset_mode": self.autoreset_mode,
         }
 
@@ -491,6 +526,8 @@ class PathFollowingVectorEnv(VectorEnv):
         self._trail_start = np.zeros(k, dtype=np.int64)
         self._path_cache: dict[str, tuple[np.ndarray, np.ndarray]] = {}
         self._last_state: dict[str, np.ndarray] | None = None
+        self._frames: list[tuple[np.ndarray, ...]] = []  # rgb_array_list: frames since render()
+        self._window: Any = None  # human: the pygame window
 
     def _check_ranges_against_core(self) -> None:
         """Every end of a controlled parameter's range must be a value the core accepts (so that
@@ -584,6 +621,9 @@ class PathFollowingVectorEnv(VectorEnv):
         obs = self._observe(st)
         self._autoreset[idx] = False
         self._needs_reset = False
+        if self.render_mode in ("rgb_array_list", "human"):
+            self._frames = []
+            self._emit(self._draw(st))
         return obs, _with_mask(info, mask)
 
     def _seeds(self, seed: Any) -> list[int | None]:
@@ -686,9 +726,19 @@ class PathFollowingVectorEnv(VectorEnv):
             self.sim.set_params(key, new[:, j])
         self._params = new
 
-        # one decision interval for every robot, one call
+        # one decision interval for every robot, one call (in parts when drawing sub-interval
+        # frames: stepping n then m steps gives the bits of stepping n + m)
         self.sim.clear_interval_metrics()
-        self.sim.step(self.n_inner_steps)
+        sub_frames: list[tuple[np.ndarray, ...]] = []
+        if self.render_mode in ("rgb_array_list", "human"):
+            done_steps = 0
+            for n in self._frame_steps[:-1]:
+                self.sim.step(n - done_steps)
+                done_steps = n
+                sub_frames.append(self._draw(self.sim.state(), skip=resetting))
+            self.sim.step(self.n_inner_steps - done_steps)
+        else:
+            self.sim.step(self.n_inner_steps)
         st = self.sim.state(self.curvature_horizon)
         m = self.sim.metrics("interval")
 
@@ -807,6 +857,12 @@ class PathFollowingVectorEnv(VectorEnv):
                 infos = _merge(infos, _with_mask(reset_info, resetting))
             if self.autoreset_mode == AutoresetMode.NEXT_STEP:
                 self._autoreset = done
+        if self.render_mode in ("rgb_array_list", "human"):
+            last = self._draw(self._last_state)
+            for f in sub_frames:
+                # envs reset at the start of this step show their reset frame throughout
+                self._emit(tuple(last[i] if resetting[i] else f[i] for i in range(k)))
+            self._emit(last)
         return obs, reward, terminated, truncated, infos
 
     def _observe(self, st: Mapping[str, np.ndarray]) -> np.ndarray:
@@ -840,10 +896,14 @@ class PathFollowingVectorEnv(VectorEnv):
         return np.clip(_finite(obs), self._obs_low, self._obs_high).astype(np.float32)
 
     # ------------------------------------------------------------------ render
-    def render(self) -> tuple[np.ndarray, ...] | None:
-        """One ``(H, W, 3)`` uint8 frame per env (the first ``render_envs``), or None without a
-        render mode. Draws the path, the robot's links (from its link angles), the head's view
-        cone and the centre-of-mass trail of the episode."""
+    def render(self) -> tuple[np.ndarray, ...] | list[tuple[np.ndarray, ...]] | None:
+        """The frames of the render mode (see the class docs, Rendering), or None without one.
+
+        ``"rgb_array"``: a tuple of ``num_envs`` ``(height, width, 3)`` uint8 frames (drawn for the
+        first ``render_envs``, one shared black frame for the others). ``"rgb_array_list"``: the
+        list of such tuples drawn since the last call or reset. ``"human"``: None (the window is
+        drawn while stepping). Each frame shows the path, the robot's links (from its link
+        angles), the head's view cone and the centre-of-mass trail of the episode."""
         if self.render_mode is None:
             gym.logger.warn(
                 "render() called without a render_mode; pass render_mode='rgb_array' to the env"
@@ -851,13 +911,29 @@ class PathFollowingVectorEnv(VectorEnv):
             return None
         if self._needs_reset:
             raise RuntimeError("call reset() before render()")
+        if self.render_mode == "rgb_array_list":
+            out, self._frames = self._frames, []
+            return out
+        if self.render_mode == "human":
+            return None
+        st = self._last_state if self._last_state is not None else self.sim.state()
+        return self._draw(st)
+
+    def _draw(
+        self, st: Mapping[str, np.ndarray], skip: np.ndarray | None = None
+    ) -> tuple[np.ndarray, ...]:
+        """One frame per env of state ``st`` (the current simulator state); envs beyond
+        ``render_envs`` and those in ``skip`` get the shared black frame."""
         from .render import render_frame
 
-        st = self._last_state if self._last_state is not None else self.sim.state()
         lx, ly = self.sim.link_positions()
         n = self.num_envs if self.render_envs is None else min(self.render_envs, self.num_envs)
+        blank = self._blank_frame()
         frames = []
         for i in range(n):
+            if skip is not None and skip[i]:
+                frames.append(blank)
+                continue
             nl = int(st["n_joints"][i]) + 1
             phi = st["phi"][i, : nl - 1]
             # theta_links: theta_j - theta_(j+1) = phi_j, mean theta (the model's link angles)
@@ -866,6 +942,7 @@ class PathFollowingVectorEnv(VectorEnv):
             px, py = self._path_points(i)
             first = max(int(self._trail_start[i]) - self._trail_base, 0)
             trail = np.array([row[i] for row in self._trail_buf[first:]]).reshape(-1, 2)
+            trail = np.vstack([trail, [[st["px"][i], st["py"][i]]]])
             text = [
                 f"t {st['t'][i]:6.1f} s",
                 f"e_s {st['e_s'][i]:+.3f} m",
@@ -884,9 +961,32 @@ class PathFollowingVectorEnv(VectorEnv):
                     trail_x=trail[:, 0] if len(trail) > 1 else None,
                     trail_y=trail[:, 1] if len(trail) > 1 else None,
                     text=text,
+                    width=self.width,
+                    height=self.height,
                 )
             )
+        frames += [blank] * (self.num_envs - n)
         return tuple(frames)
+
+    def _blank_frame(self) -> np.ndarray:
+        blank = getattr(self, "_blank", None)
+        if blank is None:
+            blank = np.zeros((self.height, self.width, 3), dtype=np.uint8)
+            blank.flags.writeable = False
+            self._blank = blank
+        return blank
+
+    def _emit(self, frames: tuple[np.ndarray, ...]) -> None:
+        """Keep a tuple of frames (``rgb_array_list``) or show it (``human``)."""
+        if self.render_mode == "rgb_array_list":
+            self._frames.append(frames)
+        elif self.render_mode == "human":
+            from .human import HumanWindow
+
+            if self._window is None:
+                self._window = HumanWindow(self.metadata["render_fps"])
+            n = self.num_envs if self.render_envs is None else min(self.render_envs, self.num_envs)
+            self._window.show(frames[:n])
 
     def _record_trail(self, st: Mapping[str, np.ndarray], reset: np.ndarray | None = None) -> None:
         """Append every robot's position (render mode only); ``reset`` envs start a new trail."""
@@ -917,3 +1017,7 @@ class PathFollowingVectorEnv(VectorEnv):
         if hasattr(self, "_path_cache"):
             self._path_cache.clear()
             self._trail_buf.clear()
+            self._frames = []
+        if getattr(self, "_window", None) is not None:
+            self._window.close()
+            self._window = None
