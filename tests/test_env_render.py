@@ -98,7 +98,7 @@ def test_width_and_height_set_the_frame_size():
     env.reset(seed=0)
     assert env.render().shape == (96, 160, 3)
     for bad in ({"width": 8}, {"height": 9000}):
-        with pytest.raises(ValueError, match="width|height"):
+        with pytest.raises(ValueError, match=r"width|height"):
             PathFollowingEnv(render_mode="rgb_array", **bad, **FAST)
     with pytest.raises(TypeError, match="width"):
         PathFollowingEnv(render_mode="rgb_array", width=100.5, **FAST)
