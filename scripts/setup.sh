@@ -32,7 +32,7 @@ pip_install --upgrade "pip>=25.1"   # 25.1 brought --resume-retries
 pip_install --resume-retries 30 "maturin>=1.9.4,<2" "numpy>=1.24" \
   "pytest>=8" "hypothesis>=6" "ruff>=0.6" "matplotlib>=3.7" \
   "gymnasium>=1.0" "stable-baselines3>=2.3" "torch>=2.2" "tensorboard>=2.14" "tqdm>=4.66" \
-  "rich>=13" "moviepy>=1.0" \
+  "rich>=13" "moviepy>=1.0" "pygame>=2.6,<3" "torchrl>=0.15,<0.16" "av>=18.1,<19" \
   "ray[tune]>=2.52,<3" "dm-tree" "lz4" "ormsgpack>=1.7" "scipy" ${USR_GYM_EXTRA_PIP:-}
 # Ray: Tune + RLlib (RLlib ships in the ray wheel; "ray[rllib]" would pin gymnasium==1.2.2 and
 # downgrade it, so its other dependencies are listed instead: docs/ray.md)

@@ -148,3 +148,71 @@ def test_pufferlib_vectorisation(backend):
         vecenv.send(rng.uniform(-1, 1, (4, 5)).astype(np.float32))
     vecenv.close()
     assert episodes >= 4 * (300 // EP_LEN) // 2
+
+
+def test_trains_a_few_iterations_with_pufferlibs_vectorisation():
+    """A Gaussian policy and value trained (advantage actor-critic, 3 iterations of 64 steps) on
+    batches from ``pufferlib.vector.Multiprocessing``; the returns logged from the infos equal
+    the sums of the rewards received."""
+    pytest.importorskip("pufferlib")
+    torch = pytest.importorskip("torch")
+    import pufferlib.vector
+
+    torch.manual_seed(0)
+    torch.set_num_threads(1)
+    vecenv = pufferlib.vector.make(
+        PufferPathFollowing,
+        backend=pufferlib.vector.Multiprocessing,
+        num_envs=2,
+        num_workers=2,
+        env_kwargs={"num_envs": 2, **FAST},
+    )
+    policy = torch.nn.Sequential(torch.nn.Linear(48, 32), torch.nn.Tanh(), torch.nn.Linear(32, 6))
+    opt = torch.optim.Adam(policy.parameters(), lr=1e-3)
+    before = [p.detach().clone() for p in policy.parameters()]
+    try:
+        logged = _train(vecenv, policy, opt, torch)
+    finally:
+        vecenv.close()
+    assert logged >= 4 * (3 * 64 // (EP_LEN + 1)) - 4
+    assert any(not torch.equal(a, b) for a, b in zip(before, policy.parameters(), strict=True))
+
+
+def _train(vecenv, policy, opt, torch):
+    vecenv.async_reset(0)
+    ret = np.zeros(4, dtype=np.float32)
+    logged = 0
+    for _ in range(3):
+        logps, values, rewards, dones = [], [], [], []
+        for t in range(65):
+            obs, rew, term, trunc, infos, _, _ = vecenv.recv()
+            ret += rew
+            done = term | trunc
+            for info in infos:
+                assert info["episode_length"] <= EP_LEN
+                logged += 1
+            # every finished row's return was reported (rows of a worker are its env's robots)
+            assert sum(i["episode_return"] for i in infos) == pytest.approx(
+                float(ret[done].sum()), rel=1e-5, abs=1e-6
+            )
+            ret[done] = 0.0
+            if t > 0:  # the results of the previous step's actions
+                rewards.append(torch.as_tensor(rew))
+                dones.append(torch.as_tensor(done, dtype=torch.float32))
+            out = policy(torch.as_tensor(obs))
+            dist = torch.distributions.Normal(out[:, :5], 0.5)
+            act = dist.sample()
+            logps.append(dist.log_prob(act).sum(-1))
+            values.append(out[:, 5])
+            vecenv.send(act.clamp(-1, 1).numpy())
+        # one-step advantage: r_t + gamma V(s_t+1) (1 - done_t) - V(s_t)
+        v = torch.stack(values)
+        r, d = torch.stack(rewards), torch.stack(dones)
+        target = r + 0.9 * v[1:].detach() * (1 - d)
+        adv = target - v[:-1]
+        loss = -(torch.stack(logps)[:-1] * adv.detach()).mean() + 0.5 * (adv**2).mean()
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        assert torch.isfinite(loss)
+    return logged
