@@ -14,8 +14,8 @@ __all__ = ["HumanWindow"]
 class HumanWindow:
     """A pygame window showing one frame, or a grid of frames, ``fps`` times per second.
 
-    Raises ``gymnasium.error.DependencyNotInstalled`` without pygame; pygame raises its own
-    error where no display can be opened (``SDL_VIDEODRIVER=dummy`` draws off-screen).
+    Raises ``gymnasium.error.DependencyNotInstalled`` without pygame, and ``RuntimeError`` where
+    no window can be opened (``SDL_VIDEODRIVER=dummy`` draws off-screen).
     """
 
     def __init__(self, fps: float) -> None:
@@ -29,8 +29,7 @@ class HumanWindow:
             ) from e
         self._pg = pygame
         self.fps = float(fps)
-        pygame.init()
-        pygame.display.init()
+        pygame.display.init()  # the display only (no audio)
         pygame.display.set_caption("usr_gym/PathFollowing-v0")
         self._screen: object | None = None
         self._clock = pygame.time.Clock()
@@ -45,7 +44,13 @@ class HumanWindow:
         )
         h, w = img.shape[:2]
         if self._screen is None or self._screen.get_size() != (w, h):  # type: ignore[attr-defined]
-            self._screen = pg.display.set_mode((w, h))
+            try:
+                self._screen = pg.display.set_mode((w, h))
+            except pg.error as e:
+                raise RuntimeError(
+                    f'render_mode="human" could not open a window ({e}); without a display, '
+                    "set SDL_VIDEODRIVER=dummy to draw off-screen or use render_mode='rgb_array'"
+                ) from e
         pg.event.pump()
         surf = pg.surfarray.make_surface(np.ascontiguousarray(img.transpose(1, 0, 2)))
         self._screen.blit(surf, (0, 0))  # type: ignore[attr-defined]
@@ -56,4 +61,3 @@ class HumanWindow:
     def close(self) -> None:
         """Close the window."""
         self._pg.display.quit()
-        self._pg.quit()
