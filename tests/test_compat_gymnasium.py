@@ -303,3 +303,20 @@ def test_dict_info_to_list_equals_the_sb3_adapter_infos():
             else:
                 assert plain(infos_s[i]) == plain(infos_l[i])
     assert ends >= k * 10
+
+
+def test_the_spec_step_limit_and_longer_time_horizons():
+    """gym.make's TimeLimit(240) cuts a longer horizon unless max_episode_steps is passed
+    (documented); the native vector env of make_vec gets no step limit from the spec."""
+    env = gym.make(ENV_ID, decision_interval=0.25)  # 480 decisions to the time limit
+    assert env.spec.max_episode_steps == 240
+    assert gym.make(ENV_ID, max_episode_steps=480).spec.max_episode_steps == 480
+    venv = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="vector_entry_point")
+    assert venv.max_episode_steps is None
+    venv = gym.make_vec(
+        ENV_ID, num_envs=2, vectorization_mode="vector_entry_point", max_episode_steps=7
+    )
+    assert venv.max_episode_steps == 7
+    # sync vectorisation makes each env with gym.make: TimeLimit(240) per env
+    sync = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync")
+    assert all(e.spec.max_episode_steps == 240 for e in sync.envs)

@@ -63,6 +63,10 @@ def register_envs() -> None:
         id=ENV_ID,
         entry_point="usr_gym.envs.path_following:PathFollowingEnv",
         vector_entry_point="usr_gym.envs.vector:PathFollowingVectorEnv",
-        # the default horizon: max_episode_time 120 s / decision_interval 0.5 s
+        # the default horizon: max_episode_time 120 s / decision_interval 0.5 s (gym.make wraps
+        # the single env in TimeLimit(240))
         max_episode_steps=DEFAULT_MAX_EPISODE_STEPS,
+        # passed to the env: make_vec would otherwise hand the vector entry point
+        # max_episode_steps=240 as an extra truncation, cutting longer time horizons
+        kwargs={"max_episode_steps": None},
     )
