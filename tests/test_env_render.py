@@ -235,3 +235,27 @@ def test_human_mode_opens_a_window():
     env.step(env.action_space.sample())
     assert env.vector_env._window.frames_shown == 11
     env.close()
+
+
+def test_vector_record_video_over_make_vec_sync(tmp_path):
+    pytest.importorskip("moviepy")
+    from gymnasium.wrappers.vector import RecordVideo
+
+    envs = gym.make_vec(
+        "usr_gym/PathFollowing-v0",
+        num_envs=2,
+        vectorization_mode="sync",
+        render_mode="rgb_array",
+        width=64,
+        height=64,
+        **VIDEO,
+    )
+    envs = RecordVideo(envs, str(tmp_path / "v"), episode_trigger=lambda e: e == 0)
+    envs.reset(seed=0)
+    for _ in range(5):
+        envs.step(envs.action_space.sample())
+    envs.close()
+    (path,) = (tmp_path / "v").glob("*.mp4")
+    frames, rate = decode(path)
+    assert rate == pytest.approx(2.0) and len(frames) == 5
+    assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.1
