@@ -622,7 +622,8 @@ class PathFollowingVectorEnv(VectorEnv):
         self._autoreset[idx] = False
         self._needs_reset = False
         if self.render_mode in ("rgb_array_list", "human"):
-            self._frames = []
+            if mask.all():  # a full reset starts the list anew (gymnasium's rgb_array_list)
+                self._frames = []
             self._emit(self._draw(st))
         return obs, _with_mask(info, mask)
 
