@@ -1,5 +1,6 @@
 #!/usr/bin/env bash
-# The whole test suite from a fresh clone: setup, lint, Rust tests, Python tests.
+# The whole test suite from a fresh clone: setup, lint, Rust tests, Python tests, the wheel
+# (built once, smoke-tested on every Python 3.10-3.13 found) and the dependency floors.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
@@ -15,3 +16,7 @@ echo "== rust tests"
 cargo test -p usr_core --release
 echo "== python tests"
 python -m pytest -q tests
+echo "== wheel: build once, README install commands, Python 3.10-3.13 smoke tests without Rust"
+bash scripts/test-wheel.sh
+echo "== dependency floors: the env tests on the lowest allowed numpy / gymnasium / tomli"
+bash scripts/test-floors.sh

@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Set up everything from a fresh clone: a virtualenv in .venv with the build and test tools, and
-# the usr_gym package (Rust extension built in release mode) installed in editable mode.
+# Set up everything from a fresh clone: a virtualenv in .venv with the usr_gym package installed in
+# editable mode (Rust extension built in release mode) and every extra of pyproject.toml.
 # Idempotent: re-running only rebuilds what changed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -27,15 +27,13 @@ pip_install() {
   return 1
 }
 pip_install --upgrade "pip>=25.1"   # 25.1 brought --resume-retries
-# build + test tools, and the RL stack (gymnasium, stable-baselines3, torch: torch from PyPI
-# brings its CUDA libraries, ~5 GB, installed once per venv; pip's cache makes re-runs fast)
-pip_install --resume-retries 30 "maturin>=1.9.4,<2" "numpy>=1.24" \
-  "pytest>=8" "hypothesis>=6" "ruff>=0.6" "matplotlib>=3.7" \
-  "gymnasium>=1.0" "stable-baselines3>=2.3" "torch>=2.2" "tensorboard>=2.14" "tqdm>=4.66" \
-  "rich>=13" "moviepy>=1.0" \
-  "ray[tune]>=2.52,<3" "dm-tree" "lz4" "ormsgpack>=1.7" "scipy" ${USR_GYM_EXTRA_PIP:-}
-# Ray: Tune + RLlib (RLlib ships in the ray wheel; "ray[rllib]" would pin gymnasium==1.2.2 and
-# downgrade it, so its other dependencies are listed instead: docs/ray.md)
-# build the extension (release) and install the package in editable mode
-maturin develop --release -q 2>&1 | grep -v -E '^\s*$' | tail -n 3 || { echo "maturin develop failed" >&2; exit 1; }
+# The package in editable mode with every extra of pyproject.toml (the one dependency list).
+# First the package alone: pip builds the Rust extension (release) through maturin, the build
+# backend; a compile error stops here, without the retries. Then the extras' dependencies (the
+# RL stack: torch from PyPI brings its CUDA libraries, ~5 GB, once per venv; pip's cache makes
+# re-runs fast), retried; the second editable build finds everything compiled.
+# USR_GYM_EXTRA_PIP: further requirements, if any.
+python -m pip install --disable-pip-version-check -q --no-deps -e .
+# shellcheck disable=SC2086
+pip_install --resume-retries 30 -e ".[env,train,ray,plot,dev]" ${USR_GYM_EXTRA_PIP:-}
 python -c "import usr_gym, sys; print('usr_gym', usr_gym.__version__, 'ready in', sys.prefix)"

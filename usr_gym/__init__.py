@@ -10,6 +10,7 @@ Public API:
 
 from __future__ import annotations
 
+import importlib.metadata
 import importlib.util
 
 from . import _core
@@ -17,7 +18,17 @@ from .batch import BatchSimulator
 from .config import default_config, load_config, validate_config
 from .simulate import simulate
 
-__version__: str = _core.__version__
+
+def _version() -> str:
+    # the installed distribution's version (pyproject takes it from Cargo.toml, as the
+    # extension's own _core.__version__ does); the extension's when no metadata is installed
+    try:
+        return importlib.metadata.version("usr-gym")
+    except importlib.metadata.PackageNotFoundError:
+        return str(_core.__version__)
+
+
+__version__: str = _version()
 
 # Gymnasium environments (usr_gym/PathFollowing-v0), registered when gymnasium is installed
 if importlib.util.find_spec("gymnasium") is not None:
