@@ -173,17 +173,21 @@ def gym_episode() -> None:
 def console_scripts() -> None:
     import usr_gym
 
-    exe = shutil.which("usr-gym")
-    check(
-        exe is not None and Path(exe).parent == Path(sys.executable).parent, "usr-gym is installed"
-    )
-    assert exe is not None
+    exe = str(Path(sys.executable).parent / "usr-gym")  # the venv's, PATH aside
+    check(Path(exe).is_file(), "usr-gym is installed in the venv's bin/")
     p = run([exe, "--version"])
     check(p.returncode == 0 and usr_gym.__version__ in p.stdout, "usr-gym --version")
     p = run([exe, "--help"])
     check(p.returncode == 0 and all(c in p.stdout for c in ("simulate", "train")), "usr-gym --help")
+    has_plot = importlib.util.find_spec("matplotlib") is not None
     for sub in ("simulate", "evaluate", "reproduce", "bench"):
         p = run([exe, sub, "--help"])
+        if sub == "reproduce" and not has_plot:  # its figures need the plot extra
+            check(
+                p.returncode == 2 and 'pip install "usr-gym[plot]"' in p.stderr,
+                "usr-gym reproduce --help without matplotlib names the plot extra",
+            )
+            continue
         check(p.returncode == 0 and "usage:" in p.stdout, f"usr-gym {sub} --help")
         p = run([sys.executable, "-m", f"usr_gym.{sub}", "--help"])
         check(p.returncode == 0 and "usage:" in p.stdout, f"python -m usr_gym.{sub} --help")

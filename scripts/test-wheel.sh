@@ -3,7 +3,7 @@
 # ziglang come with the dev extra).
 #  1. README "Install from a wheel", first block, as written: the manylinux2014 abi3 wheel and the
 #     sdist, into target/wheels/ (the wheel is built once; every step below installs it).
-#  2. The sdist builds: pip builds a wheel from it (the compiled dependencies are reused).
+#  2. The sdist builds: pip builds a wheel from it, compiling the sdist's sources.
 #  3. README's second block, as written, in an empty directory holding the wheel, with python3
 #     and no Rust toolchain on PATH.
 #  4. For each of Python 3.10, 3.11, 3.12, 3.13 found (pyenv's ~/.pyenv/versions/3.1X.*, else
@@ -60,7 +60,9 @@ esac
 done_step "build"
 
 step "sdist builds"
-env VIRTUAL_ENV="$DEV" PATH="$DEV/bin:$PATH" CARGO_TARGET_DIR="$ROOT/target" \
+# its own target directory: in target/ cargo would take the checkout's compiled crates as fresh
+# (their dep-info names the checkout's sources) and never compile the sdist's own files
+env VIRTUAL_ENV="$DEV" PATH="$DEV/bin:$PATH" CARGO_TARGET_DIR="$ROOT/target/sdist-build" \
   "$DEV/bin/python" -m pip wheel --disable-pip-version-check -q --no-deps \
   -w "$WORK/from-sdist" "${sdists[0]}"
 from_sdist=("$WORK"/from-sdist/usr_gym-*.whl)

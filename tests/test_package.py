@@ -102,7 +102,21 @@ def test_cli_train_finds_the_checkout_script(tmp_path, monkeypatch, capsys):
         pytest.skip("usr_gym is not installed from a checkout (a wheel)")
     assert script == ROOT / "training" / "train_ppo.py"
     assert cli.main(["train", "--help"]) == 0
-    assert "--timesteps" in capsys.readouterr().out
+    out = capsys.readouterr().out
+    assert out.startswith("usage: usr-gym train") and "--timesteps" in out
+
+
+def test_cli_names_the_extra_of_a_missing_dependency():
+    code = (
+        "import sys\n"
+        "sys.modules['matplotlib'] = None\n"
+        "from usr_gym import cli\n"
+        "sys.exit(cli.main(['reproduce', '--help']))\n"
+    )
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert p.returncode == 2
+    assert "usr-gym reproduce needs matplotlib" in p.stderr
+    assert 'pip install "usr-gym[plot]"' in p.stderr
 
 
 def test_import_with_numpy_only_registers_nothing_that_needs_gymnasium():

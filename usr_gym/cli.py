@@ -10,6 +10,9 @@ checkout, not of the wheel (they write runs, read the experiment layout and are 
 checkout), so ``train`` looks for ``training/train_ppo.py`` next to the installed package (an
 editable install from a checkout), then under the current directory; without a checkout it
 prints where to get one and exits with status 2.
+
+A subcommand whose optional dependency is missing (matplotlib for ``reproduce``, gymnasium for
+``evaluate``, ...) names the extra that installs it and exits with status 2.
 """
 
 from __future__ import annotations
@@ -30,6 +33,17 @@ COMMANDS: dict[str, tuple[str, str]] = {
 }
 
 TRAIN_SCRIPT = Path("training") / "train_ppo.py"
+
+# optional dependency (top-level module) -> the extra of pyproject.toml that installs it
+EXTRAS: dict[str, str] = {
+    "gymnasium": "env",
+    "moviepy": "env",
+    "matplotlib": "plot",
+    "stable_baselines3": "train",
+    "torch": "train",
+    "tensorboard": "train",
+    "ray": "ray",
+}
 
 
 def _usage() -> str:
@@ -102,18 +116,32 @@ def main(argv: Sequence[str] | None = None) -> int:
     if command not in COMMANDS:
         print(f"{_usage()}\n\nusr-gym: unknown command {command!r}", file=sys.stderr)
         return 2
-    if command == "train":
-        script = find_train_script()
-        if script is None:
-            return _no_checkout(rest)
-        run = _train_main(script)
-    else:
-        run = importlib.import_module(COMMANDS[command][0]).main
+    argv0 = sys.argv[0]
+    sys.argv[0] = f"usr-gym {command}"  # the usage line of a parser without its own prog
     try:
+        if command == "train":
+            script = find_train_script()
+            if script is None:
+                return _no_checkout(rest)
+            run = _train_main(script)
+        else:
+            run = importlib.import_module(COMMANDS[command][0]).main
         status = run(rest)
     except SystemExit as e:  # argparse's --help and usage errors
         code = e.code
         return code if isinstance(code, int) else (0 if code is None else 1)
+    except ModuleNotFoundError as e:
+        missing = (e.name or "").split(".")[0]
+        if missing not in EXTRAS:
+            raise
+        print(
+            f"usr-gym {command} needs {missing}, which is not installed: "
+            f'pip install "usr-gym[{EXTRAS[missing]}]" (or add the extra to your install)',
+            file=sys.stderr,
+        )
+        return 2
+    finally:
+        sys.argv[0] = argv0
     return int(status or 0)
 
 
