@@ -48,6 +48,7 @@ fi
 echo "== floors: $("$py" --version) with ${pins[*]}"
 rm -rf "$WORK"
 "$py" -m venv "$WORK/venv"
+"$WORK/venv/bin/python" -m pip install --disable-pip-version-check -q --upgrade pip
 "$WORK/venv/bin/python" -m pip install --disable-pip-version-check -q "$WHEEL[env,dev]" "${pins[@]}"
 "$WORK/venv/bin/python" - "${pins[@]}" <<'EOF'
 import importlib.metadata
@@ -56,8 +57,10 @@ import sys
 for pin in sys.argv[1:]:
     name, want = pin.split("==")
     have = importlib.metadata.version(name)
-    print(f"{name} {have}")
-    assert have == want, f"{name} {have} installed, floor {want} wanted"
+    print(f"{name} {have} (floor {want})")
+    h, w = ([int(x) for x in v.split(".")] for v in (have, want))
+    n = max(len(h), len(w))
+    assert h + [0] * (n - len(h)) == w + [0] * (n - len(w)), f"{name} {have} is not {want}"
 EOF
 cd "$WORK"
 "$WORK/venv/bin/pytest" -q -p no:cacheprovider --rootdir "$ROOT" -c "$ROOT/pyproject.toml" \

@@ -60,8 +60,10 @@ esac
 done_step "build"
 
 step "sdist builds"
-# its own target directory: in target/ cargo would take the checkout's compiled crates as fresh
-# (their dep-info names the checkout's sources) and never compile the sdist's own files
+# its own target directory: in target/release cargo would match the sdist's files against the
+# checkout's build (fingerprints by path relative to the workspace and by mtime, and the sdist's
+# files are older) and compile nothing; here a fresh clone compiles the sdist's sources, and a
+# re-run recompiles what changed or went missing
 env VIRTUAL_ENV="$DEV" PATH="$DEV/bin:$PATH" CARGO_TARGET_DIR="$ROOT/target/sdist-build" \
   "$DEV/bin/python" -m pip wheel --disable-pip-version-check -q --no-deps \
   -w "$WORK/from-sdist" "${sdists[0]}"
