@@ -100,15 +100,19 @@ def test_table6_velocity(quick_run: dict[str, Any]) -> None:
 def test_table7_triggering(quick_run: dict[str, Any]) -> None:
     path = quick_run["out"] / "table7_triggering.csv"
     _header, rows = read_csv(path)
-    assert [r[1] for r in rows] == ["time", "static", "dynamic"] * len(tables.RUNS)
+    assert [r[1] for r in rows] == list(tables.TRIGGERS) * len(tables.RUNS)
     s = Settings.make(quick=True)
     steps = col(path, "steps")
     events = col(path, "events")
     evals = col(path, "control evaluations")
-    for i, duration in ((0, s.t_main), (3, s.t_long)):
-        assert steps[i] == steps[i + 1] == steps[i + 2] == round(duration / 0.001)
-        assert events[i] == steps[i]
-        assert 0 < events[i + 2] < events[i + 1] < events[i]
+    n = len(tables.TRIGGERS)
+    for i, duration in ((0, s.t_main), (n, s.t_long)):
+        assert steps[i : i + n] == [round(duration / 0.001)] * n
+        time_, static, dynamic, literal = events[i : i + n]
+        assert time_ == steps[i]
+        assert 0 < dynamic < static < time_
+        # the printed signs of Eq. 43 never bank slack: no fewer events than the static rule
+        assert static <= literal < time_
     assert evals == events
     assert all(x >= 1 for x in col(path, "min inter-event interval (ms)"))
     assert all(math.isfinite(x) and x > 0 for x in col(path, "RMSE e_s (m)"))

@@ -2,8 +2,11 @@
 joint angle and velocity, under time-triggered and dynamic event-triggered updates.
 
 Runs: main scenario (proposed controller), ``t_observer`` seconds, each disturbance kind
-(``external``, ``state``, ``composite``) under ``time`` and ``dynamic`` triggering, with the
-FTESO and, for comparison, the linear ESO of the same bandwidth. The estimates start at zero.
+(``external``, ``state``, ``composite``) under ``time`` and ``dynamic`` triggering, the latter
+under each working reading of the observer between events (``trigger.observer_update``:
+``zoh``, the held measurement every step, and ``output_predictor``, the correction only from
+the event's measurement with the model's output prediction in between; docs/model.md §5), with
+the FTESO and, for comparison, the linear ESO of the same bandwidth. The estimates start at zero.
 Errors are reported over the whole run (the Rust metrics ``obs_err_*``, every joint, every
 step) and over the recorded samples after the first second (steady, every joint). Also the
 observer's linear analysis (A.7)-(A.13) and the bound (21) from ``_core.observer_analysis``.
@@ -23,9 +26,18 @@ from .common import Context, RunSpec, Settings, Table
 from .tables import main_config
 
 DISTURBANCES = ("state", "external", "composite")
-TRIGGERS = ("time", "dynamic")
+#: trigger variants: name -> (dotted config overrides, label of the observer-update reading)
+TRIGGER_CONFIG: dict[str, tuple[dict[str, str], str]] = {
+    "time": ({"trigger.kind": "time"}, "every step"),
+    "dynamic": ({"trigger.kind": "dynamic", "trigger.observer_update": "zoh"}, "zoh"),
+    "dynamic_predictor": (
+        {"trigger.kind": "dynamic", "trigger.observer_update": "output_predictor"},
+        "output_predictor",
+    ),
+}
+TRIGGERS = tuple(TRIGGER_CONFIG)
 #: plotting order: the noisier dynamic-trigger estimate first, so that the others stay visible
-PLOT_ORDER = ((1, "dynamic"), (0, "time"))
+PLOT_ORDER = ((1, "dynamic"), (2, "dynamic_predictor"), (0, "time"))
 OBSERVERS = ("fixed_time", "linear")
 T_STEADY = 1.0
 
@@ -36,13 +48,14 @@ def run_name(dist: str, trig: str, obs: str) -> str:
 
 
 def plan(s: Settings) -> list[RunSpec]:
-    """Twelve single-robot runs."""
+    """Eighteen single-robot runs."""
     out = []
     for dist in DISTURBANCES:
         for trig in TRIGGERS:
             for obs in OBSERVERS:
                 cfg = main_config(
-                    **{"disturbance.kind": dist, "trigger.kind": trig, "observer.kind": obs}
+                    **{"disturbance.kind": dist, "observer.kind": obs},
+                    **TRIGGER_CONFIG[trig][0],
                 )
                 out.append(
                     RunSpec(
@@ -79,7 +92,8 @@ def report(ctx: Context) -> None:
                 rows.append(
                     [
                         dist,
-                        trig,
+                        TRIGGER_CONFIG[trig][0]["trigger.kind"],
+                        TRIGGER_CONFIG[trig][1],
                         "FTESO" if obs == "fixed_time" else "linear ESO",
                         _rms(ts["d"][w]),
                         m["obs_err_phi"],
@@ -100,6 +114,7 @@ def report(ctx: Context) -> None:
             [
                 "disturbance",
                 "trigger",
+                "observer between events",
                 "observer",
                 f"RMS d, t >= {T_STEADY:g} s (rad/s^2)",
                 "RMS phi error, whole run (rad)",

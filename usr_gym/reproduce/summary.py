@@ -155,56 +155,51 @@ def write(ctx: Context, info: dict[str, Any]) -> str:
     L.append("")
 
     # Table 7
-    t7 = h["table7"]
-    L += ["## Table 7: triggering", "", "| | time | static | dynamic |", "|---|---|---|---|"]
-    L.append(
-        "| paper iterations | "
-        + " | ".join(f"{PAPER_T7[k]['iterations']:,}" for k in ("time", "static", "dynamic"))
-        + " |"
-    )
-    L.append(
-        "| paper trigger count | "
-        + " | ".join(f"{PAPER_T7[k]['events']:,}" for k in ("time", "static", "dynamic"))
-        + " |"
-    )
-    L.append(
-        "| paper share of computation | "
-        + " | ".join(f"{PAPER_T7[k]['share']} %" for k in ("time", "static", "dynamic"))
-        + " |"
-    )
-    for key, label in (
-        ("steps", "ours steps"),
-        ("events", "ours events"),
-        ("evaluations", "ours control evaluations"),
+    cols = ("time", "static", "dynamic", "dynamic_literal")
+    paper_col = {k: "dynamic" if k.startswith("dynamic") else k for k in cols}
+    L += [
+        "## Table 7: triggering",
+        "",
+        "| | time | static | dynamic (Eq. 43, Girard's signs) | dynamic (Eq. 43, printed signs) |",
+        "|---|---|---|---|---|",
+    ]
+    for key, label, f in (
+        ("iterations", "paper iterations", lambda x: f"{x:,}"),
+        ("events", "paper trigger count", lambda x: f"{x:,}"),
+        ("share", "paper share of computation", lambda x: f"{x} %"),
     ):
+        L.append(f"| {label} | " + " | ".join(f(PAPER_T7[paper_col[k]][key]) for k in cols) + " |")
+    for hk, run_label in (("table7", f"{s.t_main:g} s"), ("table7_long", f"{s.t_long:g} s")):
+        t7 = h[hk]
+        for key, label in (("steps", "steps"), ("events", "events = control evaluations")):
+            L.append(
+                f"| ours, {run_label}: {label} | "
+                + " | ".join(f"{int(t7[k][key]):,}" for k in cols)
+                + " |"
+            )
         L.append(
-            f"| {label} | "
-            + " | ".join(f"{int(t7[k][key]):,}" for k in ("time", "static", "dynamic"))
+            f"| ours, {run_label}: evaluations / steps | "
+            + " | ".join(fmt(t7[k]["share"]) + " %" for k in cols)
             + " |"
         )
-    L.append(
-        "| ours evaluations / steps | "
-        + " | ".join(fmt(t7[k]["share"]) + " %" for k in ("time", "static", "dynamic"))
-        + " |"
-    )
-    L.append(
-        "| ours RMSE e_s (m) | "
-        + " | ".join(fmt(t7[k]["rmse"]) for k in ("time", "static", "dynamic"))
-        + " |"
-    )
+        L.append(
+            f"| ours, {run_label}: RMSE e_s (m) | "
+            + " | ".join(fmt(t7[k]["rmse"]) for k in cols)
+            + " |"
+        )
     L.append("")
-    ev = [t7[k]["evaluations"] for k in ("dynamic", "static", "time")]
-    rm = [t7[k]["rmse"] for k in ("time", "static", "dynamic")]
-    spread = (max(rm) - min(rm)) / min(rm) if min(rm) > 0 else float("nan")
-    L.append(
-        f"- Evaluations dynamic < static < time: {_yes(_ordered(ev))}; dynamic / static "
-        f"events = {fmt(t7['dynamic']['events'] / max(t7['static']['events'], 1))} (paper "
-        f"{fmt(2532 / 6287)})."
-    )
-    L.append(
-        f"- Tracking unchanged: RMSE spread across the three triggers "
-        f"{fmt(100 * spread)} % of the smallest."
-    )
+    t7 = h["table7"]
+    for dk, reading in (("dynamic", "Girard's signs"), ("dynamic_literal", "the printed signs")):
+        ev = [t7[k]["evaluations"] for k in (dk, "static", "time")]
+        rm = [t7[k]["rmse"] for k in ("time", "static", dk)]
+        spread = (max(rm) - min(rm)) / min(rm) if min(rm) > 0 else float("nan")
+        L.append(
+            f"- Eq. 43 with {reading} ({s.t_main:g} s): evaluations dynamic < static < time "
+            f"{_yes(_ordered(ev))}; dynamic / static events = "
+            f"{fmt(t7[dk]['events'] / max(t7['static']['events'], 1))} (paper "
+            f"{fmt(2532 / 6287)}); RMSE spread across the three triggers "
+            f"{fmt(100 * spread)} % of the smallest."
+        )
     L.append("")
 
     # look-ahead
@@ -251,15 +246,19 @@ def write(ctx: Context, info: dict[str, Any]) -> str:
     L += [
         "## Figs. 14-18: observer",
         "",
-        "| disturbance | trigger | RMS d | FTESO RMS error of d | linear ESO RMS error of d |",
-        "|---|---|---|---|---|",
+        "| disturbance | trigger | observer between events | RMS d | FTESO RMS error of d | "
+        "linear ESO RMS error of d | FTESO better |",
+        "|---|---|---|---|---|---|---|",
     ]
     for dist in ("state", "external", "composite"):
-        for trig in ("time", "dynamic"):
+        for trig in ("time", "dynamic", "dynamic_predictor"):
             f = ob[f"{dist}_{trig}_fixed_time"]
             li = ob[f"{dist}_{trig}_linear"]
+            kind = "time" if trig == "time" else "dynamic"
+            upd = {"time": "every step", "dynamic": "zoh"}.get(trig, "output_predictor")
             L.append(
-                f"| {dist} | {trig} | {fmt(f['rms_d'])} | {fmt(f['err_d'])} | {fmt(li['err_d'])} |"
+                f"| {dist} | {kind} | {upd} | {fmt(f['rms_d'])} | {fmt(f['err_d'])} | "
+                f"{fmt(li['err_d'])} | {_yes(f['err_d'] < li['err_d'])} |"
             )
     L.append("")
     L.append(

@@ -125,6 +125,18 @@ PAPER_T7: dict[str, dict[str, float]] = {
     "dynamic": {"iterations": 10833, "events": 2532, "share": 23.37},
 }
 
+#: the rows of Table 7: trigger name -> dotted config overrides. ``dynamic`` reads Eq. 43 as
+#: Girard's rule (the project default), ``dynamic_literal`` with the printed signs
+#: (``trigger.eta_sign``, docs/model.md §7); the dynamic row's run is the Table 5 run itself
+TRIGGERS: dict[str, dict[str, Any]] = {
+    "time": {"trigger.kind": "time"},
+    "static": {"trigger.kind": "static"},
+    "dynamic": {"trigger.kind": "dynamic", "trigger.eta_sign": "girard"},
+    "dynamic_literal": {"trigger.kind": "dynamic", "trigger.eta_sign": "literal"},
+}
+#: the Table 7 rows that need runs of their own
+TRIGGER_RUNS = {k: v for k, v in TRIGGERS.items() if k != "dynamic"}
+
 SUPP_LABELS = ["suppression", "no_suppression"]
 #: Eq. 25-26 gain sets of the ``guidance_gains`` table: (name, label); ``defaults`` is the
 #: project's own set, the others the search's best set under each reading of Eq. 25
@@ -208,11 +220,9 @@ def plan(s: Settings) -> list[RunSpec]:
             sp = main_spec(s, key, run=run, **ov)
             sp.purpose = f"Tables 5-6 ({run_label}): {label}, with and without suppression"
             specs.append(sp)
-        for kind in ("time", "static"):
-            sp = main_spec(
-                s, f"trigger_{kind}", labels=["suppression"], run=run, **{"trigger.kind": kind}
-            )
-            sp.purpose = f"Table 7 ({run_label}): {kind} triggering, proposed controller"
+        for name, ov in TRIGGER_RUNS.items():
+            sp = main_spec(s, f"trigger_{name}", labels=["suppression"], run=run, **ov)
+            sp.purpose = f"Table 7 ({run_label}): {name} triggering, proposed controller"
             specs.append(sp)
     specs[0].purpose += "; Figs. 8-11"
     for name, label in GAIN_SETS:
@@ -221,11 +231,11 @@ def plan(s: Settings) -> list[RunSpec]:
             sp = main_spec(s, f"gains_{name}", labels=["suppression"], **ov)
             sp.purpose = f"guidance gains: {label}, proposed controller"
             specs.append(sp)
-    for kind in ("static", "dynamic"):
+    for kind in ("static", "dynamic", "dynamic_literal"):
         specs.append(
             RunSpec(
                 name=f"intervals_{kind}",
-                config=main_config(**{"trigger.kind": kind}),
+                config=main_config(**TRIGGERS[kind]),
                 duration=s.t_intervals,
                 labels=["suppression"],
                 seed=s.seed,
@@ -357,11 +367,7 @@ def _t7_rows(
     s = ctx.settings
     R = ctx.results
     duration, _ = run_window(s, run)
-    trig = {
-        "time": R[f"{run}_trigger_time"],
-        "static": R[f"{run}_trigger_static"],
-        "dynamic": R[f"{run}_proposed"],
-    }
+    trig = {k: R[f"{run}_proposed" if k == "dynamic" else f"{run}_trigger_{k}"] for k in TRIGGERS}
     dt_ms = 1000 * R[f"{run}_proposed"].spec.config["dt"]
     rows: list[list[Any]] = []
     vals: dict[str, dict[str, float]] = {}
@@ -371,10 +377,12 @@ def _t7_rows(
         ev = m["events"]
         mean_iv = steps / ev * dt_ms if ev else NAN
         win = f"{dt_ms:.0f} / {dt_ms:.1f} / {dt_ms:.0f}"
-        if kind in ("static", "dynamic"):
+        if kind != "time":
             iv = _intervals(R[f"intervals_{kind}"])[1] * 1000
             win = f"{iv.min():.0f} / {iv.mean():.1f} / {iv.max():.0f}" if iv.size else "—"
-        paper = PAPER_T7[kind] if run == "main" else {"iterations": NAN, "events": NAN}
+        # both readings of Eq. 43 stand beside the paper's dynamic column
+        pk = "dynamic" if kind.startswith("dynamic") else kind
+        paper = PAPER_T7[pk] if run == "main" else {"iterations": NAN, "events": NAN}
         rows.append(
             [
                 f"{duration:g} s ({run_label})",
@@ -391,7 +399,7 @@ def _t7_rows(
                 m["joint_rmse"],
                 paper["iterations"],
                 paper["events"],
-                PAPER_T7[kind]["share"] if run == "main" else NAN,
+                PAPER_T7[pk]["share"] if run == "main" else NAN,
             ]
         )
         vals[kind] = {
@@ -535,8 +543,11 @@ def report(ctx: Context) -> None:
             notes=[
                 "Proposed controller, main scenario. Steps are fixed 1 ms RK4 steps; an event "
                 "transmits the joint angles and evaluates the control law (evaluations = "
-                "events); between events the torque is held and the observer integrates the "
-                "held measurement.",
+                "events); between events the torque is held and the observer runs as "
+                "trigger.observer_update says (default zoh: the held measurement). "
+                "dynamic: Eq. 43 read as Girard's rule; dynamic_literal: with the printed "
+                "signs (trigger.eta_sign = literal); both stand beside the paper's dynamic "
+                "column.",
                 "The paper's 'iterations' are solver iterations of its own simulation; its "
                 "shares (29.62 %, 23.37 %) are not the ratios of its own columns (21,227 / "
                 "53,745 = 39.5 %, 10,833 / 53,745 = 20.2 %; events 11.7 % and 4.7 %).",
@@ -592,11 +603,7 @@ def report(ctx: Context) -> None:
         )
     )
     ctx.headline["guidance_gains"] = vg
-    trig = {
-        "time": R["main_trigger_time"],
-        "static": R["main_trigger_static"],
-        "dynamic": R["main_proposed"],
-    }
+    trig = {k: R["main_proposed" if k == "dynamic" else f"main_trigger_{k}"] for k in TRIGGERS}
     _figures(ctx, trig)
 
 
@@ -707,7 +714,7 @@ def _figures(ctx: Context, trig: dict[str, RunResult]) -> None:
 
     # Fig. 13: inter-event intervals
     fig, ax = F.figure(1, 1, (10, 4.2))
-    for i, kind in enumerate(("static", "dynamic")):
+    for i, kind in enumerate(("static", "dynamic", "dynamic_literal")):
         te, iv = _intervals(R[f"intervals_{kind}"])
         ax[0, 0].plot(te, iv * 1000, ".", ms=2.0, color=F.COLORS[i], label=f"{kind} ({len(iv)})")
     ax[0, 0].set_xlabel("t (s)")
