@@ -286,6 +286,11 @@ pub struct Observer {
     bu: Vec<f64>,
     /// Scratch for `(A D^T) zhat_1`.
     adt: Vec<f64>,
+    /// The inter-sample output prediction `w` of [`Observer::step_output_predictor`] (rad):
+    /// `w(t_k) = y(t_k)` at an event, `w' = zhat_2` in between.
+    y_pred: Vec<f64>,
+    /// Scratch: `zhat_2` at the start of a predictor step.
+    z2_prev: Vec<f64>,
     /// Set when a step's update was not finite (the estimates then keep their last finite
     /// values); cleared by [`Observer::set_state`] / [`Observer::reset`].
     overflowed: bool,
@@ -341,6 +346,8 @@ impl Observer {
             stage: vec![0.0; 3 * n],
             bu: vec![0.0; n],
             adt: vec![0.0; n],
+            y_pred: vec![0.0; n],
+            z2_prev: vec![0.0; n],
             overflowed: false,
             fast_math: true,
         })
@@ -366,8 +373,11 @@ impl Observer {
 
     /// Set the estimates to `phi` (rad), `v_phi` (rad/s), `d` (rad/s^2). Table 4 starts all
     /// estimates at 0 (the caller passes zeros); for kind `none` these are the truth.
+    /// The output prediction of [`Observer::step_output_predictor`] is set to 0 (the first
+    /// check of the trigger after a reset is an event, which sets it to the measurement).
     pub fn reset(&mut self, phi: &[f64], v_phi: &[f64], d: &[f64]) {
         self.set_state(phi, v_phi, d);
+        self.y_pred.fill(0.0);
     }
 
     /// For kind `none`: copy the true `phi`, `v_phi`, `d` in as the estimates (any kind accepts it).
@@ -389,6 +399,16 @@ impl Observer {
     /// their last finite values (the robot flags itself as diverged).
     pub fn is_finite(&self) -> bool {
         !self.overflowed
+    }
+
+    /// The inter-sample output prediction `w` (rad) of [`Observer::step_output_predictor`].
+    pub fn y_pred(&self) -> &[f64] {
+        &self.y_pred
+    }
+
+    /// Overwrite the output prediction `w` (state save/restore; `reset` of the robot sets 0).
+    pub fn set_y_pred(&mut self, w: &[f64]) {
+        self.y_pred.copy_from_slice(w);
     }
 
     /// `zhat_1`, the joint-angle estimate (rad).
@@ -509,8 +529,9 @@ impl Observer {
     /// Advance the estimates over one step `dt` (s) by classical RK4 with `y` (the measured joint
     /// angles as last transmitted by the sensor, rad), `u` (held joint torques, N·m) and `v_t`
     /// (m/s) held over the step. `correct = false` integrates the prediction only (no `psi` terms,
-    /// no `eta sign` term: `zhat_1' = zhat_2`, `zhat_2' = zhat_3 + model`, `zhat_3' = 0`) — used
-    /// between events in one event-trigger option. For kind `none` this does nothing (the caller
+    /// no `eta sign` term: `zhat_1' = zhat_2`, `zhat_2' = zhat_3 + model`, `zhat_3' = 0`); the
+    /// robot always corrects (`trigger.observer_update = "zoh"` with `y = y(t_k)`, or
+    /// [`Observer::step_output_predictor`]). For kind `none` this does nothing (the caller
     /// sets the truth with [`Observer::set_truth`]). No allocation.
     pub fn step(&mut self, y: &[f64], u: &[f64], v_t: f64, dt: f64, correct: bool) {
         if self.kind == ObserverKind::None {
@@ -549,6 +570,49 @@ impl Observer {
         self.stage = stage;
         self.adt = adt;
         self.bu = bu;
+    }
+
+    /// One step of the observer with an inter-sample output predictor (Karafyllis and Kravaris,
+    /// IEEE TAC 2009), the `trigger.observer_update = "output_predictor"` reading of (19) under
+    /// event triggering. The correction terms `psi_i` are driven by `e_1 = zhat_1 - w` instead of
+    /// `zhat_1 - y(t_k)`, where `w` predicts the output between events:
+    ///
+    /// ```text
+    /// w(t_k) = y(t_k)           at an event (y_event = Some(y(t_k)))
+    /// w'     = zhat_2           between events (the model's prediction of y' = z_2)
+    /// ```
+    ///
+    /// The measurement enters only at events (through the reset of `w`); between events the
+    /// observer runs its model with the correction that the last event's innovation left in
+    /// `e_1`, which then decays as `e_1' = -psi_1(e_1)`. `w` is held over the step (as `y` is in
+    /// [`Observer::step`]) and advanced after it by the trapezoidal rule
+    /// `w += dt (zhat_2(t) + zhat_2(t + dt)) / 2`. With an event every step this is
+    /// [`Observer::step`] with `correct = true` (the same bits). For kind `none` this does nothing.
+    pub fn step_output_predictor(&mut self, y_event: Option<&[f64]>, u: &[f64], v_t: f64, dt: f64) {
+        if self.kind == ObserverKind::None {
+            return;
+        }
+        let n = self.n;
+        if let Some(y) = y_event {
+            assert_eq!(y.len(), n);
+            self.y_pred.copy_from_slice(y);
+        }
+        let w = std::mem::take(&mut self.y_pred);
+        self.z2_prev.copy_from_slice(&self.x[n..2 * n]);
+        let ok = self.is_finite();
+        self.step(&w, u, v_t, dt, true);
+        self.y_pred = w;
+        if ok && self.is_finite() {
+            let half = 0.5 * dt;
+            for ((wj, a), b) in self
+                .y_pred
+                .iter_mut()
+                .zip(&self.z2_prev)
+                .zip(&self.x[n..2 * n])
+            {
+                *wj += half * (a + b);
+            }
+        }
     }
 
     /// [`Observer::rk4_stages`] compiled for AVX2 (same bits, see [`crate::fastmath`]).
@@ -1363,6 +1427,96 @@ mod tests {
                 assert!((obs.zhat_2()[j] - plant.z2[j]).abs() < 1e-12);
                 assert_eq!(obs.zhat_3()[j], *z3j);
             }
+        }
+    }
+
+    /// RMS errors `(phi', d)` after 1.5 s of a 3 s plant run with the measurement transmitted
+    /// every `every` steps, the observer between transmissions in ZOH (`predictor = false`) or
+    /// with the output predictor; the torque is held between transmissions, as in the robot.
+    fn sampled_run(p: &ObserverParams, every: usize, predictor: bool) -> [f64; 2] {
+        let (n, dt) = (3, 1e-3);
+        let mut obs = Observer::new(n, p, model()).unwrap();
+        obs.reset(&[0.0; 3], &[0.0; 3], &[0.0; 3]);
+        let mut plant = Plant {
+            z1: vec![0.1, 0.0, -0.1],
+            z2: vec![0.0; n],
+        };
+        let (mut held, mut u) = (plant.z1.clone(), vec![0.0; n]);
+        let (mut sum, mut count) = ([0.0; 2], 0.0);
+        for s in 0..3000usize {
+            let t = s as f64 * dt;
+            let event = s % every == 0;
+            if event {
+                held.clone_from(&plant.z1);
+                for (j, uj) in u.iter_mut().enumerate() {
+                    *uj = input(t, j);
+                }
+            }
+            if predictor {
+                obs.step_output_predictor(event.then_some(&held[..]), &u, V_T, dt);
+            } else {
+                obs.step(&held, &u, V_T, dt, true);
+            }
+            plant.step(t, dt, &u, &sine_d);
+            if t + dt >= 1.5 {
+                for j in 0..n {
+                    sum[0] += (obs.zhat_2()[j] - plant.z2[j]).powi(2);
+                    sum[1] += (obs.zhat_3()[j] - sine_d(t + dt, j)).powi(2);
+                    count += 1.0;
+                }
+            }
+        }
+        sum.map(|v| (v / count).sqrt())
+    }
+
+    #[test]
+    fn output_predictor_with_an_event_every_step_is_the_zoh_step() {
+        for p in [ObserverParams::default(), linear()] {
+            let mut a = Observer::new(3, &p, model()).unwrap();
+            let mut b = a.clone();
+            for s in 0..400usize {
+                let t = s as f64 * 1e-3;
+                let y: Vec<f64> = (0..3).map(|j| 0.05 * (t + j as f64).sin()).collect();
+                let u: Vec<f64> = (0..3).map(|j| input(t, j)).collect();
+                a.step(&y, &u, V_T, 1e-3, true);
+                b.step_output_predictor(Some(&y), &u, V_T, 1e-3);
+                assert_eq!(a.x, b.x, "step {s}");
+            }
+            // the prediction follows zhat_2 between events
+            let w0 = b.y_pred().to_vec();
+            let z2 = b.zhat_2().to_vec();
+            b.step_output_predictor(None, &[0.0; 3], V_T, 1e-3);
+            for j in 0..3 {
+                let w = w0[j] + 0.5e-3 * (z2[j] + b.zhat_2()[j]);
+                assert_eq!(b.y_pred()[j], w);
+            }
+            // a reset clears it
+            b.reset(&[0.0; 3], &[0.0; 3], &[0.0; 3]);
+            assert_eq!(b.y_pred(), &[0.0; 3]);
+        }
+    }
+
+    /// Measurement every 20 ms (the dynamic rule's typical interval), `d = 0.5 sin 2t`. RMS
+    /// `(phi', d)` errors measured: FTESO every step (8.1e-4, 0.0388), ZOH (1.7e-2, 0.242),
+    /// predictor (8.6e-4, 0.0405); linear every step (2.40e-3, 0.0760), ZOH (1.0e-2, 0.120),
+    /// predictor (2.41e-3, 0.0759).
+    #[test]
+    fn output_predictor_beats_zoh_with_a_sampled_measurement() {
+        for (p, name) in [(ObserverParams::default(), "FTESO"), (linear(), "linear")] {
+            let every = sampled_run(&p, 1, false);
+            let zoh = sampled_run(&p, 20, false);
+            let pred = sampled_run(&p, 20, true);
+            assert_eq!(sampled_run(&p, 1, true), every);
+            // measured: predictor within 6 % of the every-step errors; ZOH's phi' error 4-21x,
+            // its d error 1.6-6x the predictor's
+            for c in 0..2 {
+                assert!(
+                    pred[c] < 1.15 * every[c],
+                    "{name}: {pred:?} vs every step {every:?}"
+                );
+            }
+            assert!(zoh[0] > 3.0 * pred[0], "{name}: phi' {zoh:?} vs {pred:?}");
+            assert!(zoh[1] > 1.4 * pred[1], "{name}: d {zoh:?} vs {pred:?}");
         }
     }
 

@@ -18,6 +18,7 @@ use crate::lane::{F64x4, PACK};
 use crate::model::{Model, ModelScratch};
 use crate::observer::ObserverPack;
 use crate::robot::Robot;
+use crate::trigger::ObserverUpdate;
 
 /// Advance every robot of `robots` by `n_steps` (diverged robots stay where they are), in packs
 /// of [`PACK`] where the models allow it.
@@ -106,7 +107,7 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
             &mut b.scratch,
         );
         // scatter, then each robot's fault handling
-        let mut obs_due = [None; PACK];
+        let mut obs_due = [false; PACK];
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
             let Some(c) = c else {
                 fresh[l] = false;
@@ -122,8 +123,12 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
             fresh[l] = c.failure != JointFailure::Lock;
             obs_due[l] = r.step_fault(c);
         }
-        // the observers: as one pack when all four correct on the fast path, else alone
-        let pack_obs = obs_packable && obs_due.iter().all(|&o| o == Some(true));
+        // the observers: as one pack when all four take a ZOH step on the fast path, else alone
+        let pack_obs = obs_packable
+            && obs_due.iter().all(|&o| o)
+            && robots
+                .iter()
+                .all(|r| r.trigger.params().observer_update == ObserverUpdate::Zoh);
         // the pack's estimates are the observers' own after a packed step (nothing else writes
         // a fixed-time observer's estimates inside this loop)
         let obs_fresh = std::mem::replace(&mut obs_was_packed, pack_obs);
@@ -140,9 +145,8 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
             }
         } else {
             for (r, (c, due)) in robots.iter_mut().zip(ctx.iter().zip(obs_due)) {
-                if let (Some(c), Some(correct)) = (c, due) {
-                    r.observer
-                        .step(r.trigger.transmitted(), &r.u, c.v_t, r.cfg.dt, correct);
+                if let (Some(c), true) = (c, due) {
+                    r.step_observer(*c);
                 }
             }
         }
@@ -164,6 +168,7 @@ mod tests {
     use crate::disturbance::DisturbanceKind;
     use crate::observer::ObserverKind;
     use crate::path::Path;
+    use crate::robot::ParamChange;
     use crate::trigger::TriggerKind;
     use proptest::prelude::*;
     use std::sync::Arc;
@@ -298,15 +303,13 @@ mod tests {
         }
     }
 
-    /// Observers that predict between events: the four pack only at steps where all four
-    /// have an event, and step alone otherwise, so the pack's copy of the estimates must be
+    /// One robot switched to the output predictor and back at run time: the four pack while
+    /// all use ZOH and step alone otherwise, so the pack's copy of the estimates must be
     /// refreshed after the steps alone.
     #[test]
     fn observers_switching_between_packed_and_alone_match() {
-        use crate::trigger::ObserverUpdate;
         let mut cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
         for (i, c) in cfgs.iter_mut().enumerate() {
-            c.trigger.observer_update = ObserverUpdate::Predict;
             c.trigger.kind = if i == 2 {
                 TriggerKind::Dynamic
             } else {
@@ -315,12 +318,29 @@ mod tests {
         }
         let mut alone = robots(&cfgs, 8);
         let mut packed = robots(&cfgs, 8);
-        for r in &mut alone {
-            r.step_n(1500);
+        for (k, upd) in [
+            ObserverUpdate::Zoh,
+            ObserverUpdate::OutputPredictor,
+            ObserverUpdate::Zoh,
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            for rs in [&mut alone, &mut packed] {
+                let mut p = rs[2].trigger.params().clone();
+                p.observer_update = upd;
+                rs[2].apply_param(ParamChange::Trigger(p));
+            }
+            for r in &mut alone {
+                r.step_n(500);
+            }
+            step_robots(&mut packed, 500);
+            let events = packed[2].events_total();
+            assert!(
+                events > 10 && events < 450 * (k as u64 + 1),
+                "{events} events"
+            );
         }
-        step_robots(&mut packed, 1500);
-        let events = packed[2].events_total();
-        assert!(events > 10 && events < 1400, "{events} events");
         assert_same(&alone, &packed);
         for (a, b) in alone.iter().zip(&packed) {
             let (a1, a2, a3) = a.estimates();

@@ -443,28 +443,33 @@ impl Robot {
     /// Everything of [`Robot::step`] after the plant's RK4 step (which wrote `x` and `d`).
     #[inline]
     pub(crate) fn step_end(&mut self, ctx: StepCtx) {
-        if let Some(correct) = self.step_fault(ctx) {
-            self.observer.step(
-                self.trigger.transmitted(),
-                &self.u,
-                ctx.v_t,
-                self.cfg.dt,
-                correct,
-            );
+        if self.step_fault(ctx) {
+            self.step_observer(ctx);
         }
         self.step_finish(ctx);
     }
 
-    /// The first part of [`Robot::step_end`]: the joint-lock fault. Returns whether and how the
-    /// observer steps next (`Some(correct)`; `None` for the ideal observer).
+    /// The observer's step (Eq. 19 or 18) with the transmitted measurement, in the configured
+    /// `trigger.observer_update` reading (docs/model.md §5).
     #[inline]
-    pub(crate) fn step_fault(&mut self, ctx: StepCtx) -> Option<bool> {
-        let StepCtx {
-            event,
-            ideal,
-            failure,
-            ..
-        } = ctx;
+    pub(crate) fn step_observer(&mut self, ctx: StepCtx) {
+        let y = self.trigger.transmitted();
+        match self.trigger.params().observer_update {
+            ObserverUpdate::Zoh => self.observer.step(y, &self.u, ctx.v_t, self.cfg.dt, true),
+            ObserverUpdate::OutputPredictor => self.observer.step_output_predictor(
+                ctx.event.then_some(y),
+                &self.u,
+                ctx.v_t,
+                self.cfg.dt,
+            ),
+        }
+    }
+
+    /// The first part of [`Robot::step_end`]: the joint-lock fault. Returns whether the observer
+    /// steps next (false for the ideal observer).
+    #[inline]
+    pub(crate) fn step_fault(&mut self, ctx: StepCtx) -> bool {
+        let StepCtx { ideal, failure, .. } = ctx;
         let i = self.idx;
         if failure == JointFailure::Lock {
             // the brake holds the joint where it was at the failure time
@@ -476,10 +481,7 @@ impl Robot {
             self.x[i.phi().start + j] = angle;
             self.x[i.v_phi().start + j] = 0.0;
         }
-        (!ideal).then(|| match self.trigger.params().observer_update {
-            ObserverUpdate::Zoh => true,
-            ObserverUpdate::Predict => event,
-        })
+        !ideal
     }
 
     /// The last part of [`Robot::step_end`], after the observer's step: clocks, divergence,
@@ -618,9 +620,15 @@ impl Robot {
                 self.gait.set_params(&g, &p);
             }
             ParamChange::Trigger(p) => {
+                let was = self.trigger.params().observer_update;
                 self.trigger
                     .set_params(&p)
                     .expect("validated by prepare_param");
+                if was != p.observer_update && p.observer_update == ObserverUpdate::OutputPredictor
+                {
+                    // the output prediction starts from the held measurement, as ZOH used it
+                    self.observer.set_y_pred(self.trigger.transmitted());
+                }
             }
             ParamChange::Heading(p) => {
                 self.guidance.set_heading(&p);
@@ -943,6 +951,49 @@ mod tests {
         }
         assert_eq!(counts[0], 20000);
         assert!(counts[0] > counts[1] && counts[1] > counts[2], "{counts:?}");
+    }
+
+    /// `trigger.observer_update` in closed loop (default scenario, composite disturbance, 20 s):
+    /// the same bits under time triggering; under dynamic triggering the output predictor's
+    /// disturbance-estimate RMSE (`obs_err_d`) measured 0.036 (FTESO) and 0.036 (linear) against
+    /// ZOH's 0.121 and 0.057 (docs/model.md §5).
+    #[test]
+    fn observer_update_readings_in_closed_loop() {
+        use crate::metrics::METRIC_NAMES;
+        let at = |name: &str| METRIC_NAMES.iter().position(|n| *n == name).unwrap();
+        let (err_d, err_v) = (at("obs_err_d"), at("obs_err_vphi"));
+        let cfg = |obs: ObserverKind, kind: TriggerKind, upd: ObserverUpdate| {
+            let mut c = Config::default();
+            c.observer.kind = obs;
+            c.trigger.kind = kind;
+            c.trigger.observer_update = upd;
+            c
+        };
+        for obs in [ObserverKind::FixedTime, ObserverKind::Linear] {
+            let a = run(cfg(obs, TriggerKind::Time, ObserverUpdate::Zoh), 3.0);
+            let b = run(
+                cfg(obs, TriggerKind::Time, ObserverUpdate::OutputPredictor),
+                3.0,
+            );
+            assert_eq!(a.x, b.x);
+            assert_eq!(a.metrics.values(), b.metrics.values());
+            let zoh = run(cfg(obs, TriggerKind::Dynamic, ObserverUpdate::Zoh), 20.0);
+            let pred = run(
+                cfg(obs, TriggerKind::Dynamic, ObserverUpdate::OutputPredictor),
+                20.0,
+            );
+            let (mz, mp) = (zoh.metrics.values(), pred.metrics.values());
+            assert!(pred.diverged.is_none());
+            assert!(mp[err_d] < 0.05, "{obs:?}: d error {}", mp[err_d]);
+            assert!(mz[err_d] > 0.05, "{obs:?}: ZOH d error {}", mz[err_d]);
+            assert!(
+                mp[err_v] < 0.5 * mz[err_v],
+                "{obs:?}: {} {}",
+                mp[err_v],
+                mz[err_v]
+            );
+            assert_ne!(zoh.events_total(), pred.events_total());
+        }
     }
 
     #[test]

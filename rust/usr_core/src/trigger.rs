@@ -2,7 +2,8 @@
 //!
 //! The sensor checks a rule once per simulation step. On an *event* it transmits the current
 //! measurement `y(t)` (joint angles, rad), which becomes the held value `y(t_k)`; the observer's
-//! correction and the control law use the held value (see [`ObserverUpdate`]).
+//! correction and the control law use it (how the observer uses it between events:
+//! [`ObserverUpdate`]).
 //!
 //! ```text
 //! e_m(t)   = y(t_k) - y(t),  t in [t_k, t_(k+1))                                  (39)
@@ -10,15 +11,28 @@
 //! time:     an event every step
 //! static:   event when ||e_m||^2 >= eps sigma(t)
 //! dynamic:  event when ||e_m||^2 >= eps sigma(t) + k_1 eta(t)                      (41)
-//! eta'    = -gamma eta + mu_2 eps sigma(t) - mu_1 ||e_m||^2,  eta(0) = eta_0 >= 0  (43)
+//! eta'    = -gamma eta + mu_2 eps sigma(t) - mu_1 ||e_m||^2   (43), eta_sign = "girard"
+//! eta'    = -gamma eta + mu_1 ||e_m||^2 - mu_2 eps sigma(t)   (43), eta_sign = "literal"
+//!           eta(0) = eta_0 >= 0, eta kept >= 0
 //! ```
 //!
-//! **(reconstruction)** The signs of (43) are lost in the paper's text. The reading above is
-//! Girard's dynamic triggering (IEEE TAC 2015): `eta` banks the slack between the threshold and
-//! the measurement error, so the dynamic rule fires less often than the static rule with the
-//! same `sigma` (what Table 7 shows). The paper's text has `mu_2 sigma(t)` without `eps`; the
-//! factor `eps` is kept so that the slack term has the same scale as the static threshold
-//! (with `eps` fixed this only rescales `mu_2`). `eta` is clamped at 0 after every Euler step.
+//! **(reconstruction)** The signs of (43) are lost in the paper's text, which prints
+//! `eta' = gamma eta + mu_1 e(t)^2 mu_2 sigma(t)`. Two readings ([`EtaSign`]):
+//! - `girard` (default): Girard's dynamic triggering (IEEE TAC 2015). `eta` banks the slack
+//!   between the threshold and the measurement error, so the dynamic rule fires less often than
+//!   the static rule with the same `sigma` (what Table 7 shows).
+//! - `literal`: the printed `+ mu_1 e(t)^2` kept and the lost sign before `mu_2 sigma(t)` read
+//!   as `-` (the extraction keeps "+" and drops "-"). `eta` grows with the measurement error,
+//!   which raises the threshold of (41) during fast joint motion (Section 3.4's "relax the
+//!   triggering condition during highly dynamic responses"), and decays towards 0 when the
+//!   error is small.
+//!
+//! The paper's text has `mu_2 sigma(t)` without `eps`; in both readings the factor `eps` is kept
+//! so that the slack term has the same scale as the static threshold (with `eps` fixed this only
+//! rescales `mu_2`). `eta` is clamped at 0 after every Euler step in both readings, so `k_1 eta`
+//! in (41) only ever raises the static threshold (unclamped, the literal reading drives `eta`
+//! towards `-mu_2 eps sigma / gamma` while the error is small, and (41) would then fall below
+//! the static threshold, to an event every step once `k_1 mu_2 >= gamma`).
 //!
 //! **Order of operations in [`Trigger::check`]** (one call per simulation step, at time `t`):
 //! 1. `e_m = y(t_k) - y(t)` with the held value from before this step; `E = ||e_m||^2` is stored
@@ -26,7 +40,8 @@
 //! 2. The rule is evaluated with `sigma(t)` and the current `eta(t)`. The first check after
 //!    [`Trigger::reset`] is always an event; so is a check at which `max_interval` has passed.
 //! 3. On an event the held value becomes `y(t)`, so `e_m(t+) = 0`.
-//! 4. `eta` advances over `dt` by explicit Euler with `sigma(t)` and the *post-event* error
+//! 4. `eta` advances over `dt` by explicit Euler of (43) in the configured reading with
+//!    `sigma(t)` and the *post-event* error
 //!    (`0` on an event step, `E` otherwise: on `[t, t + dt)` the held value is what was just
 //!    decided), then is clamped at `>= 0`.
 //!
@@ -49,17 +64,31 @@ pub enum TriggerKind {
     Dynamic,
 }
 
-/// How the observer is run between events. Consumed by the robot step, not by [`Trigger`].
+/// The sign reading of Eq. 43 (config key `trigger.eta_sign`); see the module docs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EtaSign {
+    /// `eta' = -gamma eta + mu_2 eps sigma(t) - mu_1 ||e_m||^2` (Girard 2015). Default.
+    #[default]
+    Girard,
+    /// `eta' = -gamma eta + mu_1 ||e_m||^2 - mu_2 eps sigma(t)` (the printed `+ mu_1 e^2`).
+    Literal,
+}
+
+/// How the observer (Eq. 19 or 18) uses the transmitted measurement between events (config
+/// key `trigger.observer_update`). Consumed by the robot step, not by [`Trigger`]. Both readings
+/// are the same bits under time triggering (an event every step).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ObserverUpdate {
     /// The observer is integrated every step with the last transmitted measurement `y(t_k)`
-    /// (zero-order hold of the measurement). Default.
+    /// in place of `y(t)` (zero-order hold of the measurement). Default.
     #[default]
     Zoh,
-    /// Between events the observer integrates its prediction only (no correction terms);
-    /// the corrections act only on event steps.
-    Predict,
+    /// The correction terms are driven by `zhat_1 - w`, where the output prediction `w` is reset
+    /// to the measurement at each event and follows the model's `w' = zhat_2` in between
+    /// ([`crate::observer::Observer::step_output_predictor`]).
+    OutputPredictor,
 }
 
 /// Parameters of the trigger (config section `trigger`).
@@ -87,10 +116,14 @@ pub struct TriggerParams {
     pub k_1: f64,
     /// `gamma > 0` (1/s), the decay rate of `eta` in (43).
     pub gamma: f64,
-    /// `mu_1 > 0` (1/s), the weight of `-||e_m||^2` in (43).
+    /// `mu_1 > 0` (1/s), the weight of `||e_m||^2` in (43) (`-` in the `girard` reading, `+` in
+    /// the `literal` one).
     pub mu_1: f64,
-    /// `mu_2 > 0` (1/s), the weight of `+eps sigma(t)` in (43).
+    /// `mu_2 > 0` (1/s), the weight of `eps sigma(t)` in (43) (`+` in the `girard` reading, `-`
+    /// in the `literal` one).
     pub mu_2: f64,
+    /// The sign reading of (43). Default `girard`.
+    pub eta_sign: EtaSign,
     /// `eta_0 >= 0` (rad^2), the value of `eta` after a reset.
     pub eta_0: f64,
     /// `max_interval >= 0` (s): a safety heartbeat; an event is forced at the first check at which
@@ -113,6 +146,7 @@ impl Default for TriggerParams {
             gamma: 10.0,
             mu_1: 5.0,
             mu_2: 10.0,
+            eta_sign: EtaSign::Girard,
             eta_0: 1e-6,
             max_interval: 0.0,
             observer_update: ObserverUpdate::Zoh,
@@ -313,7 +347,8 @@ impl Trigger {
 
     /// One check per simulation step with the current measurement `y` (rad, length n) at time
     /// `t` (s) and step `dt` (s). Returns `true` on an event, in which case `y` becomes the
-    /// transmitted value. Advances `eta` over `dt` (explicit Euler of (43), clamped `>= 0`).
+    /// transmitted value. Advances `eta` over `dt` (explicit Euler of (43) in the configured
+    /// [`EtaSign`] reading, clamped `>= 0`).
     /// Order of operations: module docs. No allocation.
     pub fn check(&mut self, y: &[f64], t: f64, dt: f64) -> bool {
         assert_eq!(y.len(), self.held.len(), "trigger: measurement length");
@@ -365,7 +400,10 @@ impl Trigger {
 
         // 4. eta over [t, t + dt) with the post-event error (43)
         let e_post = if event { 0.0 } else { err_sq };
-        let deta = -p.gamma * self.eta + p.mu_2 * p.eps * sigma - p.mu_1 * e_post;
+        let deta = match p.eta_sign {
+            EtaSign::Girard => -p.gamma * self.eta + p.mu_2 * p.eps * sigma - p.mu_1 * e_post,
+            EtaSign::Literal => -p.gamma * self.eta + p.mu_1 * e_post - p.mu_2 * p.eps * sigma,
+        };
         self.eta = (self.eta + dt * deta).max(0.0);
 
         self.stats.steps += 1;
@@ -635,6 +673,93 @@ mod tests {
         // e^2 = 0.81 just under the threshold; mu_1 e^2 dominates -> eta would go negative
         tr.check(&[0.9], 0.1, 0.1);
         assert_eq!(tr.eta(), 0.0);
+    }
+
+    #[test]
+    fn literal_eta_euler_by_hand() {
+        let p = TriggerParams {
+            kind: TriggerKind::Dynamic,
+            eta_sign: EtaSign::Literal,
+            eps: 1.0,
+            sigma_0: 1.0,
+            sigma_1: 0.0,
+            k_1: 1.0,
+            gamma: 2.0,
+            mu_1: 3.0,
+            mu_2: 0.5,
+            eta_0: 0.5,
+            ..TriggerParams::default()
+        };
+        let dt = 0.1;
+        let mut tr = Trigger::new(1, &p).unwrap();
+        // event: e_m(t+) = 0, eta' = -gamma eta - mu_2 eps sigma
+        assert!(tr.check(&[0.0], 0.0, dt));
+        let eta1 = 0.5 + dt * (-2.0 * 0.5 - 0.5);
+        assert!((tr.eta() - eta1).abs() < 1e-15);
+        // e^2 = 1.21 < 1 + eta1 = 1.35: no event; the error raises eta (the printed + mu_1 e^2)
+        assert!(!tr.check(&[1.1], 0.1, dt));
+        let eta2 = eta1 + dt * (-2.0 * eta1 + 3.0 * 1.21 - 0.5);
+        assert!((tr.eta() - eta2).abs() < 1e-15);
+        assert!(eta2 > eta1);
+        // the same error fires the Girard reading's rule, whose eta the error lowers
+        let mut g = Trigger::new(
+            1,
+            &TriggerParams {
+                eta_sign: EtaSign::Girard,
+                ..p.clone()
+            },
+        )
+        .unwrap();
+        g.check(&[0.0], 0.0, dt);
+        g.check(&[1.1], 0.1, dt);
+        assert!(g.eta() < tr.eta());
+        // small errors drive the literal eta down to the clamp
+        let mut tr = Trigger::new(1, &p).unwrap();
+        for k in 0..50 {
+            tr.check(&[0.0], f64::from(k) * dt, dt);
+        }
+        assert_eq!(tr.eta(), 0.0);
+    }
+
+    /// The two readings of (43) on the 20 s gait (docs/model.md §7): Girard's halves the static
+    /// events; the literal one equals the static rule with the default gains (its `eta` stays
+    /// at the clamp), halves them only with `mu_1 > 3 mu_2` and `k_1 mu_1 < 3 gamma`, and past
+    /// that the threshold grows with the error and transmissions almost stop.
+    #[test]
+    fn eta_sign_readings_order_dynamic_against_static_on_the_gait() {
+        let stat = run_gait(&params(TriggerKind::Static), 20.0);
+        let girard = run_gait(&params(TriggerKind::Dynamic), 20.0);
+        let lit = |mu_1: f64, mu_2: f64, k_1: f64| {
+            run_gait(
+                &TriggerParams {
+                    kind: TriggerKind::Dynamic,
+                    eta_sign: EtaSign::Literal,
+                    mu_1,
+                    mu_2,
+                    k_1,
+                    ..TriggerParams::default()
+                },
+                20.0,
+            )
+        };
+        let d = TriggerParams::default();
+        let lit_default = lit(d.mu_1, d.mu_2, d.k_1);
+        assert_eq!(stat.events, 1780);
+        assert!(
+            2 * girard.events < stat.events + stat.events / 5,
+            "{girard:?}"
+        );
+        // default gains: literal dynamic == static, exactly
+        assert_eq!(lit_default.events, stat.events);
+        assert_eq!(lit_default.sum_interval_steps, stat.sum_interval_steps);
+        assert_ne!(lit_default.events, girard.events);
+        // measured 848 (static 1780, Girard 928)
+        let tuned = lit(23.25, 1.0, 1.0);
+        assert!((780..920).contains(&tuned.events), "{tuned:?}");
+        // measured 46: the threshold runs away with the error
+        let runaway = lit(28.0, 1.0, 1.0);
+        assert!(runaway.events < 100, "{runaway:?}");
+        assert!(runaway.max_interval_steps > 60, "{runaway:?}");
     }
 
     #[test]
@@ -919,10 +1044,20 @@ mod tests {
     #[test]
     fn config_serde_names() {
         let p: TriggerParams =
-            serde_json::from_str(r#"{"kind":"static","observer_update":"predict","eps":0.2}"#)
-                .unwrap();
+            serde_json::from_str(r#"{"kind":"static","observer_update":"zoh","eps":0.2}"#).unwrap();
         assert_eq!(p.kind, TriggerKind::Static);
-        assert_eq!(p.observer_update, ObserverUpdate::Predict);
+        assert_eq!(p.observer_update, ObserverUpdate::Zoh);
+        // the correction-on-the-event-step-only reading is not offered
+        assert!(serde_json::from_str::<TriggerParams>(r#"{"observer_update":"predict"}"#).is_err());
+        assert_eq!(p.eta_sign, EtaSign::Girard);
+        let q: TriggerParams =
+            serde_json::from_str(r#"{"eta_sign":"literal","observer_update":"output_predictor"}"#)
+                .unwrap();
+        assert_eq!(
+            (q.eta_sign, q.observer_update),
+            (EtaSign::Literal, ObserverUpdate::OutputPredictor)
+        );
+        assert!(serde_json::from_str::<TriggerParams>(r#"{"eta_sign":"minus"}"#).is_err());
         assert_eq!(p.eps, 0.2);
         assert_eq!(p.sigma_0, TriggerParams::default().sigma_0);
         assert!(serde_json::from_str::<TriggerParams>(r#"{"sigma":1}"#).is_err());
@@ -954,10 +1089,12 @@ mod tests {
             freq in 0.0f64..20.0,
             noise in prop::collection::vec(-0.05f64..0.05, 64),
             dt in 1e-4f64..1e-2,
+            literal in any::<bool>(),
         ) {
+            let eta_sign = if literal { EtaSign::Literal } else { EtaSign::Girard };
             let p = TriggerParams {
                 kind: TriggerKind::Dynamic,
-                eps, sigma_0, sigma_1, lambda_e, k_1, gamma, mu_1, mu_2, eta_0,
+                eps, sigma_0, sigma_1, lambda_e, k_1, gamma, mu_1, mu_2, eta_0, eta_sign,
                 ..TriggerParams::default()
             };
             let mut tr = Trigger::new(4, &p).unwrap();

@@ -68,6 +68,9 @@ pub struct RobotSnapshot {
     gait_smoothing: (f64, f64, Vec<f64>, bool),
     guidance_internal: (f64, f64),
     observer: (Vec<f64>, Vec<f64>, Vec<f64>),
+    /// The observer's inter-sample output prediction (`trigger.observer_update =
+    /// "output_predictor"`).
+    observer_y_pred: Vec<f64>,
     controller: Vec<f64>,
     sliding: Vec<f64>,
     trigger: TriggerState,
@@ -139,6 +142,7 @@ impl Robot {
                 self.observer.zhat_2().to_vec(),
                 self.observer.zhat_3().to_vec(),
             ),
+            observer_y_pred: self.observer.y_pred().to_vec(),
             controller: self.controller.state().to_vec(),
             sliding: self.controller.sliding().to_vec(),
             trigger: self.trigger.state(),
@@ -170,6 +174,7 @@ impl Robot {
             snap.observer.0.len(),
             snap.observer.1.len(),
             snap.observer.2.len(),
+            snap.observer_y_pred.len(),
             snap.sliding.len(),
         ]
         .iter()
@@ -202,6 +207,7 @@ impl Robot {
         }
         r.observer
             .set_state(&snap.observer.0, &snap.observer.1, &snap.observer.2);
+        r.observer.set_y_pred(&snap.observer_y_pred);
         r.controller.set_state(&snap.controller)?;
         r.controller.set_sliding(&snap.sliding);
         r.x.clone_from(&snap.x);
@@ -276,6 +282,10 @@ mod tests {
         c.faults.joint_failure = JointFailure::Lock;
         c.faults.time = 1.0;
         run_pair(c);
+        // the observer's output prediction is part of the state
+        let mut c = Config::default();
+        c.trigger.observer_update = crate::trigger::ObserverUpdate::OutputPredictor;
+        run_pair(c);
     }
 
     #[test]
@@ -285,6 +295,9 @@ mod tests {
         let r = Robot::new(Arc::new(cfg), path, 0, 0).unwrap();
         let mut s = r.snapshot();
         s.u.pop();
+        assert!(Robot::restore(&s, None, 0).is_err());
+        let mut s = r.snapshot();
+        s.observer_y_pred.pop();
         assert!(Robot::restore(&s, None, 0).is_err());
         let mut s = r.snapshot();
         s.gait.alpha = 9.0;
