@@ -91,7 +91,7 @@ def observer_table(duration: float) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     rms_d = None
     for obs in ("fixed_time", "linear"):
-        for upd in ("zoh", "predict", "output_predictor"):
+        for upd in ("zoh", "output_predictor"):
             for kind in ("time", "static", "dynamic"):
                 cfg = {
                     "observer": {"kind": obs},

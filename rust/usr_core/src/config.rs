@@ -272,7 +272,7 @@ fn describe(v: &serde_json::Value) -> String {
 }
 
 /// The allowed names of the named-choice key `field`, as serde lists them
-/// (one of `line`, `circle` / `zoh` or `predict`).
+/// (one of `line`, `circle` / `zoh` or `output_predictor`).
 fn choices(field: &str) -> String {
     let mut doc = serde_json::Value::String("\u{1}".into());
     for key in field.rsplit('.') {

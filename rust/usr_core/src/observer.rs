@@ -1476,7 +1476,7 @@ mod tests {
             let mut b = a.clone();
             for s in 0..400usize {
                 let t = s as f64 * 1e-3;
-                let y: Vec<f64> = (0..3).map(|j| 0.05 * (t + j as f64).sin()).collect();
+                let y: Vec<f64> = (0..3).map(|j| 0.05 * (t + f64::from(j)).sin()).collect();
                 let u: Vec<f64> = (0..3).map(|j| input(t, j)).collect();
                 a.step(&y, &u, V_T, 1e-3, true);
                 b.step_output_predictor(Some(&y), &u, V_T, 1e-3);

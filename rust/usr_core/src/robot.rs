@@ -11,7 +11,7 @@
 //!    estimates and its torque is held until the next event;
 //! 5. the disturbance (Table 2) is sampled, the model (Eq. 1) is advanced by one RK4 step with the
 //!    torque and the disturbance held, and the observer (Eq. 19) is advanced with the last
-//!    transmitted measurement;
+//!    transmitted measurement (held, or through an output predictor: `trigger.observer_update`);
 //! 6. divergence is checked: a diverged robot keeps its last valid state, is flagged, and stops
 //!    until it is reset — it never produces NaN;
 //! 7. the metrics window records the step.

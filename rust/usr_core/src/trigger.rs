@@ -760,6 +760,9 @@ mod tests {
         let runaway = lit(28.0, 1.0, 1.0);
         assert!(runaway.events < 100, "{runaway:?}");
         assert!(runaway.max_interval_steps > 60, "{runaway:?}");
+        // measured 1 (the first event only): k_1 mu_1 >= 3 gamma
+        let stalled = lit(20.0, d.mu_2, d.k_1);
+        assert!(stalled.events <= 2, "{stalled:?}");
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //!
 //! Only the fast path packs: kind `fixed_time`, `fast_math`, `k_1 = 1`, the `psi` constants
 //! (gains, exponents, `xi_1`, `eta`) equal across the four ([`Observer::packs_with`]) and a
-//! correcting step for every lane; the joint model (`c_n/m`, `c_p/m`, `1/m`), `v_t`, `dt`, the
+//! correcting ZOH step (`trigger.observer_update = "zoh"`) for every lane; the joint model (`c_n/m`, `c_p/m`, `1/m`), `v_t`, `dt`, the
 //! measurements and torques are per lane. Anything else steps each observer alone.
 
 use super::{Observer, ObserverKind, PsiKernel};
