@@ -33,6 +33,9 @@ pip_install --upgrade "pip>=25.1"   # 25.1 brought --resume-retries
 # RL stack: torch from PyPI brings its CUDA libraries, ~5 GB, once per venv; pip's cache makes
 # re-runs fast), retried; the second editable build finds everything compiled.
 # USR_GYM_EXTRA_PIP: further requirements, if any.
+# An extension module built per interpreter (not abi3) by an older checkout would be imported
+# before the abi3 one that the editable build writes: remove it.
+rm -f usr_gym/_core.cpython-*.so
 python -m pip install --disable-pip-version-check -q --no-deps -e .
 # shellcheck disable=SC2086
 pip_install --resume-retries 30 -e ".[env,train,ray,plot,dev]" ${USR_GYM_EXTRA_PIP:-}
