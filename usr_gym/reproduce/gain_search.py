@@ -36,7 +36,7 @@ Objectives (``run_cost``, ``Evaluator``, ``effort_bounded``)
     The chosen set comes from ``effort-bounded``: the unconstrained optimum sits at the bottom
     of the ``k_theta`` range, where Eq. 26 is nearly a sign law and the heading offset chatters
     (3.6 times the defaults' torque RMS on the search scenario, 3.8 times on the default
-    scenario, where the chattering also nearly doubles the mean ``v_t``), while ``J`` is flat in
+    scenario, where the chattering also raises the mean ``v_t`` 1.6 times), while ``J`` is flat in
     ``k_theta`` from 0.01 to 0.1 rad (docs/gain-search.md).
 
 Space (``SPACE``; a point is a vector ``u`` in the unit cube, mapped per dimension)
