@@ -2,7 +2,7 @@
 # The environment tests on the lowest versions pyproject.toml allows: numpy and gymnasium at the
 # floors of the base dependencies and the env extra (and tomli's, a Python 3.10 dependency), in
 # a fresh venv of the oldest Python found among 3.10 and 3.11 (numpy's floor has no wheel for
-# 3.12+), with the wheel of target/wheels/ (scripts/test-wheel.sh builds it) and the dev extra's
+# 3.12+), with the wheel of target/wheels/ (scripts/test-wheel.sh builds it) and the test extra's
 # test tools, from outside the checkout (the installed package is the one tested).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -49,7 +49,7 @@ echo "== floors: $("$py" --version) with ${pins[*]}"
 rm -rf "$WORK"
 "$py" -m venv "$WORK/venv"
 "$WORK/venv/bin/python" -m pip install --disable-pip-version-check -q --upgrade pip
-"$WORK/venv/bin/python" -m pip install --disable-pip-version-check -q "$WHEEL[env,dev]" "${pins[@]}"
+"$WORK/venv/bin/python" -m pip install --disable-pip-version-check -q "$WHEEL[env,test]" "${pins[@]}"
 "$WORK/venv/bin/python" - "${pins[@]}" <<'EOF'
 import importlib.metadata
 import sys

@@ -108,7 +108,8 @@ def test_every_controller_runs_and_tracks_the_gait(kind):
     assert not run["info"]["diverged"]
     late = run["t"] > 8
     err = run["phi"][late] - run["phi_d"][late]
-    assert np.sqrt(np.mean(err**2)) < 0.03, kind
+    # measured 0.0037 / 0.0042 / 0.0080 / 0.0071 rad (fixed_time / ref1 / ref2 / pd)
+    assert np.sqrt(np.mean(err**2)) < 0.012, kind
 
 
 @pytest.mark.parametrize("observer", ["fixed_time", "linear", "none"])

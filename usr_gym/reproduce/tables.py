@@ -228,7 +228,7 @@ def plan(s: Settings) -> list[RunSpec]:
     for name, label in GAIN_SETS:
         ov = gain_overrides(name)
         if ov != SEARCHED_GAINS:
-            sp = main_spec(s, f"gains_{name}", labels=["suppression"], **ov)
+            sp = main_spec(s, f"gains_{name}", **ov)
             sp.purpose = f"guidance gains: {label}, proposed controller"
             specs.append(sp)
     for kind in ("static", "dynamic", "dynamic_literal"):
@@ -562,6 +562,10 @@ def report(ctx: Context) -> None:
         ov = gain_overrides(name)
         r = R[gain_run(name)]
         m = r.m("suppression")
+        m_no = r.m("no_suppression")
+        ts_no = r.ts("no_suppression")
+        w_no = steady_mask(ts_no["t"], s.t_ss)
+        etheta_no = float(np.std(ts_no["e_theta"][w_no]))
         rows_g.append(
             [label]
             + [ov[k] for k in keys]
@@ -572,9 +576,16 @@ def report(ctx: Context) -> None:
                 m["joint_rmse"],
                 m["torque_rms"],
                 m["mean_v_t"],
+                m_no["mean_v_t"],
+                pct(m["mean_v_t"], m_no["mean_v_t"]) - 100.0,
+                m_no["rmse_e_s"],
+                etheta_no,
             ]
         )
         vg[name] = {
+            "v": m["mean_v_t"],
+            "v_no": m_no["mean_v_t"],
+            "etheta_std_no": etheta_no,
             "rmse": m["rmse_e_s"],
             "settle": m["settling_time"] if m["settled"] > 0.5 else NAN,
             "joint_rmse": m["joint_rmse"],
@@ -593,12 +604,18 @@ def report(ctx: Context) -> None:
                 "joint RMSE (rad)",
                 "RMS joint torque (N·m)",
                 "mean v_t (m/s)",
+                "without suppression: mean v_t (m/s)",
+                "suppression's speed change (%)",
+                "without suppression: RMSE e_s (m)",
+                f"without suppression: std of e_theta, t >= {s.t_ss:g} s (rad)",
             ],
             rows_g,
             notes=[
                 f"Proposed controller, main scenario, {s.t_main:g} s. The search "
                 "(usr_gym.reproduce.gain_search, docs/gain-search.md) ran on its own scenario "
-                "(a sinusoid path, three starts); every other table uses the chosen set.",
+                "(a sinusoid path, three starts) with suppression on; every other table uses the "
+                "chosen set. Without suppression phi_0 reaches every joint, which raises the "
+                "heading loop's gain: the std of e_theta shows where it oscillates.",
             ],
         )
     )
