@@ -12,19 +12,11 @@ import pytest
 
 pytest.importorskip("gymnasium")
 
+from compat_env import EP_LEN, FAST
 from gymnasium.vector import AutoresetMode
 
 from usr_gym.envs import PathFollowingVectorEnv
 from usr_gym.puffer import BUFFER_KEYS, PufferPathFollowing, make_buffers
-
-FAST = {
-    "config": {"dt": 0.002},
-    "decision_interval": 0.1,
-    "max_episode_time": 1.0,
-    "max_cross_track": 0.3,
-    "initial": "random",
-}
-EP_LEN = 10
 
 
 def serial_layout(n_envs, agents, obs_dim, act_dim):

@@ -11,6 +11,7 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
+from compat_env import EP_LEN, FAST
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.env_util import make_vec_env
@@ -20,17 +21,6 @@ from stable_baselines3.common.vec_env import VecNormalize
 import usr_gym  # noqa: F401 (registers the env id)
 from usr_gym.envs import ENV_ID
 from usr_gym.sb3 import SB3VecEnv
-
-# 10-decision episodes of 0.1 s; random initial states and a 0.3 m cross-track limit, so that
-# episodes end both ways (terminated off track, truncated by time)
-FAST = {
-    "config": {"dt": 0.002},
-    "decision_interval": 0.1,
-    "max_episode_time": 1.0,
-    "max_cross_track": 0.3,
-    "initial": "random",
-}
-EP_LEN = 10
 
 th = pytest.importorskip("torch")
 th.set_num_threads(1)  # small nets: threads only contend on a shared machine

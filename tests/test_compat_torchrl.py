@@ -13,6 +13,7 @@ import pytest
 pytest.importorskip("torchrl")
 
 import torch
+from compat_env import EP_LEN, FAST
 from tensordict.nn import TensorDictModule
 from torchrl.envs import GymEnv, GymWrapper, RewardSum, StepCounter, TransformedEnv
 from torchrl.envs.utils import check_env_specs
@@ -23,14 +24,6 @@ from usr_gym.envs import ENV_ID, PathFollowingEnv, PathFollowingVectorEnv
 
 torch.set_num_threads(1)
 
-FAST = {
-    "config": {"dt": 0.002},
-    "decision_interval": 0.1,
-    "max_episode_time": 1.0,
-    "max_cross_track": 0.3,
-    "initial": "random",
-}
-EP_LEN = 10
 GAMMA = 0.9
 
 
