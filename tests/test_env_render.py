@@ -102,6 +102,17 @@ def decode(path):
     return frames, rate
 
 
+def record_five_vector_steps(venv, folder):
+    """Reset a video-recording vector env, take 5 random steps (4 to the time limit of VIDEO,
+    the 5th resets under NEXT_STEP and ends the video), close it and decode the one video."""
+    venv.reset(seed=0)
+    for _ in range(5):
+        venv.step(venv.action_space.sample())
+    venv.close()
+    (path,) = folder.glob("*.mp4")
+    return decode(path)
+
+
 def test_width_and_height_set_the_frame_size():
     env = PathFollowingEnv(render_mode="rgb_array", width=160, height=96, **FAST)
     env.reset(seed=0)
@@ -190,12 +201,7 @@ def test_gymnasium_vector_record_video_for_any_render_envs(tmp_path, render_envs
         3, render_mode="rgb_array", width=64, height=64, render_envs=render_envs, **VIDEO
     )
     venv = RecordVideo(venv, str(tmp_path / "v"), episode_trigger=lambda e: e == 0)
-    venv.reset(seed=0)
-    for _ in range(5):  # 4 steps to the time limit, the 5th resets (NEXT_STEP) and ends the video
-        venv.step(venv.action_space.sample())
-    venv.close()
-    (path,) = (tmp_path / "v").glob("*.mp4")
-    frames, rate = decode(path)
+    frames, rate = record_five_vector_steps(venv, tmp_path / "v")
     assert rate == pytest.approx(2.0)  # one frame per 0.5 s decision: real speed
     assert len(frames) == 5  # reset + 4 steps of episode 0
     assert frames[0].shape[0] >= 64 and frames[0].shape[1] >= 128  # 3 tiles of 64 px
@@ -210,12 +216,7 @@ def test_record_vector_video_keeps_every_sub_interval_frame(tmp_path):
         3, render_mode="rgb_array_list", width=64, height=64, render_envs=2, **VIDEO
     )
     venv = RecordVectorVideo(venv, str(tmp_path / "v"), episode_trigger=lambda e: e == 0)
-    venv.reset(seed=0)
-    for _ in range(5):
-        venv.step(venv.action_space.sample())
-    venv.close()
-    (path,) = (tmp_path / "v").glob("*.mp4")
-    frames, rate = decode(path)
+    frames, rate = record_five_vector_steps(venv, tmp_path / "v")
     assert rate == pytest.approx(20.0)
     assert len(frames) - (1 + 4 * 10) in moviepy_extra_frames()
     assert np.abs(frames[10].astype(int) - frames[5]).mean() > 0.01
@@ -261,11 +262,6 @@ def test_vector_record_video_over_make_vec_sync(tmp_path):
         **VIDEO,
     )
     envs = RecordVideo(envs, str(tmp_path / "v"), episode_trigger=lambda e: e == 0)
-    envs.reset(seed=0)
-    for _ in range(5):
-        envs.step(envs.action_space.sample())
-    envs.close()
-    (path,) = (tmp_path / "v").glob("*.mp4")
-    frames, rate = decode(path)
+    frames, rate = record_five_vector_steps(envs, tmp_path / "v")
     assert rate == pytest.approx(2.0) and len(frames) == 5
     assert np.abs(frames[-1].astype(int) - frames[0]).mean() > 0.1

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 
 from .common import Context, fmt
-from .tables import PAPER_T5, PAPER_T6, PAPER_T7
+from .tables import PAPER_T5, PAPER_T6, PAPER_T7, paper_trigger
 from .viewcone import PRIMARY_HALF_ANGLE_DEG
 
 
@@ -156,7 +156,6 @@ def write(ctx: Context, info: dict[str, Any]) -> str:
 
     # Table 7
     cols = ("time", "static", "dynamic", "dynamic_literal")
-    paper_col = {k: "dynamic" if k.startswith("dynamic") else k for k in cols}
     L += [
         "## Table 7: triggering",
         "",
@@ -168,7 +167,8 @@ def write(ctx: Context, info: dict[str, Any]) -> str:
         ("events", "paper trigger count", lambda x: f"{x:,}"),
         ("share", "paper share of computation", lambda x: f"{x} %"),
     ):
-        L.append(f"| {label} | " + " | ".join(f(PAPER_T7[paper_col[k]][key]) for k in cols) + " |")
+        paper = [f(PAPER_T7[paper_trigger(k)][key]) for k in cols]
+        L.append(f"| {label} | " + " | ".join(paper) + " |")
     for hk, run_label in (("table7", f"{s.t_main:g} s"), ("table7_long", f"{s.t_long:g} s")):
         t7 = h[hk]
         for key, label in (("steps", "steps"), ("events", "events = control evaluations")):

@@ -134,6 +134,14 @@ TRIGGERS: dict[str, dict[str, Any]] = {
     "dynamic": {"trigger.kind": "dynamic", "trigger.eta_sign": "girard"},
     "dynamic_literal": {"trigger.kind": "dynamic", "trigger.eta_sign": "literal"},
 }
+
+
+def paper_trigger(kind: str) -> str:
+    """The paper's Table 7 column beside a row of :data:`TRIGGERS` (both readings of Eq. 43
+    stand beside its dynamic column)."""
+    return "dynamic" if kind.startswith("dynamic") else kind
+
+
 #: the Table 7 rows that need runs of their own
 TRIGGER_RUNS = {k: v for k, v in TRIGGERS.items() if k != "dynamic"}
 
@@ -380,8 +388,7 @@ def _t7_rows(
         if kind != "time":
             iv = _intervals(R[f"intervals_{kind}"])[1] * 1000
             win = f"{iv.min():.0f} / {iv.mean():.1f} / {iv.max():.0f}" if iv.size else "—"
-        # both readings of Eq. 43 stand beside the paper's dynamic column
-        pk = "dynamic" if kind.startswith("dynamic") else kind
+        pk = paper_trigger(kind)
         paper = PAPER_T7[pk] if run == "main" else {"iterations": NAN, "events": NAN}
         rows.append(
             [
