@@ -1,6 +1,6 @@
 """Floating-point operations per robot-step of the PD workload, and the machine's assumed peak.
 
-Counted by reading the Rust core as it is written (``rust/usr_core/src/model.rs``
+Counted by reading the Rust core as it is written (``rust/usr_core/src/plant/model.rs``
 ``rk4_generic``, ``rhs_generic`` and ``RhsCoeffs::of``, ``gait.rs`` ``Gait::reference``,
 ``controller.rs`` ``Controller::compute`` with ``controller/pd.rs``, ``linalg.rs``, and the
 phase update in ``robot.rs`` ``Robot::step_finish``; read again on 2026-12-13 22:30 UTC after the

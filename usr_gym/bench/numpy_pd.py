@@ -3,7 +3,7 @@
 K robots are simulated at once with arrays whose first axis is the robot (state ``(K, 2N+4)``,
 joint vectors ``(K, N-1)``); every step is a handful of whole-batch numpy operations, and the
 only Python loop is the one over time steps. It is exactly the workload of
-:data:`usr_gym.bench.PD_CONFIG` in the Rust core (``rust/usr_core/src/robot.rs`` ``Robot::step``
+:data:`usr_gym.bench.PD_CONFIG` in the Rust core (``rust/usr_core/src/sim/robot.rs`` ``Robot::step``
 with the PD controller, the true state fed to it, time triggering and no disturbance):
 
 1. reference (Eq. 2, 27, 28) at the integrated gait phase ``psi`` of time ``t``:
@@ -46,7 +46,7 @@ __all__ = ["NumpyPdBatch", "check_pd_workload"]
 
 TAU = 2.0 * math.pi
 
-# Table 3 initial cases: (px, py, vx, vy, theta); see rust/usr_core/src/config.rs
+# Table 3 initial cases: (px, py, vx, vy, theta); see rust/usr_core/src/sim/config.rs
 _INITIAL_CASES = {
     1: (-0.5, 0.3, 0.1, -0.1, 0.0),
     2: (0.5, 0.3, -0.1, -0.1, math.pi),

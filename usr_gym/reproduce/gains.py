@@ -12,7 +12,7 @@ overrides::
 
     cfg = usr_gym.load_config(None, **SEARCHED_GAINS)
 
-The project defaults (``rust/usr_core/src/config.rs``, docs/model.md §3.2) are unchanged.
+The project defaults (``rust/usr_core/src/sim/config.rs``, docs/model.md §3.2) are unchanged.
 """
 
 from __future__ import annotations

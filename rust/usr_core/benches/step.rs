@@ -8,14 +8,14 @@
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
 use std::hint::black_box;
-use usr_core::batch::Batch;
-use usr_core::config::Config;
-use usr_core::controller::ControllerKind;
-use usr_core::disturbance::DisturbanceKind;
-use usr_core::guidance::HeadingKind;
-use usr_core::observer::ObserverKind;
-use usr_core::path::PathKind;
-use usr_core::trigger::TriggerKind;
+use usr_core::control::controller::ControllerKind;
+use usr_core::control::observer::ObserverKind;
+use usr_core::control::trigger::TriggerKind;
+use usr_core::guidance::los::HeadingKind;
+use usr_core::guidance::path::PathKind;
+use usr_core::sim::batch::Batch;
+use usr_core::sim::config::Config;
+use usr_core::world::disturbance::DisturbanceKind;
 
 fn pd_config() -> Config {
     let mut c = Config::default();

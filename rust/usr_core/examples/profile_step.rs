@@ -1,13 +1,13 @@
 //! Step a batch for profiling: `cargo run -p usr_core --release --example profile_step -- paper 64 5000`
 //! (`pd` instead of `paper`: the benchmark's PD workload; a fourth argument `libm`: `fast_math = false`).
-use usr_core::batch::Batch;
-use usr_core::config::Config;
-use usr_core::controller::ControllerKind;
-use usr_core::disturbance::DisturbanceKind;
-use usr_core::guidance::HeadingKind;
-use usr_core::observer::ObserverKind;
-use usr_core::path::PathKind;
-use usr_core::trigger::TriggerKind;
+use usr_core::control::controller::ControllerKind;
+use usr_core::control::observer::ObserverKind;
+use usr_core::control::trigger::TriggerKind;
+use usr_core::guidance::los::HeadingKind;
+use usr_core::guidance::path::PathKind;
+use usr_core::sim::batch::Batch;
+use usr_core::sim::config::Config;
+use usr_core::world::disturbance::DisturbanceKind;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();

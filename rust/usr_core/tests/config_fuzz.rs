@@ -5,8 +5,8 @@
 
 use proptest::prelude::*;
 use serde_json::{Map, Value};
-use usr_core::batch::Batch;
-use usr_core::config::Config;
+use usr_core::sim::batch::Batch;
+use usr_core::sim::config::Config;
 use usr_core::Error;
 
 fn defaults() -> Value {

@@ -13,8 +13,8 @@ use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use usr_core::batch::Batch;
-use usr_core::config::Config;
+use usr_core::sim::batch::Batch;
+use usr_core::sim::config::Config;
 use usr_core::Error;
 
 /// A pair of `(K, N)` arrays.
@@ -66,13 +66,13 @@ fn validate_config_json(config_json: &str) -> PyResult<String> {
 /// Names of the per-robot metrics, in order.
 #[pyfunction]
 fn metric_names() -> Vec<&'static str> {
-    usr_core::metrics::METRIC_NAMES.to_vec()
+    usr_core::sim::metrics::METRIC_NAMES.to_vec()
 }
 
 /// `(name, width, unit)` of the channels `simulate` records.
 #[pyfunction]
 fn channels() -> Vec<(&'static str, &'static str, &'static str)> {
-    usr_core::record::channels()
+    usr_core::sim::record::channels()
 }
 
 /// Simulate one robot; returns `(arrays, info)`.
@@ -89,13 +89,17 @@ fn simulate<'py>(
     let traj = py
         .detach(|| {
             guarded("simulate", || {
-                usr_core::record::simulate(&cfg, duration, record_every, seed)
+                usr_core::sim::record::simulate(&cfg, duration, record_every, seed)
             })
         })?
         .map_err(to_py_err)?;
     let arrays = PyDict::new(py);
     let samples = traj.samples;
-    for (ch, (_, kind, _)) in traj.channels.into_iter().zip(usr_core::record::channels()) {
+    for (ch, (_, kind, _)) in traj
+        .channels
+        .into_iter()
+        .zip(usr_core::sim::record::channels())
+    {
         if kind == "1" {
             arrays.set_item(ch.name, ch.data.into_pyarray(py))?;
         } else {
@@ -126,9 +130,9 @@ fn simulate<'py>(
     Ok((arrays, info))
 }
 
-fn parse_gains(gains_json: &str) -> PyResult<usr_core::fixed_time::FtGains> {
+fn parse_gains(gains_json: &str) -> PyResult<usr_core::control::fixed_time::FtGains> {
     let de = &mut serde_json::Deserializer::from_str(gains_json);
-    let g: usr_core::fixed_time::FtGains = serde_path_to_error_free(de)?;
+    let g: usr_core::control::fixed_time::FtGains = serde_path_to_error_free(de)?;
     g.validate("gains").map_err(to_py_err)?;
     Ok(g)
 }
@@ -145,7 +149,7 @@ fn serde_path_to_error_free<'de, T: serde::Deserialize<'de>>(
 fn lemma4_settling(gains_json: &str, z0s: Vec<f64>) -> PyResult<Vec<(f64, f64)>> {
     let g = parse_gains(gains_json)?;
     guarded("lemma4_settling", || {
-        usr_core::fixed_time::lemma4_settling_report(&g, &z0s)
+        usr_core::control::fixed_time::lemma4_settling_report(&g, &z0s)
     })
 }
 
@@ -154,7 +158,7 @@ fn lemma4_settling(gains_json: &str, z0s: Vec<f64>) -> PyResult<Vec<(f64, f64)>>
 /// p2=l2, q1=pk, q2=qk).
 #[pyfunction]
 fn fixed_time_bounds(gains_json: &str) -> PyResult<Vec<(&'static str, f64)>> {
-    use usr_core::fixed_time::{t_max_lemma2, t_max_lemma3};
+    use usr_core::control::fixed_time::{t_max_lemma2, t_max_lemma3};
     let g = parse_gains(gains_json)?;
     Ok(vec![
         ("eq16", g.t_max_16()),
@@ -169,7 +173,7 @@ fn fixed_time_bounds(gains_json: &str) -> PyResult<Vec<(&'static str, f64)>> {
 #[pyfunction]
 fn observer_analysis<'py>(py: Python<'py>, config_json: &str) -> PyResult<Bound<'py, PyDict>> {
     let cfg = parse_config(config_json)?;
-    let a = usr_core::observer::analyse(&cfg.observer).map_err(to_py_err)?;
+    let a = usr_core::control::observer::analyse(&cfg.observer).map_err(to_py_err)?;
     let d = PyDict::new(py);
     d.set_item("hurwitz_1", a.hurwitz_1)?;
     d.set_item("hurwitz_2", a.hurwitz_2)?;
@@ -350,7 +354,7 @@ impl PyBatchSimulator {
                 )))
             }
         };
-        let names = usr_core::metrics::METRIC_NAMES;
+        let names = usr_core::sim::metrics::METRIC_NAMES;
         let k = self.inner.len();
         let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(k); names.len()];
         let mut events = Vec::with_capacity(k);
@@ -390,7 +394,7 @@ impl PyBatchSimulator {
         py: Python<'py>,
         curvature_horizon: f64,
     ) -> PyResult<Bound<'py, PyDict>> {
-        use usr_core::observables;
+        use usr_core::sim::observables;
         if !(curvature_horizon.is_finite() && curvature_horizon >= 0.0) {
             return Err(PyValueError::new_err(format!(
                 "curvature_horizon must be a finite number >= 0 (m), got {curvature_horizon}"
@@ -423,9 +427,9 @@ impl PyBatchSimulator {
             n_joints.push(r.n_joints() as u64);
             let (kind, joint) = r.failure();
             failure.push(match kind {
-                usr_core::faults::JointFailure::None => 0u8,
-                usr_core::faults::JointFailure::Lock => 1,
-                usr_core::faults::JointFailure::Limp => 2,
+                usr_core::world::faults::JointFailure::None => 0u8,
+                usr_core::world::faults::JointFailure::Lock => 1,
+                usr_core::world::faults::JointFailure::Limp => 2,
             });
             failed_joint.push(joint as u64);
         }

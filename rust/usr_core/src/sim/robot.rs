@@ -16,18 +16,18 @@
 //!    until it is reset — it never produces NaN;
 //! 7. the metrics window records the step.
 
-use crate::config::Config;
-use crate::controller::{self, ControlInput, Controller};
-use crate::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
+use crate::control::controller::{self, ControlInput, Controller};
+use crate::control::gait::{Gait, GaitParams, SuppressionParams};
+use crate::control::observer::{self, Observer, ObserverKind};
+use crate::control::trigger::{ObserverUpdate, Trigger, TriggerParams};
 use crate::error::{Error, Result};
-use crate::faults::{Fault, JointFailure};
-use crate::gait::{Gait, GaitParams, SuppressionParams};
-use crate::guidance::{Guidance, GuidanceOutput, HeadingParams};
-use crate::metrics::{Metrics, Sample};
-use crate::model::{CurrentParams, Model, ModelScratch, StateIndex};
-use crate::observer::{self, Observer, ObserverKind};
-use crate::path::{rem_euclid_fast, wrap_angle, Path};
-use crate::trigger::{ObserverUpdate, Trigger, TriggerParams};
+use crate::guidance::los::{Guidance, GuidanceOutput, HeadingParams};
+use crate::guidance::path::{rem_euclid_fast, wrap_angle, Path};
+use crate::plant::model::{CurrentParams, Model, ModelScratch, StateIndex};
+use crate::sim::config::Config;
+use crate::sim::metrics::{Metrics, Sample};
+use crate::world::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
+use crate::world::faults::{Fault, JointFailure};
 use std::f64::consts::TAU;
 use std::sync::Arc;
 
@@ -356,7 +356,7 @@ impl Robot {
     ///
     /// The step is three parts: `Robot::step_begin` (guidance, reference, trigger, control,
     /// disturbance), the plant's RK4 step (alone here, or for four robots at once in a pack,
-    /// [`crate::pack`]: same bits) and `Robot::step_end` (observer, clocks, divergence,
+    /// [`crate::sim::lockstep`]: same bits) and `Robot::step_end` (observer, clocks, divergence,
     /// metrics).
     pub fn step(&mut self) {
         if let Some(ctx) = self.step_begin() {
@@ -746,7 +746,7 @@ impl Robot {
     }
 
     /// Trigger statistics of the current window.
-    pub fn trigger_stats(&self) -> crate::trigger::TriggerStats {
+    pub fn trigger_stats(&self) -> crate::control::trigger::TriggerStats {
         self.trigger.stats()
     }
 
@@ -835,8 +835,8 @@ impl Robot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::ControllerKind;
-    use crate::trigger::TriggerKind;
+    use crate::control::controller::ControllerKind;
+    use crate::control::trigger::TriggerKind;
 
     fn robot(cfg: Config) -> Robot {
         let path = Arc::new(Path::new(&cfg.path).unwrap());
@@ -879,13 +879,13 @@ mod tests {
             .fold(0.0, f64::max);
         assert!(worst < 1e-9, "fast vs libm state differ by {worst}");
         assert_eq!(fast.events_total, libm.events_total);
-        crate::fastmath::set_force_portable(true);
+        crate::plant::fastmath::set_force_portable(true);
         let portable = {
             let mut r = robot(Config::default());
             r.step_n(steps);
             r
         };
-        crate::fastmath::set_force_portable(false);
+        crate::plant::fastmath::set_force_portable(false);
         let bits = |r: &Robot| r.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&fast), bits(&portable));
     }
@@ -960,7 +960,7 @@ mod tests {
     /// ZOH's 0.121 and 0.057 (docs/model.md §5).
     #[test]
     fn observer_update_readings_in_closed_loop() {
-        use crate::metrics::METRIC_NAMES;
+        use crate::sim::metrics::METRIC_NAMES;
         let at = |name: &str| METRIC_NAMES.iter().position(|n| *n == name).unwrap();
         let (err_d, err_v) = (at("obs_err_d"), at("obs_err_vphi"));
         let cfg = |obs: ObserverKind, kind: TriggerKind, upd: ObserverUpdate| {
@@ -1042,7 +1042,7 @@ mod tests {
 
     #[test]
     fn joint_failures_lock_or_free_the_joint() {
-        use crate::faults::JointFailure;
+        use crate::world::faults::JointFailure;
         for kind in [JointFailure::Lock, JointFailure::Limp] {
             let mut cfg = Config::default();
             cfg.faults.joint_failure = kind;

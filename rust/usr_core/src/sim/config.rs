@@ -7,17 +7,17 @@
 //! Unknown keys, wrong types and out-of-range values are rejected with the dotted key in the
 //! message, e.g. `robot.n_links: must be an integer in [2, 64], got 1`.
 
-use crate::controller::ControllerParams;
-use crate::disturbance::DisturbanceParams;
+use crate::control::controller::ControllerParams;
+use crate::control::gait::{GaitParams, SuppressionParams};
+use crate::control::observer::ObserverParams;
+use crate::control::trigger::TriggerParams;
 use crate::error::{check_range, config_err, Error, Result};
-use crate::faults::FaultParams;
-use crate::gait::{GaitParams, SuppressionParams};
-use crate::guidance::{GuidanceParams, HeadingParams};
-use crate::metrics::MetricsParams;
-use crate::model::{CurrentParams, DivergenceParams, RobotParams};
-use crate::observer::ObserverParams;
-use crate::path::PathParams;
-use crate::trigger::TriggerParams;
+use crate::guidance::los::{GuidanceParams, HeadingParams};
+use crate::guidance::path::PathParams;
+use crate::plant::model::{CurrentParams, DivergenceParams, RobotParams};
+use crate::sim::metrics::MetricsParams;
+use crate::world::disturbance::DisturbanceParams;
+use crate::world::faults::FaultParams;
 use serde::{Deserialize, Serialize};
 
 /// Initial state (section `initial`): one of Table 3's three cases, or explicit values.
@@ -94,7 +94,7 @@ pub struct Config {
     /// s, integration step of the fixed-step RK4 (default 1 ms), allowed [1e-5, 0.01].
     pub dt: f64,
     /// Vectorised math (default true): the fixed-time ESO's `psi` (20) through
-    /// [`crate::fastmath`]'s `exp`/`ln` (below 1 ulp each; `pow` within about 1e-14 relative of
+    /// [`crate::plant::fastmath`]'s `exp`/`ln` (below 1 ulp each; `pow` within about 1e-14 relative of
     /// libm), the closed-form `(D D^T)^-1` solve, and the gait's sines by angle addition (within
     /// about 1e-15 per joint of libm). `false` runs the straightforward path everywhere (libm,
     /// Thomas sweep): the reference the tests compare against.

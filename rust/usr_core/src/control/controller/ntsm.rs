@@ -15,8 +15,8 @@
 //! `U = m v + c_n v_phi - c_p v_t (A D^T) phi - m zhat_3 - m R(s) - eta_tilde sgn(s) - c_n s`.
 
 use super::{cancel_terms, switching, ControlInput, JointModel};
+use crate::control::fixed_time::{ExponentForm, FtGains};
 use crate::error::{config_err, Result};
-use crate::fixed_time::{ExponentForm, FtGains};
 
 /// The patched surface function `h(e)` of (29)-(31) **(reconstruction)**.
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -21,13 +21,13 @@
 //!
 //! **(reconstruction)** the current `(U_x, U_y)` enters the kinematics only (`v_t`, `v_n` are
 //! relative to the water), as the paper's Eq. 1 writes it. All products use the tridiagonal
-//! structure of [`crate::linalg`]; no dense matrix is formed outside the tests.
+//! structure of [`crate::plant::linalg`]; no dense matrix is formed outside the tests.
 
-use crate::disturbance::LinearDisturbance;
 use crate::error::{check_range, config_err, Result};
-use crate::fastmath;
-use crate::lane::{self, F64x4, Real, PACK};
-use crate::linalg::{adt_mul, adt_quad, ddt_mul, DdtSolver};
+use crate::plant::fastmath;
+use crate::plant::lane::{self, F64x4, Real, PACK};
+use crate::plant::linalg::{adt_mul, adt_quad, ddt_mul, DdtSolver};
+use crate::world::disturbance::LinearDisturbance;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
 
@@ -419,7 +419,7 @@ struct StepInputs<'a, V> {
     solver: &'a DdtSolver,
     c: &'a RhsCoeffs<V>,
     ix: StateIndex,
-    /// the disturbance of [`crate::disturbance`]
+    /// the disturbance of [`crate::world::disturbance`]
     w: &'a [V],
     lin: &'a LinCoeffs<V>,
     /// `fast_math`: the stage headings' sine and cosine by small-angle addition (per lane)
@@ -427,7 +427,7 @@ struct StepInputs<'a, V> {
     dt: V,
 }
 
-/// Eq. 1 right-hand side, written once for one robot and for a pack (see [`crate::lane`]).
+/// Eq. 1 right-hand side, written once for one robot and for a pack (see [`crate::plant::lane`]).
 /// `du = (D D^T) u`, computed by the caller once per step; `(sn, cs)` = `sin_cos(theta)`.
 #[inline(always)]
 fn rhs_generic<V: Real>(
@@ -700,7 +700,7 @@ impl Model {
     }
 
     /// Eq. 1 right-hand side. `u`: joint torques (N·m, length n); `w` and `lin`: the
-    /// disturbance of [`crate::disturbance`]. The `k_a` term is solved algebraically:
+    /// disturbance of [`crate::world::disturbance`]. The `k_a` term is solved algebraically:
     /// `v_phi' = (f + w + k_v v_phi + k_x phi) / (1 - k_a)`, `f` the undisturbed acceleration.
     /// Writes `dx` (length `2 N + 4`) and the realised disturbance
     /// `d = w + k_v v_phi + k_x phi + k_a v_phi'` (length n, rad/s^2).

@@ -1,10 +1,10 @@
 //! Time series of one robot: the data behind `usr_gym.simulate` and the paper's figures.
 
-use crate::config::Config;
 use crate::error::{check_range, Error, Result};
-use crate::observables;
-use crate::path::Path;
-use crate::robot::Robot;
+use crate::guidance::path::Path;
+use crate::sim::config::Config;
+use crate::sim::observables;
+use crate::sim::robot::Robot;
 use std::sync::Arc;
 
 /// One recorded channel: `width` values per sample, row-major.

@@ -22,8 +22,8 @@
 //! after a reset (both integrals start at 0).
 
 use super::{cancel_terms, switching, ControlInput, JointModel};
+use crate::control::fixed_time::sig;
 use crate::error::{check_nonneg, check_positive, config_err, Result};
-use crate::fixed_time::sig;
 use serde::{Deserialize, Serialize};
 
 /// Which form of the control (48) reference 2 runs (module docs, docs/model.md §6.3).

@@ -22,15 +22,15 @@
 //! their Lyapunov solutions and the settling-time estimate (21) (reconstruction, see its docs).
 //! Default gains and their justification: docs/model.md (observer section).
 
+use crate::control::fixed_time::{sign, FtGains, LamInRule};
 use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
-use crate::fastmath::{self, Avx2, Lanes4, Scalar};
-use crate::fixed_time::{sign, FtGains, LamInRule};
-use crate::linalg::{adt_mul, ddt_mul};
+use crate::plant::fastmath::{self, Avx2, Lanes4, Scalar};
+use crate::plant::linalg::{adt_mul, ddt_mul};
 use nalgebra::{Matrix3, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
-mod pack;
-pub(crate) use pack::ObserverPack;
+mod lanes;
+pub(crate) use lanes::ObserverPack;
 
 /// Which observer estimates `phi`, `phi'` and `d` (config key `observer.kind`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -294,7 +294,7 @@ pub struct Observer {
     /// Set when a step's update was not finite (the estimates then keep their last finite
     /// values); cleared by [`Observer::set_state`] / [`Observer::reset`].
     overflowed: bool,
-    /// Evaluate `psi` (20) with the vectorised [`crate::fastmath`] functions (true) or with
+    /// Evaluate `psi` (20) with the vectorised [`crate::plant::fastmath`] functions (true) or with
     /// libm `powf`/`exp` (false, the straightforward reference path).
     fast_math: bool,
 }
@@ -354,7 +354,7 @@ impl Observer {
     }
 
     /// Choose the vectorised `psi` (default) or the libm reference path (see
-    /// [`crate::fastmath`]).
+    /// [`crate::plant::fastmath`]).
     #[must_use]
     pub fn with_fast_math(mut self, on: bool) -> Self {
         self.fast_math = on;
@@ -615,7 +615,7 @@ impl Observer {
         }
     }
 
-    /// [`Observer::rk4_stages`] compiled for AVX2 (same bits, see [`crate::fastmath`]).
+    /// [`Observer::rk4_stages`] compiled for AVX2 (same bits, see [`crate::plant::fastmath`]).
     ///
     /// # Safety
     /// The CPU must support AVX2.
@@ -1610,9 +1610,9 @@ mod tests {
             for (x, w) in a.iter().zip(&b) {
                 proptest::prop_assert!((x - w).abs() <= 1e-12 * w.abs().max(1.0), "{} vs {}", x, w);
             }
-            crate::fastmath::set_force_portable(true);
+            crate::plant::fastmath::set_force_portable(true);
             let c = run(&fast);
-            crate::fastmath::set_force_portable(false);
+            crate::plant::fastmath::set_force_portable(false);
             let d = run(&fast);
             proptest::prop_assert_eq!(
                 c.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),

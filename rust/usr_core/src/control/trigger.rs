@@ -87,7 +87,7 @@ pub enum ObserverUpdate {
     Zoh,
     /// The correction terms are driven by `zhat_1 - w`, where the output prediction `w` is reset
     /// to the measurement at each event and follows the model's `w' = zhat_2` in between
-    /// ([`crate::observer::Observer::step_output_predictor`]).
+    /// ([`crate::control::observer::Observer::step_output_predictor`]).
     OutputPredictor,
 }
 

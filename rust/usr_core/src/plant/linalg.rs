@@ -5,9 +5,9 @@
 //! tridiagonal with 2 on the diagonal and -1 beside it. Nothing here forms a dense matrix: every
 //! product is O(N) and the solve with `D D^T` is a Thomas sweep with precomputed coefficients.
 //! Joint vectors have length `n = N - 1`, link vectors length `N`. The kernels are generic over
-//! [`Real`]: one robot (`f64`) or a pack of four ([`crate::lane::F64x4`]), same bits per lane.
+//! [`Real`]: one robot (`f64`) or a pack of four ([`crate::plant::lane::F64x4`]), same bits per lane.
 
-use crate::lane::Real;
+use crate::plant::lane::Real;
 
 /// `out = (A D^T) x`, i.e. `out_i = x_(i+1) - x_(i-1)` (missing neighbours are zero).
 #[inline(always)]

@@ -7,15 +7,15 @@
 //! table) is rebuilt on restore, so a restored robot continues bit-identically.
 
 use super::Robot;
-use crate::config::Config;
-use crate::disturbance::{DisturbanceParams, LinearDisturbance};
+use crate::control::gait::{GaitParams, SuppressionParams};
+use crate::control::trigger::{TriggerParams, TriggerState};
 use crate::error::{Error, Result};
-use crate::gait::{GaitParams, SuppressionParams};
-use crate::guidance::{GuidanceOutput, HeadingParams};
-use crate::metrics::Metrics;
-use crate::model::CurrentParams;
-use crate::path::Path;
-use crate::trigger::{TriggerParams, TriggerState};
+use crate::guidance::los::{GuidanceOutput, HeadingParams};
+use crate::guidance::path::Path;
+use crate::plant::model::CurrentParams;
+use crate::sim::config::Config;
+use crate::sim::metrics::Metrics;
+use crate::world::disturbance::{DisturbanceParams, LinearDisturbance};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -251,9 +251,9 @@ impl Robot {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::controller::ControllerKind;
-    use crate::disturbance::DisturbanceKind;
-    use crate::faults::JointFailure;
+    use crate::control::controller::ControllerKind;
+    use crate::world::disturbance::DisturbanceKind;
+    use crate::world::faults::JointFailure;
 
     fn run_pair(cfg: Config) {
         let path = Arc::new(Path::new(&cfg.path).unwrap());
@@ -287,7 +287,7 @@ mod tests {
         run_pair(c);
         // the observer's output prediction is part of the state
         let mut c = Config::default();
-        c.trigger.observer_update = crate::trigger::ObserverUpdate::OutputPredictor;
+        c.trigger.observer_update = crate::control::trigger::ObserverUpdate::OutputPredictor;
         run_pair(c);
     }
 

@@ -1,7 +1,7 @@
 //! The named per-robot quantities that leave the core: one list, used by the time series of
-//! [`crate::record`] and by the batch state the binding exports, so the two never drift apart.
+//! [`crate::sim::record`] and by the batch state the binding exports, so the two never drift apart.
 
-use crate::robot::Robot;
+use crate::sim::robot::Robot;
 
 /// Scalar observables: `(name, unit and meaning)`, in the order of [`scalars`].
 pub const SCALARS: [(&str, &str); 24] = [

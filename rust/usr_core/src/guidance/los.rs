@@ -19,7 +19,7 @@
 //! `theta_ref` gets `phi_0 < 0` and turns right, back toward the path.
 
 use crate::error::{check_range, Result};
-use crate::path::{cross_track, wrap_angle, Path};
+use crate::guidance::path::{cross_track, wrap_angle, Path};
 use serde::{Deserialize, Serialize};
 
 /// Which look-ahead distance `Delta` the LOS law uses.
@@ -358,7 +358,7 @@ impl Guidance {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::path::{PathKind, PathParams};
+    use crate::guidance::path::{PathKind, PathParams};
     use proptest::prelude::*;
 
     const N: usize = 10;

@@ -20,7 +20,7 @@
 //! - `invalid_fraction`: share of steps with `|e^T phi|` beyond the model's valid region.
 //! - `patch_share`: time share, in [0, 1], of the joint torques computed inside the joint law's
 //!   singularity patch or guard, averaged over joints: per step the share of joints whose held
-//!   torque came from an evaluation with the error inside it ([`crate::controller::Controller::guard_share`]:
+//!   torque came from an evaluation with the error inside it ([`crate::control::controller::Controller::guard_share`]:
 //!   the proposed law's C^1 patch `|e| < upsilon`, reference 1's `|e| < e_floor` in `g'(e)`;
 //!   0 for reference 2 and PD, which have none). Equal to the share of evaluations under
 //!   time triggering.

@@ -6,7 +6,7 @@
 //! `d = w(t) + k_v v_phi + k_x phi + k_a v_phi'`
 //!
 //! with a time-varying part `w` (sampled here once per step) and a part linear in the state
-//! ([`LinearDisturbance`]) that [`crate::model::Model::rhs`] evaluates at every RK4 stage. The
+//! ([`LinearDisturbance`]) that [`crate::plant::model::Model::rhs`] evaluates at every RK4 stage. The
 //! `k_a v_phi'` term is the composite kind's model error `dM phi''`; the model solves it
 //! algebraically, which needs `|k_a| < 1`.
 //!

@@ -2,8 +2,8 @@
 //!
 //! The batch stores its robots in packs of [`PACK`] (struct-of-arrays across robots: component
 //! `j` of the plant state of the pack's four robots is one [`F64x4`], see
-//! [`crate::batch`]). The model's right-hand side and RK4 step ([`crate::model`]) and the
-//! tridiagonal kernels ([`crate::linalg`]) are written once, generic over [`Real`], and
+//! [`crate::sim::batch`]). The model's right-hand side and RK4 step ([`crate::plant::model`]) and the
+//! tridiagonal kernels ([`crate::plant::linalg`]) are written once, generic over [`Real`], and
 //! instantiated for `f64` (one robot) and for [`F64x4`] (four robots, one per lane). `F64x4`'s
 //! operations are lane-wise IEEE operations with no fused multiply-add, so lane `l` of a pack
 //! step performs exactly the operations, in exactly the order, of the scalar step of robot
@@ -11,7 +11,7 @@
 //! hence for any batch size and thread count.
 //!
 //! Inside a function compiled with `#[target_feature(enable = "avx2")]` (chosen at run time,
-//! [`crate::fastmath::avx2_available`]) LLVM turns `F64x4`'s lane loops into 256-bit
+//! [`crate::plant::fastmath::avx2_available`]) LLVM turns `F64x4`'s lane loops into 256-bit
 //! instructions; elsewhere into SSE2 pairs. Either way the bits are the same.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};

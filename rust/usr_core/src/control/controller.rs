@@ -19,10 +19,10 @@ pub use chen::{Ref2Form, Ref2Params};
 pub use ntsm::PatchedSurface;
 pub use tian::{Ref1Form, Ref1Params};
 
+pub use crate::control::fixed_time::ExponentForm;
+use crate::control::fixed_time::{sign, FtGains};
 use crate::error::{check_nonneg, check_positive, Error, Result};
-pub use crate::fixed_time::ExponentForm;
-use crate::fixed_time::{sign, FtGains};
-use crate::linalg::{adt_mul, DdtSolver};
+use crate::plant::linalg::{adt_mul, DdtSolver};
 use serde::{Deserialize, Serialize};
 
 /// Which joint control law to run.
@@ -414,7 +414,7 @@ impl Controller {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::linalg::ddt_mul;
+    use crate::plant::linalg::ddt_mul;
     use proptest::prelude::*;
     use std::f64::consts::PI;
 
@@ -963,7 +963,7 @@ mod tests {
         cases.push((p, "controller.reaching.q"));
         let mut p = d();
         p.exponent_form = ExponentForm::Printed;
-        p.surface.lam_in_rule = crate::fixed_time::LamInRule::Explicit;
+        p.surface.lam_in_rule = crate::control::fixed_time::LamInRule::Explicit;
         p.surface.lam_in = 0.2;
         cases.push((p, "controller.surface.lam_in"));
         cases.push((ControllerParams { kp: 0.0, ..d() }, "controller.kp"));

@@ -24,9 +24,9 @@
 //! derivative uses `max(|e|, e_floor)` in place of `|e|` (**named parameter** `e_floor`, rad).
 
 use super::{cancel_terms, switching, ControlInput, JointModel};
+use crate::control::fixed_time::{lemma3_apply, lemma3_exponents, sig};
 use crate::error::{check_nonneg, check_positive, config_err, Result};
-use crate::fixed_time::{lemma3_apply, lemma3_exponents, sig};
-use crate::linalg::adt_mul;
+use crate::plant::linalg::adt_mul;
 use serde::{Deserialize, Serialize};
 
 /// Which form of the control (45) reference 1 runs (module docs, docs/model.md §6.2).

@@ -5,7 +5,7 @@
 //! robots (instead of blocks of four joints of one robot, whose last block is partly padding:
 //! 9 joints fill 9 of 12 lanes). Lane `l` performs the IEEE operations of [`Observer::step`] of
 //! robot `l` in the same order (the kernel is lane-wise), so the estimates are the same bits as
-//! stepping each observer alone (tested in [`crate::pack`]).
+//! stepping each observer alone (tested in [`crate::sim::lockstep`]).
 //!
 //! Only the fast path packs: kind `fixed_time`, `fast_math`, `k_1 = 1`, the `psi` constants
 //! (gains, exponents, `xi_1`, `eta`) equal across the four ([`Observer::packs_with`]) and a
@@ -13,10 +13,10 @@
 //! measurements and torques are per lane. Anything else steps each observer alone.
 
 use super::{Observer, ObserverKind, PsiKernel};
-use crate::fastmath::{self, Avx2, Scalar};
-use crate::fixed_time::sign;
-use crate::lane::{F64x4, PACK};
-use crate::linalg::{adt_mul, ddt_mul};
+use crate::control::fixed_time::sign;
+use crate::plant::fastmath::{self, Avx2, Scalar};
+use crate::plant::lane::{F64x4, PACK};
+use crate::plant::linalg::{adt_mul, ddt_mul};
 
 /// Struct-of-arrays buffers of four observers (allocated once, reused every step).
 #[derive(Clone, Debug)]
@@ -39,7 +39,7 @@ impl Observer {
         self.kind == ObserverKind::FixedTime && self.fast_math && self.k_1 == 1.0
     }
 
-    /// Whether `self` and `other` can be stepped in one observer pack (`ObserverPack`, [`crate::pack`]).
+    /// Whether `self` and `other` can be stepped in one observer pack (`ObserverPack`, [`crate::sim::lockstep`]).
     pub fn packs_with(&self, other: &Observer) -> bool {
         self.packable()
             && other.packable()

@@ -4,7 +4,7 @@
 //! robots are independent between calls, so one [`Batch::step`] call runs every robot through all
 //! `n_steps` on one worker thread (one chunk of robots per task): no synchronisation inside the
 //! loop, and cache-resident state. Within a chunk, robots go four at a time through
-//! [`crate::pack`]: the plant of Eq. 1 of the four is integrated in struct-of-arrays layout with
+//! [`crate::sim::lockstep`]: the plant of Eq. 1 of the four is integrated in struct-of-arrays layout with
 //! one vectorised RK4 step (same bits as alone). Results are bit-identical for any thread count and batch size:
 //! robot `i`'s random stream depends only on `(seed, i)`, and no reduction crosses robots.
 //!
@@ -12,12 +12,12 @@
 //! A process forked after the pool was built (SB3's `SubprocVecEnv`, Ray) has no worker threads;
 //! the batch notices the changed process id and builds a fresh pool in the child.
 
-use crate::config::Config;
 use crate::error::{Error, Result};
-use crate::lane::PACK;
-use crate::pack;
-use crate::path::Path;
-use crate::robot::{ParamChange, Robot, RobotSnapshot};
+use crate::guidance::path::Path;
+use crate::plant::lane::PACK;
+use crate::sim::config::Config;
+use crate::sim::lockstep;
+use crate::sim::robot::{ParamChange, Robot, RobotSnapshot};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -182,7 +182,7 @@ impl Batch {
     pub fn step(&mut self, n_steps: usize) {
         let k = self.robots.len();
         if self.num_threads <= 1 || k <= PACK {
-            pack::step_robots(&mut self.robots, n_steps);
+            lockstep::step_robots(&mut self.robots, n_steps);
             return;
         }
         // small batches still use every thread: at most CHUNK robots per task, whole packs
@@ -194,7 +194,7 @@ impl Batch {
         self.pool().install(|| {
             robots
                 .par_chunks_mut(chunk)
-                .for_each(|chunk| pack::step_robots(chunk, n_steps));
+                .for_each(|chunk| lockstep::step_robots(chunk, n_steps));
         });
         self.robots = robots;
     }
@@ -319,7 +319,7 @@ mod tests {
 
     fn cfg_ext() -> Config {
         let mut c = short_cfg();
-        c.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        c.disturbance.kind = crate::world::disturbance::DisturbanceKind::External;
         c
     }
 
@@ -331,7 +331,7 @@ mod tests {
     fn bit_identical_across_thread_counts_and_batch_sizes() {
         // external disturbance: the kind with per-robot Gaussian noise
         let mut cfg = short_cfg();
-        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        cfg.disturbance.kind = crate::world::disturbance::DisturbanceKind::External;
         let mut b1 = Batch::new(cfg.clone(), 20, 7, Some(1)).unwrap();
         let mut b2 = Batch::new(cfg.clone(), 20, 7, Some(2)).unwrap();
         let mut small = Batch::new(cfg, 3, 7, Some(2)).unwrap();
@@ -348,7 +348,7 @@ mod tests {
     #[test]
     fn reset_with_seed_reproduces_and_mask_is_respected() {
         let mut cfg = short_cfg();
-        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        cfg.disturbance.kind = crate::world::disturbance::DisturbanceKind::External;
         let mut b = Batch::new(cfg, 4, 1, Some(2)).unwrap();
         b.step(200);
         let first = snapshot(&b);
@@ -380,7 +380,7 @@ mod tests {
     #[test]
     fn reconfigure_keeps_streams_and_allows_other_sizes() {
         let mut cfg = short_cfg();
-        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        cfg.disturbance.kind = crate::world::disturbance::DisturbanceKind::External;
         let mut a = Batch::new(cfg.clone(), 2, 5, Some(1)).unwrap();
         let mut b = Batch::new(cfg.clone(), 2, 5, Some(1)).unwrap();
         a.step(100);
@@ -414,11 +414,11 @@ mod tests {
     #[test]
     fn saved_state_restores_bit_identically() {
         let mut cfg = short_cfg();
-        cfg.disturbance.kind = crate::disturbance::DisturbanceKind::External;
+        cfg.disturbance.kind = crate::world::disturbance::DisturbanceKind::External;
         let mut a = Batch::new(cfg.clone(), 5, 3, Some(2)).unwrap();
         a.step(200);
         let mut other = cfg;
-        other.path.kind = crate::path::PathKind::Circle;
+        other.path.kind = crate::guidance::path::PathKind::Circle;
         a.reconfigure(2, other, None, None).unwrap();
         a.set_param("gait.alpha", &[0.05]).unwrap();
         a.step(100);

@@ -10,15 +10,15 @@
 //! has it) and scatters the result back before each robot's observer, divergence check and
 //! metrics (`Robot::step_end`). Robots left over (fewer than four, or of another shape) step
 //! alone. Lane `l` performs the same IEEE operations as the scalar step of robot `l`
-//! ([`crate::lane`]), so a robot's trajectory is bit-identical whether it is packed or not
+//! ([`crate::plant::lane`]), so a robot's trajectory is bit-identical whether it is packed or not
 //! (tested), which keeps results independent of batch size and thread count.
 
-use crate::faults::JointFailure;
-use crate::lane::{F64x4, PACK};
-use crate::model::{Model, ModelScratch};
-use crate::observer::ObserverPack;
-use crate::robot::Robot;
-use crate::trigger::ObserverUpdate;
+use crate::control::observer::ObserverPack;
+use crate::control::trigger::ObserverUpdate;
+use crate::plant::lane::{F64x4, PACK};
+use crate::plant::model::{Model, ModelScratch};
+use crate::sim::robot::Robot;
+use crate::world::faults::JointFailure;
 
 /// Advance every robot of `robots` by `n_steps` (diverged robots stay where they are), in packs
 /// of [`PACK`] where the models allow it.
@@ -163,13 +163,13 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::config::Config;
-    use crate::controller::ControllerKind;
-    use crate::disturbance::DisturbanceKind;
-    use crate::observer::ObserverKind;
-    use crate::path::Path;
-    use crate::robot::ParamChange;
-    use crate::trigger::TriggerKind;
+    use crate::control::controller::ControllerKind;
+    use crate::control::observer::ObserverKind;
+    use crate::control::trigger::TriggerKind;
+    use crate::guidance::path::Path;
+    use crate::sim::config::Config;
+    use crate::sim::robot::ParamChange;
+    use crate::world::disturbance::DisturbanceKind;
     use proptest::prelude::*;
     use std::sync::Arc;
 
@@ -265,7 +265,7 @@ mod tests {
     /// robot's state after the plant step, which the pack must pick up.
     #[test]
     fn joint_faults_in_a_pack_match_alone() {
-        use crate::faults::JointFailure;
+        use crate::world::faults::JointFailure;
         for kind in [JointFailure::Lock, JointFailure::Limp] {
             let mut cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
             cfgs[1].faults.joint_failure = kind;
@@ -418,9 +418,9 @@ mod tests {
         let mut a = robots(&cfgs, 5);
         let mut b = robots(&cfgs, 5);
         step_robots(&mut a, 400);
-        crate::fastmath::set_force_portable(true);
+        crate::plant::fastmath::set_force_portable(true);
         step_robots(&mut b, 400);
-        crate::fastmath::set_force_portable(false);
+        crate::plant::fastmath::set_force_portable(false);
         assert_same(&a, &b);
     }
 
