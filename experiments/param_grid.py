@@ -2,7 +2,7 @@
 
 Prints the parameter sets that reach >= 15 % more speed along the path with no worse head swing,
 cross-track RMSE and torque RMS than the paper's (alpha 0.06, omega pi/2, beta pi/3, varsigma 2,
-kappa 2). Run: python training/param_grid.py
+kappa 2). Run: python experiments/param_grid.py
 """
 
 import itertools

@@ -1,4 +1,4 @@
-"""Issue-5 probe (see docs/training.md): results/probe/rterms.py, kept for reproducibility."""
+"""Probe of the PPO experiments (experiments/LOG.md), kept to reproduce them."""
 
 import gymnasium as gym
 import numpy as np

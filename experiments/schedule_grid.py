@@ -5,7 +5,7 @@ episodes (reset seeds 30000..30023: neither training nor held-out evaluation see
 composite disturbance, fixed-time controller; prints each set's episode metrics relative to the
 paper's and marks with ``OK`` those with >= +15 % speed along the path and no worse cross-track
 RMSE, head swing and torque RMS. All sets run as one batch of 1176 robots (~15 min on the shared
-2-core machine). Run: python training/schedule_grid.py
+2-core machine). Run: python experiments/schedule_grid.py
 """
 
 import itertools

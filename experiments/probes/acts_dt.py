@@ -1,7 +1,7 @@
 """Issue-5 probe: the parameters a run's deterministic policy chooses, for any decision interval.
 
 Prints, per run, the mean over 8 episodes (reset seeds 30000..30007) of the chosen parameters in
-the first 10 s and after, and their std over time. Run: python training/probes/acts_dt.py RUN...
+the first 10 s and after, and their std over time. Run: python experiments/probes/acts_dt.py RUN...
 """
 
 import json

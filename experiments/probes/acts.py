@@ -1,4 +1,4 @@
-"""Issue-5 probe (see docs/training.md): results/probe/acts.py, kept for reproducibility."""
+"""Probe of the PPO experiments (experiments/LOG.md), kept to reproduce them."""
 
 import json
 import sys

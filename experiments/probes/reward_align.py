@@ -3,7 +3,7 @@
 Runs constant gait/suppression sets on the same episodes (reset seeds 30000.., neither training
 nor held-out seeds), criteria reward with unit weights so every term's episode sum is recorded
 separately, then prints each set's return under the given weight sets and its episode metrics
-relative to the paper's. Run: python training/probes/reward_align.py [EPISODES]
+relative to the paper's. Run: python experiments/probes/reward_align.py [EPISODES]
 """
 
 import json

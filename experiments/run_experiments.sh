@@ -1,37 +1,38 @@
 #!/usr/bin/env bash
-# The issue-5 experiments (docs/training.md), PPO with the criteria reward
+# The PPO experiments (experiments/LOG.md), PPO with the criteria reward
 # (usr_gym.envs.rewards, reward="criteria"), 3 seeds per task/arm, all runs of one stage side by
 # side (one Rust thread and one torch thread each).
 #
-# ROUND=1 (default; the first session's runs): 0.5 s decisions, full action ranges, gait task
+# ROUND=1 (default; run 2026-12-13): 0.5 s decisions, full action ranges, gait task
 #   (gait+suppression, composite disturbance, random paths) then trigger task.
-#   Usage: bash training/run_experiments.sh [GAIT_MINUTES] [TRIGGER_MINUTES]
-# ROUND=2 (second session): 5 s decisions, narrowed action ranges, gait effort weight 20, two gait
+#   Usage: bash experiments/run_experiments.sh [GAIT_MINUTES] [TRIGGER_MINUTES]
+# ROUND=2 (run 2026-12-13): 5 s decisions, narrowed action ranges, gait effort weight 20, two gait
 #   arms side by side (6 runs):
 #     gait_paper_sS: the policy starts at the paper's parameters (pure PPO);
 #     gait_grid_sS:  it starts at (0.11, 1.1, 1.6, 2, 2), the best constant set of
-#                    training/probes/reward_align.py (reset seeds 30000..: neither training nor
+#                    experiments/probes/reward_align.py (reset seeds 30000..: neither training nor
 #                    held-out seeds);
 #   then the trigger task, events weight 6, effort 1, arms TRIG_ARMS (default "paper"):
 #     trigger_sS:      starts at the paper's parameters;
 #     trigger_grid_sS: starts at (eps 1.0, sigma_0 8e-6, k_1 25), the best constant set of
-#                      training/probes/trigger_align.py (TRIG_ARMS=grid, or "paper grid").
-#   Usage: ROUND=2 [TRIG_ARMS=...] bash training/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
-#   (the second session ran ROUND=2 ... 26 13 gait, then ... 26 13 trigger, then
+#                      experiments/probes/trigger_align.py (TRIG_ARMS=grid, or "paper grid").
+#   Usage: ROUND=2 [TRIG_ARMS=...] bash experiments/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
+#   (run as ROUND=2 ... 26 13 gait, then ... 26 13 trigger, then
 #   ROUND=2 TRIG_ARMS=grid ... 26 13 trigger)
-# ROUND=3 (fourth session): round 2's pure-PPO arms (start at the paper's parameters, same reward,
+# ROUND=3 (run 2026-12-14): round 2's pure-PPO arms (start at the paper's parameters, same reward,
 #   ranges and hyperparameters) with more compute per run: 3 runs at a time instead of 6, on the
-#   packed core of issue 6, so each run collects several times round 2's decisions in its
+#   packed core, so each run collects several times round 2's decisions in its
 #   minutes. gait_r3_sS for GAIT_MIN, then trigger_r3_sS for TRIGGER_MIN.
-#   Usage: ROUND=3 bash training/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
-#   (the fourth session ran ROUND=3 ... 28 28 all)
-# ROUND=4 (fourth session): ROUND=3's gait arm with the effort weight 40 instead of 20 (round 3's
+#   Usage: ROUND=3 bash experiments/run_experiments.sh [GAIT_MIN] [TRIGGER_MIN] [gait|trigger|all]
+#   (run as ROUND=3 ... 28 28 all)
+# ROUND=4 (run 2026-12-14): ROUND=3's gait arm with the effort weight 40 instead of 20 (round 3's
 #   pure-PPO gait runs met speed, head swing and RMSE but kept +0.9..+1.5 % torque), runs
-#   gait_r4_sS. Usage: ROUND=4 bash training/run_experiments.sh [GAIT_MIN] 0 gait
-#   (the fourth session ran ROUND=4 ... 26 0 gait)
+#   gait_r4_sS. Usage: ROUND=4 bash experiments/run_experiments.sh [GAIT_MIN] 0 gait
+#   (run as ROUND=4 ... 26 0 gait)
 # Every round passes --seed-scheme offset, the seeding these runs were made with (training env i
-# seeded seed + i, so the three seeds share 15 of 16 scenario streams; docs/training.md, "Seeds").
-# New experiments should use train_ppo.py's default, --seed-scheme independent.
+# seeded seed + i, so the three seeds share 15 of 16 scenario streams; experiments/LOG.md, "Seeds").
+# This script and run_evaluations.sh run against the training code they were made with, commit
+# 9a2c2d8 (usr-gym 0.1.0 plus the seed schemes): `git worktree add ../usr-gym-exp 9a2c2d8`.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 PY=${PY:-.venv/bin/python}

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Held-out evaluation of the issue-5 runs with many episodes (docs/training.md, "Round 3").
+# Held-out evaluation of the PPO experiment runs with many episodes (experiments/LOG.md).
 #
 # The scenario spread of the return (random paths, Table 3 initial cases, composite disturbance)
 # is large: one episode's return has a standard deviation of ~165 on the gait task (~230 with
@@ -15,7 +15,7 @@
 #   trigger_r3:   the round-3 pure-PPO trigger runs (start: the paper's thresholds)
 #   trigger_grid: the round-2 trigger runs started at the probe's constant (ditto)
 #
-# Usage: bash training/run_evaluations.sh [gait_r3|gait_r4|gait_grid|trigger_r3|trigger_grid ...]
+# Usage: bash experiments/run_evaluations.sh [gait_r3|gait_r4|gait_grid|trigger_r3|trigger_grid ...]
 # (default: all five; outputs in results/<name>/; about 1.2 min per row at 1024 episodes on 2
 # cores, e.g. 5 min for gait_r3's 4 rows)
 set -euo pipefail

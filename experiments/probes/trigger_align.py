@@ -3,7 +3,7 @@
 Same episodes for every set (reset seeds 30000..: neither training nor held-out seeds), criteria
 reward with unit weights so every term's episode sum is kept; prints each set's events,
 cross-track RMSE and torque RMS relative to the paper's and its paired return difference under
-some weight sets. Run: python training/probes/trigger_align.py [EPISODES]
+some weight sets. Run: python experiments/probes/trigger_align.py [EPISODES]
 """
 
 import json
