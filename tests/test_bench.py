@@ -1,4 +1,4 @@
-"""The benchmark of issue 6 (usr_gym.bench): the numpy anchor is the same workload as the Rust
+"""The benchmark (usr_gym.bench): the numpy anchor is the same workload as the Rust
 core, the flop count, and a quick run that writes every section. No speed is asserted."""
 
 from __future__ import annotations

@@ -13,7 +13,7 @@ from usr_gym.envs import PathFollowingEnv, PathFollowingVectorEnv
 
 pytestmark = pytest.mark.skipif(
     importlib.util.find_spec("usr_gym.envs.render") is None,
-    reason="usr_gym/envs/render.py (helper F) not there yet",
+    reason="usr_gym/envs/render.py is not installed",
 )
 
 FAST = {"config": {"dt": 0.002}, "decision_interval": 0.5, "max_episode_time": 3.0}

@@ -19,7 +19,7 @@ def _load_render() -> ModuleType:
         from usr_gym.envs import render
 
         return render
-    except ImportError:  # usr_gym/envs/__init__.py not there yet: load the file itself
+    except ImportError:  # usr_gym.envs needs gymnasium; render.py alone is pure numpy: load it
         path = Path(usr_gym.__file__).parent / "envs" / "render.py"
         spec = importlib.util.spec_from_file_location("usr_gym_envs_render", path)
         assert spec is not None and spec.loader is not None

@@ -5,7 +5,7 @@ For each run directory (written by ``training/train_ppo.py``: ``model.zip``, ``v
 controller, next to the paper's constant parameters under the proposed controller, Ref1, Ref2
 and PD, on the same episodes and with the same reward weights as in training. Writes to
 ``--out``: ``table.md`` / ``table.csv`` (mean and 95% CI of return, cross-track RMSE, speed along
-the path, head swing, events, effort), ``verdict.md`` (the issue's criteria, checked),
+the path, head swing, events, effort), ``verdict.md`` (the training criteria, checked),
 ``learning_curve.png``, ``trajectories.png`` and ``parameters.png``.
 
 The return criterion is checked two ways in ``verdict.md``: unpaired (each seed's return CI over
@@ -159,7 +159,7 @@ def main(argv: list[str] | None = None) -> int:
     print(caption)
     print("\n".join(md))
 
-    # verdict against the criteria
+    # verdict against the training criteria (docs/training.md)
     base = rows[0][1]
     lines = [f"# Verdict ({task} task)", ""]
     all_ok = True

@@ -21,9 +21,9 @@ Every signed term is reported in ``info`` as ``reward_<term>``; the reward is th
 
 The ``"criteria"`` reward (``reward="criteria"``)
 --------------------------------------------------
-Encodes the issue-5 criteria directly: more speed along the path than the paper's parameters
-with no worse *episode* cross-track RMSE, head swing, events and effort. The references are the
-paper's measured episode levels (:data:`DEFAULT_CRITERIA_REFERENCE`, measured by
+Encodes the training criteria (docs/training.md) directly: more speed along the path than the
+paper's parameters with no worse *episode* cross-track RMSE, head swing, events and effort. The
+references are the paper's measured episode levels (:data:`DEFAULT_CRITERIA_REFERENCE`, measured by
 ``training/reference_levels.py`` on training seeds; override with ``reward_reference=``). With
 ``N_t`` the decisions so far and ``M_t`` a metric over the episode so far (the core's episode
 window, the same numbers the evaluation reports), each constrained metric has the potential

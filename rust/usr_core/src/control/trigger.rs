@@ -215,9 +215,9 @@ pub struct TriggerStats {
     /// Absolute index (0-based, counted from the last [`Trigger::reset`], not cleared by
     /// `reset_stats`) of the step of the most recent event.
     pub last_event_step: u64,
-    /// Number of recorded intervals (the divisor of the mean). Extra to the brief.
+    /// Number of recorded intervals (the divisor of the mean).
     pub intervals: u64,
-    /// Events forced by `max_interval` (the rule alone would not have fired). Extra to the brief.
+    /// Events forced by `max_interval` (the rule alone would not have fired).
     pub forced_events: u64,
 }
 
@@ -525,7 +525,7 @@ mod tests {
         }
     }
 
-    /// The synthetic gait of the brief, model numbering j = 1..=9.
+    /// A synthetic gait, `0.06 sin(pi/2 t + j pi/3)` (Eq. 2's form), model numbering j = 1..=9.
     fn gait(t: f64, y: &mut [f64]) {
         for (i, v) in y.iter_mut().enumerate() {
             let j = (i + 1) as f64;
