@@ -1,9 +1,23 @@
-"""Type stubs of the compiled extension ``usr_gym._core`` (checked against it in tests)."""
+"""Type stubs of the compiled extension ``usr_gym._core`` (checked against it by
+``mypy.stubtest`` in tests/test_stubs.py)."""
 
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
+
+__all__ = [
+    "BatchSimulator",
+    "__version__",
+    "channels",
+    "default_config_json",
+    "fixed_time_bounds",
+    "lemma4_settling",
+    "metric_names",
+    "observer_analysis",
+    "simulate",
+    "validate_config_json",
+]
 
 __version__: str
 
@@ -18,10 +32,11 @@ def lemma4_settling(gains_json: str, z0s: list[float]) -> list[tuple[float, floa
 def fixed_time_bounds(gains_json: str) -> list[tuple[str, float]]: ...
 def observer_analysis(config_json: str) -> dict[str, Any]: ...
 
+@final
 class BatchSimulator:
-    def __init__(
-        self, config_json: str, num_envs: int, seed: int = 0, num_threads: int | None = None
-    ) -> None: ...
+    def __new__(
+        cls, config_json: str, num_envs: int, seed: int = 0, num_threads: int | None = None
+    ) -> BatchSimulator: ...
     def get_state(self) -> bytes: ...
     @staticmethod
     def from_state(state: bytes, num_threads: int | None = None) -> BatchSimulator: ...

@@ -1,9 +1,9 @@
-"""Facts about the machine a benchmark ran on, and control of numpy's BLAS threads."""
+"""Facts about the machine a benchmark ran on, and control of numpy's BLAS threads
+(threadpoolctl)."""
 
 from __future__ import annotations
 
 import contextlib
-import ctypes
 import os
 import platform
 import sys
@@ -12,6 +12,7 @@ from importlib import metadata
 from typing import Any
 
 import numpy as np
+from threadpoolctl import ThreadpoolController, threadpool_limits
 
 __all__ = ["blas_threads", "cpu_info", "load_average", "machine_info"]
 
@@ -87,7 +88,7 @@ def machine_info() -> dict[str, Any]:
         "gymnasium": _version("gymnasium"),
         "stable_baselines3": _version("stable-baselines3"),
         "torch": _version("torch"),
-        "blas_threads_default": _Blas.get().get_threads(),
+        "blas_threads_default": _blas_thread_count(),
         "env": {
             k: os.environ[k]
             for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
@@ -111,64 +112,19 @@ def _core_build() -> dict[str, Any]:
     return {"file": os.path.basename(path), "bytes": st.st_size, "mtime_utc": mtime.isoformat()}
 
 
-class _Blas:
-    """numpy's OpenBLAS, reached through ctypes (no threadpoolctl needed)."""
-
-    _inst: _Blas | None = None
-
-    def __init__(self) -> None:
-        self._set: Any = None
-        self._get: Any = None
-        try:
-            with open("/proc/self/maps") as f:
-                libs = sorted(
-                    {ln.split()[-1] for ln in f if "openblas" in ln.lower() and "/" in ln}
-                )
-        except OSError:
-            libs = []
-        for path in libs:
-            try:
-                lib = ctypes.CDLL(path)
-            except OSError:
-                continue
-            for suffix in (
-                "scipy_openblas_%s_num_threads64_",
-                "openblas_%s_num_threads64_",
-                "openblas_%s_num_threads",
-            ):
-                s, g = suffix % "set", suffix % "get"
-                if hasattr(lib, s) and hasattr(lib, g):
-                    self._set, self._get = getattr(lib, s), getattr(lib, g)
-                    self._set.argtypes = [ctypes.c_int]
-                    return
-
-    @classmethod
-    def get(cls) -> _Blas:
-        if cls._inst is None:
-            cls._inst = cls()
-        return cls._inst
-
-    def get_threads(self) -> int | None:
-        return int(self._get()) if self._get is not None else None
-
-    def set_threads(self, n: int) -> bool:
-        if self._set is None:
-            return False
-        self._set(int(n))
-        return True
+def _blas_thread_count() -> int | None:
+    """Threads of the BLAS numpy loaded (the largest if several are loaded; None if none is)."""
+    counts = [int(i["num_threads"]) for i in ThreadpoolController().select(user_api="blas").info()]
+    return max(counts) if counts else None
 
 
 @contextlib.contextmanager
 def blas_threads(n: int | None) -> Iterator[int | None]:
-    """Run the block with numpy's OpenBLAS limited to ``n`` threads (None: unchanged). Yields
+    """Run the block with numpy's BLAS limited to ``n`` threads (None: unchanged). Yields
     the thread count in effect (None if it cannot be read)."""
-    blas = _Blas.get()
-    old = blas.get_threads()
+    old = _blas_thread_count()
     if n is None or old is None:
         yield old
         return
-    blas.set_threads(n)
-    try:
-        yield blas.get_threads()
-    finally:
-        blas.set_threads(old)
+    with threadpool_limits(limits=int(n), user_api="blas"):
+        yield _blas_thread_count()
