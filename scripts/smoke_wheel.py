@@ -1,8 +1,8 @@
 """Smoke test of an installed usr_gym wheel (run by scripts/test-wheel.sh in a fresh venv).
 
-``--stage base``: the base install (numpy only): the package imports from the venv, its three
-version numbers agree, nothing needing gymnasium is imported or registered, a TOML scenario
-loads (tomli on Python 3.10), ``simulate`` and ``BatchSimulator`` run and pickle.
+``--stage base``: the base install (numpy, threadpoolctl): the package imports from the venv,
+its three version numbers agree, nothing needing gymnasium is imported or registered, a TOML
+scenario loads (tomli on Python 3.10), ``simulate`` and ``BatchSimulator`` run and pickle.
 
 ``--stage env``: after installing the ``env`` extra: a ``gym.make`` episode to its end, an env
 pickled mid-episode continues bit-identically, the native vector env, the run-time SIMD dispatch
