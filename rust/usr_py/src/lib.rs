@@ -370,11 +370,11 @@ impl PyBatchSimulator {
             for (c, v) in cols.iter_mut().zip(m.values()) {
                 c.push(v);
             }
-            let (ev, evl, stp, mi) = r.window_counts(interval);
-            events.push(ev);
-            evals.push(evl);
-            steps.push(stp);
-            min_int.push(mi);
+            let w = r.window_counts(interval);
+            events.push(w.events);
+            evals.push(w.evaluations);
+            steps.push(w.steps);
+            min_int.push(w.min_interval_steps);
         }
         let d = PyDict::new(py);
         for (name, c) in names.iter().zip(cols) {

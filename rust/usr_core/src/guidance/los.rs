@@ -645,15 +645,24 @@ mod tests {
         }
     }
 
-    /// Unicycle: constant speed `u`, `theta' = gain phi_0`. Returns (settling time: last time
-    /// |e_s| > band, final |e_s|, max |e_s| over the last 20 s).
+    /// What [`unicycle`] measures of one run.
+    struct UnicycleRun {
+        /// s, the last time |e_s| > band.
+        settling: f64,
+        /// m, final |e_s|.
+        last: f64,
+        /// m, max |e_s| over the last 20 s.
+        tail: f64,
+    }
+
+    /// Unicycle: constant speed `u`, `theta' = gain phi_0`.
     fn unicycle(
         path: &Path,
         kind: LookaheadKind,
         start: (f64, f64, f64),
         t_end: f64,
         band: f64,
-    ) -> (f64, f64, f64) {
+    ) -> UnicycleRun {
         let (u, gain, dt) = (0.15, 6.0, 0.05);
         let mut g = guidance(kind);
         let (mut x, mut y, mut th) = start;
@@ -674,7 +683,11 @@ mod tests {
             y += dt * u * th.sin();
             th += dt * gain * o.phi_0;
         }
-        (settle, last, tail)
+        UnicycleRun {
+            settling: settle,
+            last,
+            tail,
+        }
     }
 
     #[test]
@@ -686,13 +699,17 @@ mod tests {
             .enumerate()
         {
             for start in [(-0.5, 0.3, 0.0), (0.0, -0.5, 0.0), (0.5, 0.3, 0.6)] {
-                let (ts, last, tail) = unicycle(&path, kind, start, 150.0, 0.02);
+                let UnicycleRun {
+                    settling: ts,
+                    last,
+                    tail,
+                } = unicycle(&path, kind, start, 150.0, 0.02);
                 assert!(
                     ts < 100.0 && last < 0.02 && tail < 0.02,
                     "{kind:?} {start:?}: {ts} {last}"
                 );
             }
-            settle[i] = unicycle(&path, kind, (0.0, 0.5, 0.0), 150.0, 0.02).0;
+            settle[i] = unicycle(&path, kind, (0.0, 0.5, 0.0), 150.0, 0.02).settling;
         }
         println!(
             "line settling to 2 cm from 0.5 m: variable {:.1} s, fixed {:.1} s",
@@ -720,21 +737,27 @@ mod tests {
             // without the integral leaves e_s = z / (1/Delta_max + k_s) = 0.066 m (variable) or
             // 0.055 m (fixed); the integral then shrinks it slowly. Bound: 0.07 m.
             // Start 0.5 m outside the circle (centre (0, 5)), heading along it.
-            let (ts10, last, tail) = unicycle(&path, kind, (0.0, -0.5, 0.0), 250.0, 0.1);
+            let UnicycleRun {
+                settling: ts10,
+                last,
+                tail,
+            } = unicycle(&path, kind, (0.0, -0.5, 0.0), 250.0, 0.1);
             assert!(
                 ts10 < 60.0 && last < 0.07 && tail < 0.07,
                 "{kind:?}: {ts10} {last} {tail}"
             );
             // without a curvature feed-forward a steady offset remains; the integral shrinks it
-            let (_, last100, _) = unicycle(&path, kind, (0.0, -0.5, 0.0), 100.0, 0.1);
+            let last100 = unicycle(&path, kind, (0.0, -0.5, 0.0), 100.0, 0.1).last;
             assert!(
                 last < last100,
                 "{kind:?}: integral reduces the offset {last100} -> {last}"
             );
-            let (ts5, _, _) = unicycle(&path, kind, (0.0, -0.5, 0.0), 250.0, 0.05);
+            let ts5 = unicycle(&path, kind, (0.0, -0.5, 0.0), 250.0, 0.05).settling;
             report.push((ts10, ts5, last));
             // start inside, heading away from the circle
-            let (ts, _, tail) = unicycle(&path, kind, (0.0, 0.5, -0.4), 250.0, 0.1);
+            let UnicycleRun {
+                settling: ts, tail, ..
+            } = unicycle(&path, kind, (0.0, 0.5, -0.4), 250.0, 0.1);
             assert!(ts < 60.0 && tail < 0.07, "{kind:?} inside: {ts} {tail}");
         }
         println!(

@@ -20,6 +20,21 @@ use crate::world::disturbance::DisturbanceParams;
 use crate::world::faults::FaultParams;
 use serde::{Deserialize, Serialize};
 
+/// The initial state of the centre of mass and the heading (Table 3): [`InitialParams::values`].
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct InitialState {
+    /// m, position x.
+    pub px: f64,
+    /// m, position y.
+    pub py: f64,
+    /// m/s, velocity x (`px'`).
+    pub vx: f64,
+    /// m/s, velocity y (`py'`).
+    pub vy: f64,
+    /// rad, heading.
+    pub theta: f64,
+}
+
 /// Initial state (section `initial`): one of Table 3's three cases, or explicit values.
 ///
 /// Table 3 gives `(px, py, px', py', theta)`; the world-frame velocity is converted to the body
@@ -56,14 +71,21 @@ impl Default for InitialParams {
 }
 
 impl InitialParams {
-    /// `(px, py, px', py', theta)` of Table 3, or the explicit values when `case = 0`.
-    pub fn values(&self) -> (f64, f64, f64, f64, f64) {
+    /// The initial state of Table 3's case, or the explicit values when `case = 0`.
+    pub fn values(&self) -> InitialState {
         use std::f64::consts::{FRAC_PI_4, PI};
-        match self.case {
+        let (px, py, vx, vy, theta) = match self.case {
             1 => (-0.5, 0.3, 0.1, -0.1, 0.0),
             2 => (0.5, 0.3, -0.1, -0.1, PI),
             3 => (-0.5, -0.3, 0.1, 0.1, FRAC_PI_4),
             _ => (self.px, self.py, self.vx, self.vy, self.theta),
+        };
+        InitialState {
+            px,
+            py,
+            vx,
+            vy,
+            theta,
         }
     }
 
@@ -351,7 +373,7 @@ mod tests {
         assert_eq!(c.robot.c_n, 3.0);
         assert_eq!(c.gait.alpha, 0.06);
         assert_eq!(c.dt, 1e-3);
-        assert_eq!(c.initial.values().0, -0.5);
+        assert_eq!(c.initial.values().px, -0.5);
     }
 
     #[test]
@@ -430,7 +452,7 @@ mod tests {
             (3, std::f64::consts::FRAC_PI_4),
         ] {
             p.case = case;
-            assert_eq!(p.values().4, theta);
+            assert_eq!(p.values().theta, theta);
         }
     }
 }

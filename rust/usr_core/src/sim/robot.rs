@@ -24,7 +24,7 @@ use crate::error::{Error, Result};
 use crate::guidance::los::{Guidance, GuidanceOutput, HeadingParams};
 use crate::guidance::path::{rem_euclid_fast, wrap_angle, Path};
 use crate::plant::model::{CurrentParams, Model, ModelScratch, StateIndex};
-use crate::sim::config::Config;
+use crate::sim::config::{Config, InitialState};
 use crate::sim::metrics::{Metrics, Sample};
 use crate::world::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
 use crate::world::faults::{Fault, JointFailure};
@@ -46,6 +46,19 @@ pub const SETTABLE_SECTIONS: [&str; 6] = [
 ];
 
 /// A validated parameter change, ready to apply (see [`Robot::prepare_param`]).
+/// Event counts of one metric window ([`Robot::window_counts`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct WindowCounts {
+    /// Trigger events (Eq. 39-43).
+    pub events: u64,
+    /// Control-law evaluations.
+    pub evaluations: u64,
+    /// Integration steps.
+    pub steps: u64,
+    /// Smallest inter-event interval (steps); 0 when fewer than two events happened.
+    pub min_interval_steps: u64,
+}
+
 #[derive(Clone, Debug)]
 pub enum ParamChange {
     /// New gait parameters.
@@ -263,7 +276,13 @@ impl Robot {
     }
 
     fn reset_state(&mut self) {
-        let (px, py, vx, vy, theta) = self.cfg.initial.values();
+        let InitialState {
+            px,
+            py,
+            vx,
+            vy,
+            theta,
+        } = self.cfg.initial.values();
         // Table 3's velocities are world-frame; v_t, v_n are relative to the water
         self.model.initial_state(&mut self.x, px, py, vx, vy, theta);
         self.x_prev.copy_from_slice(&self.x);
@@ -712,10 +731,9 @@ impl Robot {
         &self.interval_metrics
     }
 
-    /// `(events, control evaluations, steps, min inter-event steps)` of the episode window, or
-    /// of the interval window when `interval` (its minimum interval is the episode window's:
-    /// the trigger keeps one). The minimum is 0 when fewer than two events happened.
-    pub fn window_counts(&self, interval: bool) -> (u64, u64, u64, u64) {
+    /// The event counts of the episode window, or of the interval window when `interval` (its
+    /// minimum interval is the episode window's: the trigger keeps one).
+    pub fn window_counts(&self, interval: bool) -> WindowCounts {
         let st = self.trigger.stats();
         let min = if st.min_interval_steps == u64::MAX {
             0
@@ -724,9 +742,19 @@ impl Robot {
         };
         if interval {
             let ev = self.events_total - self.interval_events0;
-            (ev, ev, self.interval_metrics.samples(), min)
+            WindowCounts {
+                events: ev,
+                evaluations: ev,
+                steps: self.interval_metrics.samples(),
+                min_interval_steps: min,
+            }
         } else {
-            (st.events, self.evaluations, st.steps, min)
+            WindowCounts {
+                events: st.events,
+                evaluations: self.evaluations,
+                steps: st.steps,
+                min_interval_steps: min,
+            }
         }
     }
 

@@ -1,0 +1,86 @@
+//! Curvature queries: the largest |curvature| over an arc-length window ahead, from a sparse
+//! table of block maxima.
+
+use super::{Path, BLOCK};
+
+impl Path {
+    /// Max |kappa| over sample indices `a..=b` (using the block index).
+    fn max_abs_kappa(&self, a: usize, b: usize) -> f64 {
+        let scan = |lo: usize, hi: usize| {
+            self.kappa[lo..=hi]
+                .iter()
+                .fold(0.0_f64, |m, k| m.max(k.abs()))
+        };
+        let (ba, bb) = (a / BLOCK, b / BLOCK);
+        if ba == bb {
+            return scan(a, b);
+        }
+        let mut m = scan(a, (ba + 1) * BLOCK - 1).max(scan(bb * BLOCK, b));
+        if ba + 1 < bb {
+            let (lo, hi) = (ba + 1, bb - 1);
+            let lev = (usize::BITS - 1 - (hi - lo + 1).leading_zeros()) as usize;
+            let t = &self.block_max[lev];
+            m = m.max(t[lo]).max(t[hi + 1 - (1 << lev)]);
+        }
+        m
+    }
+
+    /// Max |kappa| of the interpolated curvature over normalised `[s0, s1]`, `s0 <= s1`.
+    fn max_abs_kappa_range(&self, s0: f64, s1: f64) -> f64 {
+        // |kappa| is piecewise linear: its max is at an end or at a sample inside.
+        let mut m = self.at(s0).kappa.abs().max(self.at(s1).kappa.abs());
+        let a = (s0 / self.ds).floor() as usize + 1;
+        let b = ((s1 / self.ds).ceil() as usize)
+            .saturating_sub(1)
+            .min(self.intervals());
+        if a <= b {
+            m = m.max(self.max_abs_kappa(a, b));
+        }
+        m
+    }
+
+    /// 1/m, max |kappa| over `[s, s + horizon]` (horizon in m, negative treated as 0; clamped
+    /// at the end of open paths, wrapping on closed ones). Cost: O(1) table lookups plus at most
+    /// `2 * 32` samples scanned.
+    pub fn curvature_ahead(&self, s: f64, horizon: f64) -> f64 {
+        let h = if horizon.is_nan() {
+            0.0
+        } else {
+            horizon.max(0.0)
+        };
+        let s0 = self.normalise(s);
+        if self.closed {
+            if h >= self.length {
+                return self.max_abs_kappa(0, self.intervals());
+            }
+            let s1 = s0 + h;
+            if s1 <= self.length {
+                self.max_abs_kappa_range(s0, s1)
+            } else {
+                self.max_abs_kappa_range(s0, self.length)
+                    .max(self.max_abs_kappa_range(0.0, s1 - self.length))
+            }
+        } else {
+            let s1 = (s0 + h).min(self.length);
+            self.max_abs_kappa_range(s0, s1)
+        }
+    }
+}
+
+/// Sparse table over the |kappa| maxima of blocks of [`BLOCK`] samples.
+pub(super) fn build_block_max(kappa: &[f64]) -> Vec<Vec<f64>> {
+    let base: Vec<f64> = kappa
+        .chunks(BLOCK)
+        .map(|c| c.iter().fold(0.0_f64, |m, k| m.max(k.abs())))
+        .collect();
+    let nb = base.len();
+    let mut levels = vec![base];
+    let mut w = 1;
+    while 2 * w <= nb {
+        let prev = levels.last().expect("level 0 exists");
+        let next: Vec<f64> = (0..=nb - 2 * w).map(|i| prev[i].max(prev[i + w])).collect();
+        levels.push(next);
+        w *= 2;
+    }
+    levels
+}
