@@ -21,19 +21,42 @@ pub(super) struct Seg {
     pub(super) len: f64,
 }
 
+/// One row of the sample table.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Sample {
+    /// m, position x.
+    pub(super) x: f64,
+    /// m, position y.
+    pub(super) y: f64,
+    /// rad, unwrapped tangent angle.
+    pub(super) gamma: f64,
+    /// 1/m, signed curvature.
+    pub(super) kappa: f64,
+}
+
 impl Seg {
-    /// `(x, y, gamma, kappa)` at local arc length `u` in [0, len].
-    pub(super) fn eval(&self, u: f64) -> (f64, f64, f64, f64) {
+    /// The sample at local arc length `u` in [0, len].
+    pub(super) fn eval(&self, u: f64) -> Sample {
         if self.r == 0.0 {
             let (sh, ch) = self.h.sin_cos();
-            (self.x0 + u * ch, self.y0 + u * sh, self.h, 0.0)
+            Sample {
+                x: self.x0 + u * ch,
+                y: self.y0 + u * sh,
+                gamma: self.h,
+                kappa: 0.0,
+            }
         } else {
             let (sh, ch) = self.h.sin_cos();
             let cx = self.x0 - self.r * sh;
             let cy = self.y0 + self.r * ch;
             let a = self.h + u / self.r;
             let (sa, ca) = a.sin_cos();
-            (cx + self.r * sa, cy - self.r * ca, a, 1.0 / self.r)
+            Sample {
+                x: cx + self.r * sa,
+                y: cy - self.r * ca,
+                gamma: a,
+                kappa: 1.0 / self.r,
+            }
         }
     }
 }
@@ -56,11 +79,11 @@ impl Table {
         }
     }
 
-    pub(super) fn put(&mut self, i: usize, (x, y, g, k): (f64, f64, f64, f64)) {
-        self.x[i] = x;
-        self.y[i] = y;
-        self.gamma[i] = g;
-        self.kappa[i] = k;
+    pub(super) fn put(&mut self, i: usize, p: Sample) {
+        self.x[i] = p.x;
+        self.y[i] = p.y;
+        self.gamma[i] = p.gamma;
+        self.kappa[i] = p.kappa;
     }
 
     /// Piecewise analytic kinds (line, circle, rounded polyline).
@@ -90,12 +113,12 @@ impl Table {
             let eta = a * sk;
             let d1 = a * wk * ck;
             let d2 = -a * wk * wk * sk;
-            (
-                x0 + xi * ch - eta * sh,
-                y0 + xi * sh + eta * ch,
-                h0 + d1.atan(),
-                d2 / (1.0 + d1 * d1).powf(1.5),
-            )
+            Sample {
+                x: x0 + xi * ch - eta * sh,
+                y: y0 + xi * sh + eta * ch,
+                gamma: h0 + d1.atan(),
+                kappa: d2 / (1.0 + d1 * d1).powf(1.5),
+            }
         };
         let sub = 4;
         let hstep = ds / f64::from(sub);
@@ -153,7 +176,15 @@ impl Table {
                 px += ds / 6.0 * (g0.cos() + 4.0 * gm.cos() + g1.cos());
                 py += ds / 6.0 * (g0.sin() + 4.0 * gm.sin() + g1.sin());
             }
-            self.put(i, (px, py, g(s), c * fk(s)));
+            self.put(
+                i,
+                Sample {
+                    x: px,
+                    y: py,
+                    gamma: g(s),
+                    kappa: c * fk(s),
+                },
+            );
         }
     }
 }
