@@ -8,21 +8,9 @@
 //! The suppression function counts joints from the head (paper index `i = 1..N-1`, `i = 1` the
 //! head joint), so model joint `j` (0-based) gets the weight `Omega(n - j)`, `n = N - 1`.
 
-use crate::error::{check_range, config_err, Result};
+use crate::error::{Range, Result};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_3, TAU};
-
-/// Check that `value` is finite and lies in `(lo, hi]`.
-fn check_open_closed(field: &str, value: f64, lo: f64, hi: f64) -> Result<()> {
-    if value.is_finite() && value > lo && value <= hi {
-        Ok(())
-    } else {
-        Err(config_err(
-            field,
-            format!("must be a finite number in ({lo}, {hi}], got {value}"),
-        ))
-    }
-}
 
 /// Parameters of the sinusoidal gait of Eq. 2 (config section `gait`), defaults from Table 4.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -55,17 +43,21 @@ impl Default for GaitParams {
 }
 
 impl GaitParams {
+    /// Allowed `alpha`, rad.
+    pub const ALPHA_RANGE: Range = Range::closed(0.0, 0.5);
+    /// Allowed `omega`, rad/s.
+    pub const OMEGA_RANGE: Range = Range::open_closed(0.0, 20.0);
+    /// Allowed `beta`, rad.
+    pub const BETA_RANGE: Range = Range::closed(0.0, TAU);
+    /// Allowed `smoothing_tau`, s.
+    pub const SMOOTHING_TAU_RANGE: Range = Range::closed(0.0, 10.0);
+
     /// Check every field against its allowed range.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        check_range(&format!("{prefix}.alpha"), self.alpha, 0.0, 0.5)?;
-        check_open_closed(&format!("{prefix}.omega"), self.omega, 0.0, 20.0)?;
-        check_range(&format!("{prefix}.beta"), self.beta, 0.0, TAU)?;
-        check_range(
-            &format!("{prefix}.smoothing_tau"),
-            self.smoothing_tau,
-            0.0,
-            10.0,
-        )?;
+        Self::ALPHA_RANGE.check(&format!("{prefix}.alpha"), self.alpha)?;
+        Self::OMEGA_RANGE.check(&format!("{prefix}.omega"), self.omega)?;
+        Self::BETA_RANGE.check(&format!("{prefix}.beta"), self.beta)?;
+        Self::SMOOTHING_TAU_RANGE.check(&format!("{prefix}.smoothing_tau"), self.smoothing_tau)?;
         Ok(())
     }
 }
@@ -100,10 +92,15 @@ impl Default for SuppressionParams {
 }
 
 impl SuppressionParams {
+    /// Allowed `varsigma`.
+    pub const VARSIGMA_RANGE: Range = Range::open_closed(0.0, 50.0);
+    /// Allowed `kappa`, joints.
+    pub const KAPPA_RANGE: Range = Range::closed(0.0, 64.0);
+
     /// Check every field against its allowed range.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        check_open_closed(&format!("{prefix}.varsigma"), self.varsigma, 0.0, 50.0)?;
-        check_range(&format!("{prefix}.kappa"), self.kappa, 0.0, 64.0)?;
+        Self::VARSIGMA_RANGE.check(&format!("{prefix}.varsigma"), self.varsigma)?;
+        Self::KAPPA_RANGE.check(&format!("{prefix}.kappa"), self.kappa)?;
         Ok(())
     }
 }

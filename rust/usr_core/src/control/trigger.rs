@@ -48,7 +48,7 @@
 //! `eta` is advanced for every kind (it is used only by the dynamic rule), so switching the kind
 //! with [`Trigger::set_params`] continues from a meaningful `eta`.
 
-use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
+use crate::error::{config_err, Error, Range, Result};
 use serde::{Deserialize, Serialize};
 
 /// Which event rule decides when the measurement is transmitted.
@@ -155,6 +155,28 @@ impl Default for TriggerParams {
 }
 
 impl TriggerParams {
+    /// Allowed `eps`.
+    pub const EPS_RANGE: Range = Range::POSITIVE;
+    /// Allowed `sigma_0`, rad^2, for the static and dynamic rules (the time-triggered kind also
+    /// accepts 0: [`TriggerParams::check_sigma_0`]).
+    pub const SIGMA_0_RANGE: Range = Range::POSITIVE;
+    /// Allowed `sigma_1`, rad^2.
+    pub const SIGMA_1_RANGE: Range = Range::NON_NEGATIVE;
+    /// Allowed `lambda_e`, 1/s.
+    pub const LAMBDA_E_RANGE: Range = Range::NON_NEGATIVE;
+    /// Allowed `k_1`.
+    pub const K_1_RANGE: Range = Range::NON_NEGATIVE;
+    /// Allowed `gamma`, 1/s.
+    pub const GAMMA_RANGE: Range = Range::POSITIVE;
+    /// Allowed `mu_1`, 1/s.
+    pub const MU_1_RANGE: Range = Range::POSITIVE;
+    /// Allowed `mu_2`, 1/s.
+    pub const MU_2_RANGE: Range = Range::POSITIVE;
+    /// Allowed `eta_0`, rad^2.
+    pub const ETA_0_RANGE: Range = Range::NON_NEGATIVE;
+    /// Allowed `max_interval`, s.
+    pub const MAX_INTERVAL_RANGE: Range = Range::NON_NEGATIVE;
+
     /// Check every field; errors name `prefix.field` and the allowed range. All fields are
     /// checked whatever the kind, so that the kind can be switched at run time.
     pub fn validate(&self, prefix: &str) -> Result<()> {
@@ -165,27 +187,36 @@ impl TriggerParams {
                 format!("{prefix}.{name}")
             }
         };
-        check_positive(&f("eps"), self.eps)?;
-        if self.kind == TriggerKind::Time {
-            check_nonneg(&f("sigma_0"), self.sigma_0)?;
-        } else if !(self.sigma_0.is_finite() && self.sigma_0 > 0.0) {
-            return Err(config_err(
-                f("sigma_0"),
-                format!(
-                    "must be a finite number > 0 for the static and dynamic rules, got {}",
-                    self.sigma_0
-                ),
-            ));
-        }
-        check_nonneg(&f("sigma_1"), self.sigma_1)?;
-        check_nonneg(&f("lambda_e"), self.lambda_e)?;
-        check_nonneg(&f("k_1"), self.k_1)?;
-        check_positive(&f("gamma"), self.gamma)?;
-        check_positive(&f("mu_1"), self.mu_1)?;
-        check_positive(&f("mu_2"), self.mu_2)?;
-        check_nonneg(&f("eta_0"), self.eta_0)?;
-        check_nonneg(&f("max_interval"), self.max_interval)?;
+        Self::EPS_RANGE.check(&f("eps"), self.eps)?;
+        Self::check_sigma_0(&f("sigma_0"), self.kind, self.sigma_0)?;
+        Self::SIGMA_1_RANGE.check(&f("sigma_1"), self.sigma_1)?;
+        Self::LAMBDA_E_RANGE.check(&f("lambda_e"), self.lambda_e)?;
+        Self::K_1_RANGE.check(&f("k_1"), self.k_1)?;
+        Self::GAMMA_RANGE.check(&f("gamma"), self.gamma)?;
+        Self::MU_1_RANGE.check(&f("mu_1"), self.mu_1)?;
+        Self::MU_2_RANGE.check(&f("mu_2"), self.mu_2)?;
+        Self::ETA_0_RANGE.check(&f("eta_0"), self.eta_0)?;
+        Self::MAX_INTERVAL_RANGE.check(&f("max_interval"), self.max_interval)?;
         Ok(())
+    }
+
+    /// Check `sigma_0` (named `field`) for the rule `kind`: [`TriggerParams::SIGMA_0_RANGE`]
+    /// (`> 0`) for the static and dynamic rules, `>= 0` for the time-triggered kind (where it is
+    /// unused).
+    pub fn check_sigma_0(field: &str, kind: TriggerKind, sigma_0: f64) -> Result<()> {
+        if kind == TriggerKind::Time {
+            Range::NON_NEGATIVE.check(field, sigma_0)
+        } else if Self::SIGMA_0_RANGE.contains(sigma_0) {
+            Ok(())
+        } else {
+            Err(config_err(
+                field,
+                format!(
+                    "must be a finite number {} for the static and dynamic rules, got {sigma_0}",
+                    Self::SIGMA_0_RANGE
+                ),
+            ))
+        }
     }
 
     /// `sigma(t) = sigma_0 + sigma_1 exp(-lambda_e t)` (42), rad^2.

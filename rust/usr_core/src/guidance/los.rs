@@ -18,7 +18,7 @@
 //! the robot toward positive `theta`), a robot left of the path (`e_s > 0`) or heading left of
 //! `theta_ref` gets `phi_0 < 0` and turns right, back toward the path.
 
-use crate::error::{check_range, Result};
+use crate::error::{check_range, Range, Result};
 use crate::guidance::path::{cross_track, wrap_angle, Path};
 use serde::{Deserialize, Serialize};
 
@@ -165,14 +165,23 @@ impl Default for HeadingParams {
 }
 
 impl HeadingParams {
+    /// Allowed `phi_0`, rad.
+    pub const PHI_0_RANGE: Range = Range::closed(-1.0, 1.0);
+    /// Allowed `k_s`, 1/m.
+    pub const K_S_RANGE: Range = Range::closed(0.0, 100.0);
+    /// Allowed `k_theta`, rad.
+    pub const K_THETA_RANGE: Range = Range::closed(1e-3, 100.0);
+    /// Allowed `phi_0_max` (when given), rad.
+    pub const PHI_0_MAX_RANGE: Range = Range::closed(0.0, 1.0);
+
     /// Check every field's range.
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let f = |name: &str| format!("{prefix}.{name}");
-        check_range(&f("phi_0"), self.phi_0, -1.0, 1.0)?;
-        check_range(&f("k_s"), self.k_s, 0.0, 100.0)?;
-        check_range(&f("k_theta"), self.k_theta, 1e-3, 100.0)?;
+        Self::PHI_0_RANGE.check(&f("phi_0"), self.phi_0)?;
+        Self::K_S_RANGE.check(&f("k_s"), self.k_s)?;
+        Self::K_THETA_RANGE.check(&f("k_theta"), self.k_theta)?;
         if let Some(m) = self.phi_0_max {
-            check_range(&f("phi_0_max"), m, 0.0, 1.0)?;
+            Self::PHI_0_MAX_RANGE.check(&f("phi_0_max"), m)?;
         }
         Ok(())
     }

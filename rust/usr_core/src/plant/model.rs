@@ -23,7 +23,7 @@
 //! relative to the water), as the paper's Eq. 1 writes it. All products use the tridiagonal
 //! structure of [`crate::plant::linalg`]; no dense matrix is formed outside the tests.
 
-use crate::error::{check_range, config_err, Result};
+use crate::error::{check_range, config_err, Range as ValueRange, Result};
 use crate::plant::fastmath;
 use crate::plant::lane::{self, F64x4, Real, PACK};
 use crate::plant::linalg::{adt_mul, adt_quad, ddt_mul, DdtSolver};
@@ -130,12 +130,22 @@ pub struct CurrentParams {
 }
 
 impl CurrentParams {
+    /// Allowed `u_x` and `u_y`, m/s (and [`CurrentParams::check_speed`]).
+    pub const COMPONENT_RANGE: ValueRange = ValueRange::closed(-2.0, 2.0);
+    /// Largest current speed `|U|`, m/s.
+    pub const MAX_SPEED: f64 = 2.0;
+
     /// Components in [-2, 2] m/s and speed `|U| <= 2` m/s.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        check_range(&format!("{prefix}.u_x"), self.u_x, -2.0, 2.0)?;
-        check_range(&format!("{prefix}.u_y"), self.u_y, -2.0, 2.0)?;
+        Self::COMPONENT_RANGE.check(&format!("{prefix}.u_x"), self.u_x)?;
+        Self::COMPONENT_RANGE.check(&format!("{prefix}.u_y"), self.u_y)?;
+        self.check_speed(prefix)
+    }
+
+    /// The speed `|(u_x, u_y)| <= 2` m/s (the error names `prefix.u_x`).
+    pub fn check_speed(&self, prefix: &str) -> Result<()> {
         let speed = self.u_x.hypot(self.u_y);
-        if speed > 2.0 {
+        if speed > Self::MAX_SPEED {
             return Err(config_err(
                 format!("{prefix}.u_x"),
                 format!("current speed |(u_x, u_y)| must be in [0, 2] m/s, got {speed}"),

@@ -17,6 +17,7 @@ use crate::guidance::path::Path;
 use crate::plant::lane::PACK;
 use crate::sim::config::Config;
 use crate::sim::lockstep;
+use crate::sim::params::Param;
 use crate::sim::robot::{ParamChange, Robot, RobotSnapshot};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -254,6 +255,11 @@ impl Batch {
     /// Set `section.key` per robot: `values` has length `len()` or 1 (broadcast). Every value
     /// is validated before any is applied, so a bad value changes nothing.
     pub fn set_param(&mut self, name: &str, values: &[f64]) -> Result<()> {
+        self.check_len(name, values)?;
+        self.set_checked(Param::from_key(name)?, values)
+    }
+
+    fn check_len(&self, name: &str, values: &[f64]) -> Result<()> {
         let k = self.robots.len();
         if values.len() != k && values.len() != 1 {
             return Err(Error::Invalid(format!(
@@ -261,6 +267,16 @@ impl Batch {
                 values.len()
             )));
         }
+        Ok(())
+    }
+
+    /// [`Batch::set_param`] for the typed parameter `p`.
+    pub fn set_typed(&mut self, p: Param, values: &[f64]) -> Result<()> {
+        self.check_len(p.key(), values)?;
+        self.set_checked(p, values)
+    }
+
+    fn set_checked(&mut self, p: Param, values: &[f64]) -> Result<()> {
         let changes = self
             .robots
             .iter()
@@ -271,7 +287,7 @@ impl Batch {
                 } else {
                     values[i]
                 };
-                r.prepare_param(name, v).map_err(|e| match e {
+                r.prepare_typed(p, v).map_err(|e| match e {
                     Error::Config { field, message } if values.len() > 1 => Error::Config {
                         field,
                         message: format!("{message} (robot {i})"),
@@ -288,7 +304,12 @@ impl Batch {
 
     /// The current value of `section.key` for every robot.
     pub fn get_param(&self, name: &str) -> Result<Vec<f64>> {
-        self.robots.iter().map(|r| r.get_param(name)).collect()
+        Ok(self.get_typed(Param::from_key(name)?))
+    }
+
+    /// The current value of `p` for every robot.
+    pub fn get_typed(&self, p: Param) -> Vec<f64> {
+        self.robots.iter().map(|r| r.get_typed(p)).collect()
     }
 
     /// Start a new metrics window for every robot.

@@ -6,6 +6,7 @@
 //! - [`lockstep`]: packs of four robots stepped together, the plant in struct-of-arrays layout
 //! - [`batch`]: K robots stepped in parallel with per-robot random streams
 //! - [`metrics`]: per-robot accumulated metrics
+//! - [`params`]: the table of the parameters settable per robot at run time (typed access)
 //! - [`record`]: time series of one robot (`simulate`)
 //! - [`observables`]: the named per-robot quantities exported to Python
 
@@ -14,5 +15,6 @@ pub mod config;
 pub mod lockstep;
 pub mod metrics;
 pub mod observables;
+pub mod params;
 pub mod record;
 pub mod robot;

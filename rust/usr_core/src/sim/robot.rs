@@ -20,12 +20,13 @@ use crate::control::controller::{self, ControlInput, Controller};
 use crate::control::gait::{Gait, GaitParams, SuppressionParams};
 use crate::control::observer::{self, Observer, ObserverKind};
 use crate::control::trigger::{ObserverUpdate, Trigger, TriggerParams};
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::guidance::los::{Guidance, GuidanceOutput, HeadingParams};
 use crate::guidance::path::{rem_euclid_fast, wrap_angle, Path};
 use crate::plant::model::{CurrentParams, Model, ModelScratch, StateIndex};
 use crate::sim::config::Config;
 use crate::sim::metrics::{Metrics, Sample};
+use crate::sim::params::{HeadingField, Param, TriggerField};
 use crate::world::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
 use crate::world::faults::{Fault, JointFailure};
 use std::f64::consts::TAU;
@@ -35,7 +36,7 @@ mod snapshot;
 pub use snapshot::RobotSnapshot;
 
 /// Names accepted by [`Robot::set_param`]: `section.key` for the sections agents may change
-/// between steps. Any numeric key of these sections is accepted (booleans as 0/1).
+/// between steps; the keys are the rows of [`crate::sim::params::PARAMS`].
 pub const SETTABLE_SECTIONS: [&str; 6] = [
     "gait",
     "suppression",
@@ -45,7 +46,7 @@ pub const SETTABLE_SECTIONS: [&str; 6] = [
     "disturbance",
 ];
 
-/// A validated parameter change, ready to apply (see [`Robot::prepare_param`]).
+/// A validated parameter change, ready to apply (see [`Robot::prepare_typed`]).
 #[derive(Clone, Debug)]
 pub enum ParamChange {
     /// New gait parameters.
@@ -60,44 +61,6 @@ pub enum ParamChange {
     Current(CurrentParams),
     /// New disturbance parameters.
     Disturbance(DisturbanceParams),
-}
-
-/// Set `key` of a serialisable parameter struct to `value` (bools from 0/1) via its JSON form.
-fn patch<T: serde::Serialize + serde::de::DeserializeOwned>(
-    cur: &T,
-    name: &str,
-    key: &str,
-    value: f64,
-) -> Result<T> {
-    let mut v = serde_json::to_value(cur).expect("params serialise");
-    let obj = v.as_object_mut().expect("params are objects");
-    let old = obj.get(key).ok_or_else(|| {
-        let keys: Vec<&String> = obj.keys().collect();
-        Error::Invalid(format!(
-            "unknown parameter '{name}'; keys of this section: {keys:?}"
-        ))
-    })?;
-    let new = match old {
-        serde_json::Value::Bool(_) => serde_json::Value::Bool(value != 0.0),
-        serde_json::Value::Number(_) => {
-            if !value.is_finite() {
-                return Err(crate::error::config_err(
-                    name,
-                    format!("must be a finite number, got {value}"),
-                ));
-            }
-            serde_json::Number::from_f64(value)
-                .map(serde_json::Value::Number)
-                .expect("finite")
-        }
-        _ => {
-            return Err(Error::Invalid(format!(
-                "parameter '{name}' is not numeric and cannot be set per robot"
-            )))
-        }
-    };
-    obj.insert(key.to_string(), new);
-    serde_json::from_value(v).map_err(|e| crate::error::config_err(name, e.to_string()))
 }
 
 /// What the two halves of [`Robot::step`] share.
@@ -563,53 +526,60 @@ impl Robot {
         );
     }
 
-    /// Validate a change of `section.key` to `value` without applying it.
+    /// Validate a change of `section.key` to `value` without applying it (the key is looked up
+    /// in [`crate::sim::params::PARAMS`]; then as [`Robot::prepare_typed`]).
     pub fn prepare_param(&self, name: &str, value: f64) -> Result<ParamChange> {
-        let (section, key) = name.split_once('.').ok_or_else(|| {
-            Error::Invalid(format!(
-                "parameter name must be 'section.key' with section one of {SETTABLE_SECTIONS:?}, got '{name}'"
-            ))
-        })?;
-        Ok(match section {
-            "gait" => {
-                let p: GaitParams = patch(self.gait.params().0, name, key, value)?;
-                p.validate("gait")?;
-                ParamChange::Gait(p)
+        self.prepare_typed(Param::from_key(name)?, value)
+    }
+
+    /// Validate a change of `p` to `value` without applying it: the value is checked against
+    /// the table's range ([`crate::sim::params::ParamSpec::check`]; `trigger.sigma_0` against
+    /// the range of the configured `trigger.kind`, the current's speed after the component),
+    /// and the result is the section's parameters with that one field changed.
+    pub fn prepare_typed(&self, p: Param, value: f64) -> Result<ParamChange> {
+        let spec = p.spec();
+        match p {
+            Param::Trigger(TriggerField::Sigma0) => {
+                TriggerParams::check_sigma_0(spec.key, self.trigger.params().kind, value)?
             }
-            "suppression" => {
-                let p: SuppressionParams = patch(self.gait.params().1, name, key, value)?;
-                p.validate("suppression")?;
-                ParamChange::Suppression(p)
+            _ => spec.check(value)?,
+        }
+        Ok(match p {
+            Param::Gait(f) => {
+                let mut g = self.gait.params().0.clone();
+                f.set(&mut g, value);
+                ParamChange::Gait(g)
             }
-            "trigger" => {
-                let p: TriggerParams = patch(self.trigger.params(), name, key, value)?;
-                p.validate("trigger")?;
-                ParamChange::Trigger(p)
+            Param::Suppression(f) => {
+                let mut s = self.gait.params().1.clone();
+                f.set(&mut s, value);
+                ParamChange::Suppression(s)
             }
-            "heading" => {
-                let p: HeadingParams = patch(&self.heading, name, key, value)?;
-                p.validate("heading")?;
-                ParamChange::Heading(p)
+            Param::Trigger(f) => {
+                let mut t = self.trigger.params().clone();
+                f.set(&mut t, value);
+                ParamChange::Trigger(t)
             }
-            "current" => {
-                let p: CurrentParams = patch(&self.model.current, name, key, value)?;
-                p.validate("current")?;
-                ParamChange::Current(p)
+            Param::Heading(f) => {
+                let mut h = self.heading.clone();
+                f.set(&mut h, value);
+                ParamChange::Heading(h)
             }
-            "disturbance" => {
-                let p: DisturbanceParams = patch(self.disturbance.params(), name, key, value)?;
-                p.validate("disturbance")?;
-                ParamChange::Disturbance(p)
+            Param::Current(f) => {
+                let mut c = self.model.current.clone();
+                f.set(&mut c, value);
+                c.check_speed("current")?;
+                ParamChange::Current(c)
             }
-            _ => {
-                return Err(Error::Invalid(format!(
-                    "parameter section '{section}' cannot be set per robot; settable sections: {SETTABLE_SECTIONS:?}"
-                )))
+            Param::Disturbance(f) => {
+                let mut d = self.disturbance.params().clone();
+                f.set(&mut d, value);
+                ParamChange::Disturbance(d)
             }
         })
     }
 
-    /// Apply a change produced by [`Robot::prepare_param`].
+    /// Apply a change produced by [`Robot::prepare_typed`] or [`Robot::prepare_param`].
     pub fn apply_param(&mut self, change: ParamChange) {
         match change {
             ParamChange::Gait(p) => {
@@ -642,38 +612,31 @@ impl Robot {
 
     /// Validate and apply `section.key = value`.
     pub fn set_param(&mut self, name: &str, value: f64) -> Result<()> {
-        let change = self.prepare_param(name, value)?;
+        self.set_typed(Param::from_key(name)?, value)
+    }
+
+    /// Validate and apply `p = value`.
+    pub fn set_typed(&mut self, p: Param, value: f64) -> Result<()> {
+        let change = self.prepare_typed(p, value)?;
         self.apply_param(change);
         Ok(())
     }
 
     /// The current value of a settable parameter `section.key`.
     pub fn get_param(&self, name: &str) -> Result<f64> {
-        let (section, key) = name.split_once('.').ok_or_else(|| {
-            Error::Invalid(format!(
-                "parameter name must be 'section.key', got '{name}'"
-            ))
-        })?;
-        let v = match section {
-            "gait" => serde_json::to_value(self.gait.params().0),
-            "suppression" => serde_json::to_value(self.gait.params().1),
-            "trigger" => serde_json::to_value(self.trigger.params()),
-            "heading" => serde_json::to_value(&self.heading),
-            "current" => serde_json::to_value(&self.model.current),
-            "disturbance" => serde_json::to_value(self.disturbance.params()),
-            _ => {
-                return Err(Error::Invalid(format!(
-                    "unknown parameter section '{section}'"
-                )))
-            }
-        }
-        .expect("params serialise");
-        match v.get(key) {
-            Some(serde_json::Value::Number(x)) => Ok(x.as_f64().unwrap_or(0.0)),
-            Some(serde_json::Value::Bool(b)) => Ok(if *b { 1.0 } else { 0.0 }),
-            _ => Err(Error::Invalid(format!(
-                "unknown or non-numeric parameter '{name}'"
-            ))),
+        Ok(self.get_typed(Param::from_key(name)?))
+    }
+
+    /// The current value of `p` (a switch as 0 or 1; `heading.phi_0_max` the bound in force).
+    pub fn get_typed(&self, p: Param) -> f64 {
+        match p {
+            Param::Gait(f) => f.get(self.gait.params().0),
+            Param::Suppression(f) => f.get(self.gait.params().1),
+            Param::Trigger(f) => f.get(self.trigger.params()),
+            Param::Heading(HeadingField::Phi0Max) => self.guidance.phi_0_max(),
+            Param::Heading(f) => f.get(&self.heading).unwrap_or(f64::NAN),
+            Param::Current(f) => f.get(&self.model.current),
+            Param::Disturbance(f) => f.get(self.disturbance.params()),
         }
     }
 
@@ -1077,5 +1040,59 @@ mod tests {
         assert!(r.set_param("nope", 1.0).is_err());
         r.set_param("trigger.eps", 2.0).unwrap();
         assert_eq!(r.get_param("trigger.eps").unwrap(), 2.0);
+    }
+
+    proptest::proptest! {
+        /// The typed setter gives the parameters the JSON round trip of the section (its
+        /// previous implementation) gives, bit for bit, and accepts exactly what the section's
+        /// validation accepts.
+        #[test]
+        fn typed_setter_equals_the_json_patch_of_the_section(
+            i in 0..crate::sim::params::N_PARAMS,
+            v in proptest::prop_oneof![
+                proptest::num::f64::NORMAL,
+                -3.0..70.0f64,
+                0.0..1e-3f64,
+                proptest::sample::select(vec![0.0, 1.0, -0.0, 0.5, 2.0, 1e-300]),
+            ],
+        ) {
+            let r = robot(Config::default());
+            let spec = &crate::sim::params::PARAMS[i];
+            let (section, field) = spec.key.split_once('.').unwrap();
+            let json = |c: &ParamChange| match c {
+                ParamChange::Gait(p) => serde_json::to_value(p),
+                ParamChange::Suppression(p) => serde_json::to_value(p),
+                ParamChange::Trigger(p) => serde_json::to_value(p),
+                ParamChange::Heading(p) => serde_json::to_value(p),
+                ParamChange::Current(p) => serde_json::to_value(p),
+                ParamChange::Disturbance(p) => serde_json::to_value(p),
+            }
+            .unwrap();
+            // the reference: the section as JSON with the field replaced, validated whole
+            let mut cfg = serde_json::to_value(r.config()).unwrap();
+            let old = cfg[section][field].clone();
+            cfg[section][field] = if old.is_boolean() {
+                serde_json::json!(v != 0.0)
+            } else {
+                serde_json::json!(v)
+            };
+            let reference = Config::from_json(&cfg.to_string());
+            match r.prepare_param(spec.key, v) {
+                Ok(change) => {
+                    let want = reference.expect("the section's validation accepts it");
+                    let want = serde_json::to_value(&want).unwrap();
+                    proptest::prop_assert_eq!(&json(&change), &want[section]);
+                    if let Some(x) = json(&change)[field].as_f64() {
+                        proptest::prop_assert_eq!(x.to_bits(), v.to_bits());
+                    }
+                }
+                Err(e) => {
+                    // switches take only 0 and 1 (the JSON patch read any number as a switch)
+                    let switch = old.is_boolean() && v != 0.0 && v != 1.0;
+                    proptest::prop_assert!(switch || reference.is_err(), "{}: {}", spec.key, e);
+                    proptest::prop_assert!(e.to_string().starts_with(spec.key), "{}", e);
+                }
+            }
+        }
     }
 }

@@ -19,7 +19,7 @@
 //! `w_k` is Gaussian white noise, drawn per joint once per control step and held over the step
 //! (zero-order hold), from a per-robot ChaCha8 stream.
 
-use crate::error::{check_range, Result};
+use crate::error::{Range, Result};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -110,20 +110,35 @@ impl Default for DisturbanceParams {
 }
 
 impl DisturbanceParams {
+    /// Allowed `noise_std`, rad/s^2.
+    pub const NOISE_STD_RANGE: Range = Range::closed(0.0, 10.0);
+    /// Allowed sine and cosine amplitudes (`ext_amp_1`, `ext_amp_2`, `comp_amp`), rad/s^2.
+    pub const AMP_RANGE: Range = Range::closed(-10.0, 10.0);
+    /// Allowed angular frequencies (`ext_freq_1`, `ext_freq_2`, `comp_freq`), rad/s.
+    pub const FREQ_RANGE: Range = Range::closed(0.0, 1000.0);
+    /// Allowed `state_gain`, 1/s.
+    pub const STATE_GAIN_RANGE: Range = Range::closed(-10.0, 10.0);
+    /// Allowed `comp_dm` (so that `1 / (1 - dM) <= 10`).
+    pub const COMP_DM_RANGE: Range = Range::closed(-0.9, 0.9);
+    /// Allowed `comp_dc`, 1/s.
+    pub const COMP_DC_RANGE: Range = Range::closed(-10.0, 10.0);
+    /// Allowed `comp_dg`, 1/s^2.
+    pub const COMP_DG_RANGE: Range = Range::closed(-100.0, 100.0);
+
     /// Check every field against its allowed range (all fields, whatever the kind).
     pub fn validate(&self, prefix: &str) -> Result<()> {
         let f = |name: &str| format!("{prefix}.{name}");
-        check_range(&f("noise_std"), self.noise_std, 0.0, 10.0)?;
-        check_range(&f("ext_amp_1"), self.ext_amp_1, -10.0, 10.0)?;
-        check_range(&f("ext_freq_1"), self.ext_freq_1, 0.0, 1000.0)?;
-        check_range(&f("ext_amp_2"), self.ext_amp_2, -10.0, 10.0)?;
-        check_range(&f("ext_freq_2"), self.ext_freq_2, 0.0, 1000.0)?;
-        check_range(&f("state_gain"), self.state_gain, -10.0, 10.0)?;
-        check_range(&f("comp_dm"), self.comp_dm, -0.9, 0.9)?;
-        check_range(&f("comp_dc"), self.comp_dc, -10.0, 10.0)?;
-        check_range(&f("comp_dg"), self.comp_dg, -100.0, 100.0)?;
-        check_range(&f("comp_amp"), self.comp_amp, -10.0, 10.0)?;
-        check_range(&f("comp_freq"), self.comp_freq, 0.0, 1000.0)?;
+        Self::NOISE_STD_RANGE.check(&f("noise_std"), self.noise_std)?;
+        Self::AMP_RANGE.check(&f("ext_amp_1"), self.ext_amp_1)?;
+        Self::FREQ_RANGE.check(&f("ext_freq_1"), self.ext_freq_1)?;
+        Self::AMP_RANGE.check(&f("ext_amp_2"), self.ext_amp_2)?;
+        Self::FREQ_RANGE.check(&f("ext_freq_2"), self.ext_freq_2)?;
+        Self::STATE_GAIN_RANGE.check(&f("state_gain"), self.state_gain)?;
+        Self::COMP_DM_RANGE.check(&f("comp_dm"), self.comp_dm)?;
+        Self::COMP_DC_RANGE.check(&f("comp_dc"), self.comp_dc)?;
+        Self::COMP_DG_RANGE.check(&f("comp_dg"), self.comp_dg)?;
+        Self::AMP_RANGE.check(&f("comp_amp"), self.comp_amp)?;
+        Self::FREQ_RANGE.check(&f("comp_freq"), self.comp_freq)?;
         Ok(())
     }
 
