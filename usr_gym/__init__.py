@@ -6,6 +6,8 @@ Public API:
 - :func:`simulate` — one robot, time series of every signal.
 - :class:`BatchSimulator` — K robots stepped together in Rust (GIL released).
 - :func:`default_config`, :func:`load_config`, :func:`validate_config` — the scenario format.
+- :func:`param_specs` — the parameters settable per robot at run time (units, ranges, the
+  paper's values).
 """
 
 from __future__ import annotations
@@ -16,6 +18,7 @@ import importlib.util
 from . import _core
 from .batch import BatchSimulator
 from .config import default_config, load_config, validate_config
+from .params import ParamSpec, param_specs
 from .simulate import simulate
 
 
@@ -38,9 +41,11 @@ if importlib.util.find_spec("gymnasium") is not None:
 
 __all__ = [
     "BatchSimulator",
+    "ParamSpec",
     "__version__",
     "default_config",
     "load_config",
+    "param_specs",
     "simulate",
     "validate_config",
 ]

@@ -1,6 +1,6 @@
 """Type stubs of the compiled extension ``usr_gym._core`` (checked against it in tests)."""
 
-from typing import Any
+from typing import Any, Literal, TypedDict
 
 import numpy as np
 import numpy.typing as npt
@@ -17,6 +17,35 @@ def simulate(
 def lemma4_settling(gains_json: str, z0s: list[float]) -> list[tuple[float, float]]: ...
 def fixed_time_bounds(gains_json: str) -> list[tuple[str, float]]: ...
 def observer_analysis(config_json: str) -> dict[str, Any]: ...
+
+# the rows of param_specs(); functional TypedDicts, since every class in this stub is one of the
+# module's (tests/test_stubs.py)
+_ActionRangeRow = TypedDict(  # noqa: UP013
+    "_ActionRangeRow", {"lo": float, "hi": float, "scale": Literal["linear", "log"]}
+)
+_ParamSpecRow = TypedDict(  # noqa: UP013
+    "_ParamSpecRow",
+    {
+        "key": str,
+        "section": str,
+        "field": str,
+        "name": str,
+        "unit": str,
+        "kind": Literal["real", "bool"],
+        "lo": float,
+        "hi": float,
+        "lo_open": bool,
+        "hi_open": bool,
+        "allowed": str,
+        "action": _ActionRangeRow | None,
+        "default": float | None,
+        "paper": float | None,
+        "paper_source": str | None,
+        "description": str,
+    },
+)
+
+def param_specs() -> list[_ParamSpecRow]: ...
 
 class BatchSimulator:
     def __init__(

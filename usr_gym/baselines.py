@@ -31,31 +31,31 @@ from typing import Any
 
 import numpy as np
 
-from .config import default_config
+from .params import param_specs
 
 __all__ = ["PAPER_GAIT_PARAMS", "ConstantPolicy", "PaperPolicy", "find_action_api", "paper_params"]
 
 PAPER_GAIT_PARAMS: dict[str, float] = {
-    "alpha": 0.06,
-    "omega": math.pi / 2,
-    "beta": math.pi / 3,
-    "varsigma": 2.0,
-    "kappa": 2.0,
+    s.name: s.paper for s in param_specs() if s.action is not None and s.paper is not None
 }
-"""The paper's fixed gait (rad, rad/s, rad) and head-swing suppression parameters."""
-
-_TRIGGER_PARAMS = ("eps", "sigma_0", "k_1")
+"""The paper's fixed gait (rad, rad/s, rad; Table 4) and head-swing suppression parameters
+(Sec. 4.3.5): the action parameters with a paper value in :func:`usr_gym.param_specs`."""
 
 
 def paper_params() -> dict[str, float]:
     """All eight action parameters of the paper's controller.
 
     Gait and suppression from :data:`PAPER_GAIT_PARAMS`; the trigger's ``eps``, ``sigma_0``
-    (rad^2) and ``k_1`` from the core's defaults (``usr_gym.default_config()["trigger"]``).
+    (rad^2) and ``k_1``, for which the paper gives no numbers, are the core's defaults (the
+    ``default`` of :func:`usr_gym.param_specs`, ``usr_gym.default_config()["trigger"]``).
     """
-    trig = default_config()["trigger"]
-    out = dict(PAPER_GAIT_PARAMS)
-    out.update({k: float(trig[k]) for k in _TRIGGER_PARAMS})
+    out: dict[str, float] = {}
+    for s in param_specs():
+        if s.action is None:
+            continue
+        value = s.paper if s.paper is not None else s.default
+        assert value is not None  # every action parameter has a default
+        out[s.name] = value
     return out
 
 

@@ -105,8 +105,10 @@ class BatchSimulator:
     def set_params(self, name: str, values: npt.ArrayLike) -> None:
         """Set ``section.key`` per robot; ``values`` is a scalar or has length ``num_envs``.
 
-        Settable sections: gait, suppression, trigger, heading, current, disturbance. Every value
-        is validated before any is applied: on error nothing changes.
+        The settable keys, their units and allowed ranges are :func:`usr_gym.param_specs`
+        (sections gait, suppression, trigger, heading, current, disturbance; switches as 0 or
+        1). Every value is validated before any is applied: on error nothing changes, and the
+        ``ValueError`` names the key and its allowed range.
         """
         if not isinstance(name, str):
             raise TypeError(f"name must be a str, got {type(name).__name__}")
@@ -117,7 +119,7 @@ class BatchSimulator:
         if v.ndim != 1:
             raise ValueError(f"{name}: values must be a scalar or 1-D, got shape {v.shape}")
         bad = np.flatnonzero(~np.isfinite(v))
-        if len(bad):  # (the core would read NaN as True for a boolean key)
+        if len(bad):  # (names the robot; the core rejects them too)
             where = f" (robot {bad[0]})" if len(v) > 1 else ""
             raise ValueError(f"{name}: must be a finite number, got {v[bad[0]]}{where}")
         self._sim.set_params(name, v)

@@ -2,19 +2,21 @@
 
 An action is a float32 vector in ``[-1, 1]^A``. Each element sets one controller parameter
 (a ``section.key`` of the scenario config) between decisions, mapped affinely (``"linear"``) or
-affinely in the logarithm (``"log"``) onto the parameter's physical range ``[lo, hi]``:
+affinely in the logarithm (``"log"``) onto the parameter's physical range ``[lo, hi]``. The
+parameters, their ranges and scales are the rows with an action range of the core's run-time
+parameter table (:func:`usr_gym.param_specs`):
 
 ========  =======================  ===========  =========  ======  =================================
-name      config key               lo           hi         scale   meaning
+name      config key               lo           hi         scale   unit
 ========  =======================  ===========  =========  ======  =================================
-alpha     ``gait.alpha``           0.02         0.15       linear  gait amplitude, rad (Eq. 2)
-omega     ``gait.omega``           0.5          3.0        linear  gait angular frequency, rad/s
-beta      ``gait.beta``            0.6          1.6        linear  phase shift between joints, rad
-varsigma  ``suppression.varsigma`` 0.1          5.0        linear  suppression sharpness (Eq. 27)
-kappa     ``suppression.kappa``    0.0          6.0        linear  suppression position, joints
-eps       ``trigger.eps``          0.05         5.0        log     trigger gain of Eq. 41
-sigma_0   ``trigger.sigma_0``      1e-6         1e-4       log     threshold of Eq. 42, rad^2
-k_1       ``trigger.k_1``          0            30         linear  weight of eta in Eq. 41
+alpha     ``gait.alpha``           0.02         0.15       linear  rad
+omega     ``gait.omega``           0.5          3          linear  rad/s
+beta      ``gait.beta``            0.6          1.6        linear  rad
+varsigma  ``suppression.varsigma`` 0.1          5          linear  1
+kappa     ``suppression.kappa``    0            6          linear  joints
+eps       ``trigger.eps``          0.05         5          log     1
+sigma_0   ``trigger.sigma_0``      1e-6         1e-4       log     rad^2
+k_1       ``trigger.k_1``          0            30         linear  1
 ========  =======================  ===========  =========  ======  =================================
 
 Modes: ``"gait"`` (alpha, omega, beta), ``"suppression"`` (varsigma, kappa), ``"trigger"``
@@ -28,7 +30,8 @@ Finite actions outside ``[-1, 1]`` are clipped to it (the step's info reports
 The default ranges keep the gait near the paper's (Table 4: alpha 0.06, omega pi/2, beta pi/3).
 They do not guarantee the model's validity region for every combination: large amplitudes with
 a small phase shift (alpha >= 0.2 with beta near 0.6) put ``|e^T phi|`` beyond its limit, and the
-robot may diverge, which terminates the episode. ``action_ranges=`` narrows or widens them.
+robot may diverge, which terminates the episode. ``action_ranges=`` narrows or widens them
+within the values the core accepts (each spec's ``allowed`` range).
 """
 
 from __future__ import annotations
@@ -39,6 +42,8 @@ from typing import Any
 
 import numpy as np
 
+from ..params import ParamSpec, param_specs
+
 __all__ = [
     "ACTION_MODES",
     "ACTION_PARAMS",
@@ -48,38 +53,27 @@ __all__ = [
     "parse_action_mode",
 ]
 
+_ACTION_SPECS: dict[str, ParamSpec] = {s.name: s for s in param_specs() if s.action is not None}
+
 ACTION_PARAMS: dict[str, tuple[str, float, float, str]] = {
-    "alpha": ("gait.alpha", 0.02, 0.15, "linear"),
-    "omega": ("gait.omega", 0.5, 3.0, "linear"),
-    "beta": ("gait.beta", 0.6, 1.6, "linear"),
-    "varsigma": ("suppression.varsigma", 0.1, 5.0, "linear"),
-    "kappa": ("suppression.kappa", 0.0, 6.0, "linear"),
-    "eps": ("trigger.eps", 0.05, 5.0, "log"),
-    "sigma_0": ("trigger.sigma_0", 1e-6, 1e-4, "log"),
-    "k_1": ("trigger.k_1", 0.0, 30.0, "linear"),
+    n: (s.key, s.action.lo, s.action.hi, s.action.scale)
+    for n, s in _ACTION_SPECS.items()
+    if s.action is not None
 }
-"""``name -> (config_key, lo, hi, scale)`` of every parameter an action can set."""
+"""``name -> (config_key, lo, hi, scale)`` of every parameter an action can set (from
+:func:`usr_gym.param_specs`)."""
 
 PARAM_NAMES: tuple[str, ...] = tuple(ACTION_PARAMS)
 """All eight action parameters in their canonical order (also the observation's order)."""
 
-PARAM_UNITS: dict[str, str] = {
-    "alpha": "rad",
-    "omega": "rad/s",
-    "beta": "rad",
-    "varsigma": "1",
-    "kappa": "joints",
-    "eps": "1",
-    "sigma_0": "rad^2",
-    "k_1": "1",
-}
+PARAM_UNITS: dict[str, str] = {n: s.unit for n, s in _ACTION_SPECS.items()}
+"""``name -> unit`` (``"1"`` for dimensionless)."""
 
 ACTION_MODES: dict[str, tuple[str, ...]] = {
-    "gait": ("alpha", "omega", "beta"),
-    "suppression": ("varsigma", "kappa"),
-    "trigger": ("eps", "sigma_0", "k_1"),
+    sec: tuple(n for n, s in _ACTION_SPECS.items() if s.section == sec)
+    for sec in dict.fromkeys(s.section for s in _ACTION_SPECS.values())
 }
-"""Mode name -> the parameters it controls, in action order."""
+"""Mode name -> the parameters it controls, in action order (a mode is a config section)."""
 
 
 def parse_action_mode(mode: str) -> tuple[str, ...]:
@@ -105,8 +99,11 @@ def parse_action_mode(mode: str) -> tuple[str, ...]:
 
 
 def _check_ranges(
-    overrides: Mapping[str, Sequence[float]] | None,
+    overrides: Mapping[str, Sequence[float]] | None, controlled: Sequence[str] = ()
 ) -> dict[str, tuple[float, float]]:
+    """The ranges of all action parameters with ``overrides`` applied. Both ends of each
+    ``controlled`` parameter's range must be values the core accepts (so that no action fails
+    mid-episode with some parameters already applied)."""
     ranges = {k: (v[1], v[2]) for k, v in ACTION_PARAMS.items()}
     if overrides is None:
         return ranges
@@ -130,6 +127,14 @@ def _check_ranges(
                 f"action_ranges[{name!r}]: a log-scaled range needs lo > 0, got {rng!r}"
             )
         ranges[name] = (lo, hi)
+    for name in controlled:
+        spec = _ACTION_SPECS[name]
+        lo, hi = ranges[name]
+        if not (spec.contains(lo) and spec.contains(hi)):
+            raise ValueError(
+                f"action_ranges[{name!r}] = ({lo}, {hi}) goes beyond the values the core "
+                f"accepts: {spec.key} must be {spec.allowed_phrase}"
+            )
     return ranges
 
 
@@ -138,7 +143,9 @@ class ActionMap:
 
     Args:
         mode: the action mode, e.g. ``"gait+suppression"``.
-        ranges: optional ``{name: (lo, hi)}`` overriding :data:`ACTION_PARAMS`' ranges.
+        ranges: optional ``{name: (lo, hi)}`` overriding :data:`ACTION_PARAMS`' ranges; the ends
+            of a controlled parameter's range must be values the core accepts (``ValueError``
+            naming both otherwise).
 
     Attributes:
         names: controlled parameter names, in action order.
@@ -150,7 +157,7 @@ class ActionMap:
     def __init__(self, mode: str, ranges: Mapping[str, Sequence[float]] | None = None):
         self.mode = mode
         self.names = parse_action_mode(mode)
-        self.ranges = _check_ranges(ranges)
+        self.ranges = _check_ranges(ranges, self.names)
         self.keys = tuple(ACTION_PARAMS[n][0] for n in self.names)
         self.index = np.array([PARAM_NAMES.index(n) for n in self.names], dtype=np.intp)
         self.all_lo = np.array([self.ranges[n][0] for n in PARAM_NAMES])

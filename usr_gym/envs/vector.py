@@ -206,7 +206,8 @@ class PathFollowingVectorEnv(VectorEnv):
     ``Box(-1, 1, (A,), float32)`` per robot, where ``action_mode`` picks the parameters:
     ``"gait"`` (alpha, omega, beta), ``"suppression"`` (varsigma, kappa), ``"trigger"`` (eps,
     sigma_0, k_1) or a ``"+"``-joined combination (default ``"gait+suppression"``, A = 5), in
-    the order written. Each element maps onto a physical range:
+    the order written. Each element maps onto a physical range (the action parameters of
+    :func:`usr_gym.param_specs`):
 
     | Name     | Config key             | Min   | Max   | Scale  | Unit   |
     |----------|------------------------|-------|-------|--------|--------|
@@ -454,7 +455,6 @@ class PathFollowingVectorEnv(VectorEnv):
         )
         self.reward_reference = check_reference(reward_reference)
         self._amap = ActionMap(action_mode, action_ranges)
-        self._check_ranges_against_core()
         self.action_mode = action_mode
         self.max_episode_time = _positive("max_episode_time", max_episode_time)
         self.max_cross_track = _positive("max_cross_track", max_cross_track, allow_none=True)
@@ -528,22 +528,6 @@ class PathFollowingVectorEnv(VectorEnv):
         self._last_state: dict[str, np.ndarray] | None = None
         self._frames: list[tuple[np.ndarray, ...]] = []  # rgb_array_list: frames since render()
         self._window: Any = None  # human: the pygame window
-
-    def _check_ranges_against_core(self) -> None:
-        """Every end of a controlled parameter's range must be a value the core accepts (so that
-        no action fails mid-episode with some parameters already applied)."""
-        for name in self._amap.names:
-            section, key = ACTION_PARAMS[name][0].split(".")
-            lo, hi = self._amap.ranges[name]
-            for end in (lo, hi):
-                cfg = {**self.base_config, section: {**self.base_config[section], key: end}}
-                try:
-                    validate_config(cfg)
-                except ValueError as e:
-                    raise ValueError(
-                        f"action_ranges[{name!r}] = ({lo}, {hi}) goes beyond the values the core "
-                        f"accepts: {e}"
-                    ) from None
 
     # ------------------------------------------------------------------ public helpers
     @property

@@ -17,6 +17,8 @@ use usr_core::sim::batch::Batch;
 use usr_core::sim::config::Config;
 use usr_core::Error;
 
+mod params;
+
 /// A pair of `(K, N)` arrays.
 type ArrayPair<'py> = (
     Bound<'py, numpy::PyArray2<f64>>,
@@ -508,6 +510,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lemma4_settling, m)?)?;
     m.add_function(wrap_pyfunction!(fixed_time_bounds, m)?)?;
     m.add_function(wrap_pyfunction!(observer_analysis, m)?)?;
+    m.add_function(wrap_pyfunction!(params::param_specs, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

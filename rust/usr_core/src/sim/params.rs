@@ -598,12 +598,12 @@ pub static PARAMS: [ParamSpec; N_PARAMS] = [
     real(P::Suppression(S::Varsigma), "suppression.varsigma", "varsigma", "1",
         SuppressionParams::VARSIGMA_RANGE, "sharpness of the suppression function (Eq. 27)")
         .action(0.1, 5.0, Scale::Linear)
-        .paper(2.0, "Sec. 4.3.5 (Webots)"),
+        .paper(2.0, "Sec. 4.3.5, Webots"),
     real(P::Suppression(S::Kappa), "suppression.kappa", "kappa", "joints",
         SuppressionParams::KAPPA_RANGE,
         "position of the suppression transition, joints counted from the head (Eq. 27)")
         .action(0.0, 6.0, Scale::Linear)
-        .paper(2.0, "Sec. 4.3.5 (Webots)"),
+        .paper(2.0, "Sec. 4.3.5, Webots"),
     switch(P::Suppression(S::SuppressOffset), "suppression.suppress_offset", "suppress_offset",
         "1: the heading offset phi_0 inside the suppression weight (Eq. 28 as printed); 0: added after it")
         .paper(1.0, "Eq. 28"),
@@ -641,13 +641,13 @@ pub static PARAMS: [ParamSpec; N_PARAMS] = [
         HeadingParams::K_THETA_RANGE, "saturation scale of the heading law (Eq. 26)"),
     real(P::Heading(H::Phi0Max), "heading.phi_0_max", "phi_0_max", "rad",
         HeadingParams::PHI_0_MAX_RANGE,
-        "bound on |phi_0| added to Eq. 26; unset: Liljeback's bound (0.076 rad for Table 4)"),
+        "bound on abs(phi_0) added to Eq. 26; unset: Liljeback's bound (0.076 rad for Table 4)"),
     real(P::Current(CurrentField::UX), "current.u_x", "u_x", "m/s",
         CurrentParams::COMPONENT_RANGE,
-        "ocean current along the inertial x axis (Eq. 1); the speed |(u_x, u_y)| is at most 2"),
+        "ocean current along the inertial x axis (Eq. 1); the speed norm(u_x, u_y) is at most 2"),
     real(P::Current(CurrentField::UY), "current.u_y", "u_y", "m/s",
         CurrentParams::COMPONENT_RANGE,
-        "ocean current along the inertial y axis (Eq. 1); the speed |(u_x, u_y)| is at most 2"),
+        "ocean current along the inertial y axis (Eq. 1); the speed norm(u_x, u_y) is at most 2"),
     real(P::Disturbance(D::NoiseStd), "disturbance.noise_std", "noise_std", "rad/s^2",
         DisturbanceParams::NOISE_STD_RANGE,
         "standard deviation of the external kind's white noise w_k (Table 2)"),
