@@ -331,7 +331,7 @@ impl Param {
         let fields: Vec<&str> = PARAMS
             .iter()
             .filter(|s| s.section() == sec)
-            .map(|s| s.field())
+            .map(ParamSpec::field)
             .collect();
         Err(Error::Invalid(format!(
             "unknown parameter '{key}'; settable keys of this section: {fields:?}"
@@ -828,7 +828,7 @@ mod tests {
         for s in &PARAMS {
             let v = match s.kind {
                 ValueKind::Bool => 0.0,
-                ValueKind::Real => s.action.map(|a| a.hi).unwrap_or_else(|| inside(&s.range)),
+                ValueKind::Real => s.action.map_or_else(|| inside(&s.range), |a| a.hi),
             };
             let v = if s.section() == Section::Current {
                 0.5

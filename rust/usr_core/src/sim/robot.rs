@@ -540,7 +540,7 @@ impl Robot {
         let spec = p.spec();
         match p {
             Param::Trigger(TriggerField::Sigma0) => {
-                TriggerParams::check_sigma_0(spec.key, self.trigger.params().kind, value)?
+                TriggerParams::check_sigma_0(spec.key, self.trigger.params().kind, value)?;
             }
             _ => spec.check(value)?,
         }
