@@ -371,6 +371,13 @@ impl Trigger {
         Ok(())
     }
 
+    /// [`Trigger::set_params`] for parameters already validated (a robot's run-time change,
+    /// checked against the parameter table by `Robot::prepare_typed`).
+    pub(crate) fn set_validated_params(&mut self, params: &TriggerParams) {
+        debug_assert!(params.validate("trigger").is_ok(), "{params:?}");
+        self.params.clone_from(params);
+    }
+
     /// The current parameters.
     pub fn params(&self) -> &TriggerParams {
         &self.params

@@ -592,9 +592,7 @@ impl Robot {
             }
             ParamChange::Trigger(p) => {
                 let was = self.trigger.params().observer_update;
-                self.trigger
-                    .set_params(&p)
-                    .expect("validated by prepare_param");
+                self.trigger.set_validated_params(&p);
                 if was != p.observer_update && p.observer_update == ObserverUpdate::OutputPredictor
                 {
                     // the output prediction starts from the held measurement, as ZOH used it
