@@ -349,26 +349,62 @@ pub const NOT_NUMERIC: [&str; 5] = [
     "disturbance.kind",
 ];
 
-impl GaitField {
-    /// The field's value in `p`.
-    pub fn get(self, p: &GaitParams) -> f64 {
-        *self.slot(&mut p.clone())
-    }
+/// `get` and `set` of a field enum whose fields are all reals of one params struct.
+macro_rules! real_fields {
+    ($field:ident, $params:ty, { $($variant:ident => $name:ident),* $(,)? }) => {
+        impl $field {
+            /// The field's value in `p`.
+            pub fn get(self, p: &$params) -> f64 {
+                match self {
+                    $(Self::$variant => p.$name,)*
+                }
+            }
 
-    /// Set the field of `p` to `v` (unchecked: see [`ParamSpec::check`]).
-    pub fn set(self, p: &mut GaitParams, v: f64) {
-        *self.slot(p) = v;
-    }
-
-    fn slot(self, p: &mut GaitParams) -> &mut f64 {
-        match self {
-            GaitField::Alpha => &mut p.alpha,
-            GaitField::Omega => &mut p.omega,
-            GaitField::Beta => &mut p.beta,
-            GaitField::SmoothingTau => &mut p.smoothing_tau,
+            /// Set the field of `p` to `v` (unchecked: see [`ParamSpec::check`]).
+            pub fn set(self, p: &mut $params, v: f64) {
+                match self {
+                    $(Self::$variant => p.$name = v,)*
+                }
+            }
         }
-    }
+    };
 }
+
+real_fields!(GaitField, GaitParams, {
+    Alpha => alpha,
+    Omega => omega,
+    Beta => beta,
+    SmoothingTau => smoothing_tau,
+});
+
+real_fields!(TriggerField, TriggerParams, {
+    Eps => eps,
+    Sigma0 => sigma_0,
+    Sigma1 => sigma_1,
+    LambdaE => lambda_e,
+    K1 => k_1,
+    Gamma => gamma,
+    Mu1 => mu_1,
+    Mu2 => mu_2,
+    Eta0 => eta_0,
+    MaxInterval => max_interval,
+});
+
+real_fields!(CurrentField, CurrentParams, { UX => u_x, UY => u_y });
+
+real_fields!(DisturbanceField, DisturbanceParams, {
+    NoiseStd => noise_std,
+    ExtAmp1 => ext_amp_1,
+    ExtFreq1 => ext_freq_1,
+    ExtAmp2 => ext_amp_2,
+    ExtFreq2 => ext_freq_2,
+    StateGain => state_gain,
+    CompDm => comp_dm,
+    CompDc => comp_dc,
+    CompDg => comp_dg,
+    CompAmp => comp_amp,
+    CompFreq => comp_freq,
+});
 
 impl SuppressionField {
     /// The field's value in `p` (a switch as 0 or 1).
@@ -392,33 +428,6 @@ impl SuppressionField {
     }
 }
 
-impl TriggerField {
-    /// The field's value in `p`.
-    pub fn get(self, p: &TriggerParams) -> f64 {
-        *self.slot(&mut p.clone())
-    }
-
-    /// Set the field of `p` to `v` (unchecked: see [`ParamSpec::check`]).
-    pub fn set(self, p: &mut TriggerParams, v: f64) {
-        *self.slot(p) = v;
-    }
-
-    fn slot(self, p: &mut TriggerParams) -> &mut f64 {
-        match self {
-            TriggerField::Eps => &mut p.eps,
-            TriggerField::Sigma0 => &mut p.sigma_0,
-            TriggerField::Sigma1 => &mut p.sigma_1,
-            TriggerField::LambdaE => &mut p.lambda_e,
-            TriggerField::K1 => &mut p.k_1,
-            TriggerField::Gamma => &mut p.gamma,
-            TriggerField::Mu1 => &mut p.mu_1,
-            TriggerField::Mu2 => &mut p.mu_2,
-            TriggerField::Eta0 => &mut p.eta_0,
-            TriggerField::MaxInterval => &mut p.max_interval,
-        }
-    }
-}
-
 impl HeadingField {
     /// The field's value in `p`; `None` for an unset `phi_0_max` (the robot's default bound).
     pub fn get(self, p: &HeadingParams) -> Option<f64> {
@@ -437,53 +446,6 @@ impl HeadingField {
             HeadingField::KS => p.k_s = v,
             HeadingField::KTheta => p.k_theta = v,
             HeadingField::Phi0Max => p.phi_0_max = Some(v),
-        }
-    }
-}
-
-impl CurrentField {
-    /// The field's value in `p`.
-    pub fn get(self, p: &CurrentParams) -> f64 {
-        match self {
-            CurrentField::UX => p.u_x,
-            CurrentField::UY => p.u_y,
-        }
-    }
-
-    /// Set the field of `p` to `v` (unchecked: see [`ParamSpec::check`] and
-    /// [`CurrentParams::check_speed`]).
-    pub fn set(self, p: &mut CurrentParams, v: f64) {
-        match self {
-            CurrentField::UX => p.u_x = v,
-            CurrentField::UY => p.u_y = v,
-        }
-    }
-}
-
-impl DisturbanceField {
-    /// The field's value in `p`.
-    pub fn get(self, p: &DisturbanceParams) -> f64 {
-        *self.slot(&mut p.clone())
-    }
-
-    /// Set the field of `p` to `v` (unchecked: see [`ParamSpec::check`]).
-    pub fn set(self, p: &mut DisturbanceParams, v: f64) {
-        *self.slot(p) = v;
-    }
-
-    fn slot(self, p: &mut DisturbanceParams) -> &mut f64 {
-        match self {
-            DisturbanceField::NoiseStd => &mut p.noise_std,
-            DisturbanceField::ExtAmp1 => &mut p.ext_amp_1,
-            DisturbanceField::ExtFreq1 => &mut p.ext_freq_1,
-            DisturbanceField::ExtAmp2 => &mut p.ext_amp_2,
-            DisturbanceField::ExtFreq2 => &mut p.ext_freq_2,
-            DisturbanceField::StateGain => &mut p.state_gain,
-            DisturbanceField::CompDm => &mut p.comp_dm,
-            DisturbanceField::CompDc => &mut p.comp_dc,
-            DisturbanceField::CompDg => &mut p.comp_dg,
-            DisturbanceField::CompAmp => &mut p.comp_amp,
-            DisturbanceField::CompFreq => &mut p.comp_freq,
         }
     }
 }
