@@ -1,7 +1,7 @@
 """Type stubs of the compiled extension ``usr_gym._core`` (checked against it by
 ``mypy.stubtest`` in tests/test_stubs.py)."""
 
-from typing import Any, final
+from typing import Any, Literal, TypedDict, final
 
 import numpy as np
 import numpy.typing as npt
@@ -15,6 +15,7 @@ __all__ = [
     "lemma4_settling",
     "metric_names",
     "observer_analysis",
+    "param_specs",
     "simulate",
     "validate_config_json",
 ]
@@ -31,6 +32,34 @@ def simulate(
 def lemma4_settling(gains_json: str, z0s: list[float]) -> list[tuple[float, float]]: ...
 def fixed_time_bounds(gains_json: str) -> list[tuple[str, float]]: ...
 def observer_analysis(config_json: str) -> dict[str, Any]: ...
+
+# the rows of param_specs() (plain dicts at run time)
+_ActionRangeRow = TypedDict(  # noqa: UP013
+    "_ActionRangeRow", {"lo": float, "hi": float, "scale": Literal["linear", "log"]}
+)
+_ParamSpecRow = TypedDict(  # noqa: UP013
+    "_ParamSpecRow",
+    {
+        "key": str,
+        "section": str,
+        "field": str,
+        "name": str,
+        "unit": str,
+        "kind": Literal["real", "bool"],
+        "lo": float,
+        "hi": float,
+        "lo_open": bool,
+        "hi_open": bool,
+        "allowed": str,
+        "action": _ActionRangeRow | None,
+        "default": float | None,
+        "paper": float | None,
+        "paper_source": str | None,
+        "description": str,
+    },
+)
+
+def param_specs() -> list[_ParamSpecRow]: ...
 
 @final
 class BatchSimulator:
