@@ -57,6 +57,8 @@ class SB3VecEnv(VecEnv):
         self,
         venv: PathFollowingVectorEnv | None = None,
         num_envs: int = 1,
+        *,
+        asynchronous: bool = True,
         **env_kwargs: Any,
     ) -> None:
         if venv is None:
@@ -75,7 +77,10 @@ class SB3VecEnv(VecEnv):
                 f"in the same step), got {venv.autoreset_mode}"
             )
         self.venv = venv
+        self.asynchronous = bool(asynchronous)
+        """Step on the core's worker thread between step_async and step_wait (else in step_wait)."""
         self._actions: np.ndarray | None = None
+        self._sent = False
         self._t_start = time.time()
         self._ep_return = np.zeros(venv.num_envs)
         self._ep_len = np.zeros(venv.num_envs, dtype=np.int64)
@@ -98,15 +103,26 @@ class SB3VecEnv(VecEnv):
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
-        """Store the actions for :meth:`step_wait`."""
-        self._actions = actions
+        """Start the step on the core's worker thread (:meth:`PathFollowingVectorEnv.send`): the
+        robots are stepped while the caller runs until :meth:`step_wait`."""
+        if self._sent or self._actions is not None:
+            raise RuntimeError("step_async called twice without step_wait")
+        if self.asynchronous:
+            self.venv.send(actions)
+            self._sent = True
+        else:
+            self._actions = actions
 
     def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict[str, Any]]]:
         """Step every env; see the module docs for the infos of finished envs."""
-        if self._actions is None:
+        if self._sent:
+            self._sent = False
+            obs, rewards, terminated, truncated, info = self.venv.recv()
+        elif self._actions is not None:
+            actions, self._actions = self._actions, None
+            obs, rewards, terminated, truncated, info = self.venv.step(actions)
+        else:
             raise RuntimeError("step_async must be called before step_wait")
-        actions, self._actions = self._actions, None
-        obs, rewards, terminated, truncated, info = self.venv.step(actions)
         rewards32 = rewards.astype(np.float32)
         dones = terminated | truncated
         infos = _unbatch_all(info, self.num_envs)

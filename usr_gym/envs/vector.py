@@ -15,19 +15,17 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .. import _core
 from ..batch import BatchSimulator
-from ..config import load_config, validate_config
+from ..config import config_json, load_config, validate_config
 from .actions import ACTION_PARAMS, PARAM_NAMES, ActionMap, check_actions
 from .rewards import (
     CRITERIA_SHAPES,
     DEFAULT_CRITERIA_WEIGHTS,
     REWARD_KINDS,
+    REWARD_TERMS,
     check_reference,
     check_weights,
-    criteria_potentials,
-    criteria_terms,
-    reward_terms,
-    total_reward,
 )
 from .scenario import ScenarioOptions, sample_scenario
 
@@ -51,6 +49,13 @@ _SCALARS = (
     "sin_psi",
     "cos_psi",
 )
+
+
+_STEP_FIELDS: tuple[str, ...] = tuple(_core.VecEnvCore.step_fields())
+_FLAGS = frozenset({"diverged", "off_track", "success", "action_clipped"})
+_METRIC_NAMES: tuple[str, ...] = tuple(_core.metric_names())
+_EPISODE_COUNTS = ("events", "evaluations", "steps", "min_interval_steps")
+_REFERENCE_ORDER = ("speed_along_path", "rmse_e_s", "head_swing_rms", "event_rate", "torque_rms")
 
 
 def observation_names(n_max: int) -> list[str]:
@@ -150,13 +155,6 @@ def _unbatch_all(info: Mapping[str, Any], n: int) -> list[dict[str, Any]]:
             if kept:
                 out[k] = val
     return outs
-
-
-def _finite(x: np.ndarray) -> np.ndarray:
-    """``x`` with NaN -> 0 and +-inf -> +-OBS_LIMIT (the core never reports them; a guard)."""
-    if np.isfinite(x).all():
-        return x
-    return np.nan_to_num(x, nan=0.0, posinf=OBS_LIMIT, neginf=-OBS_LIMIT)
 
 
 def _as_autoreset_mode(mode: Any) -> AutoresetMode:
@@ -509,15 +507,26 @@ class PathFollowingVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * k
         self._configs: list[dict[str, Any]] = [first] * k
         self._scenarios: list[dict[str, Any]] = [{} for _ in range(k)]
-        self._params = np.zeros((k, len(PARAM_NAMES)))
-        self._open = np.ones(k, dtype=bool)
-        self._prev_events = np.zeros(k, dtype=np.int64)
-        self._prev_t = np.zeros(k)
-        self._speed = np.zeros(k)
-        self._event_rate = np.zeros(k)
-        self._ep_return = np.zeros(k)
-        self._ep_len = np.zeros(k, dtype=np.int64)
-        self._crit_prev = np.zeros((k, 4))
+        self._next: list[tuple[dict[str, Any], dict[str, Any]] | None] = [None] * k
+        self._pending: Any = None
+        amap = self._amap
+        self._core_args = (
+            [int(j) for j in amap.index],
+            [(*amap.ranges[n], ACTION_PARAMS[n][3] == "log") for n in PARAM_NAMES],
+            self.reward,
+            [self.reward_weights[t] for t in REWARD_TERMS],
+            [self.reward_reference[m] for m in _REFERENCE_ORDER],
+            self.criteria_shape == "hinge",
+            self.n_inner_steps,
+            self.max_episode_time,
+            self.max_cross_track,
+            0 if self.max_episode_steps is None else self.max_episode_steps,
+            self.curvature_horizon,
+            self.n_max,
+            self.autoreset_mode.value,
+        )
+        self._core = _core.VecEnvCore(self.sim._sim, *self._core_args)
+        self._buf: dict[str, np.ndarray] = self._core.arrays
         self._autoreset = np.zeros(k, dtype=bool)
         self._needs_reset = True
         # centre-of-mass trail (render mode only): one (K, 2) row per step and reset
@@ -591,6 +600,7 @@ class PathFollowingVectorEnv(VectorEnv):
         options: dict[str, Any] | None = None,
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset all envs (or those in ``options["reset_mask"]``); see the class docs, Seeding."""
+        self._idle()
         k = self.num_envs
         mask = np.ones(k, dtype=bool)
         if options is not None:
@@ -616,15 +626,31 @@ class PathFollowingVectorEnv(VectorEnv):
         if isinstance(seed, int | np.integer) and not isinstance(seed, bool):
             self._np_random, self._np_random_seed = seeding.np_random(int(seed))
         idx = np.flatnonzero(mask)
-        info, st = self._reset_envs(idx, [seeds[i] for i in idx])
-        self._last_state = st
-        obs = self._observe(st)
+        for i in idx:
+            i = int(i)
+            s = seeds[i]
+            if s is not None:  # a seeded reset replaces the generator and its pre-drawn episode
+                rng, _ = seeding.np_random(s)
+                self._rngs[i] = rng
+                self._queue(i, rng, core_seed=s % 2**64)
+            elif self._next[i] is None:
+                if self._rngs[i] is None:
+                    self._rngs[i], _ = seeding.np_random(None)
+                self._queue(i, self._rngs[i])
+        self._core.reset(mask)
+        self._started(idx)
+        info = self._reset_info(idx)
         self._autoreset[idx] = False
         self._needs_reset = False
+        obs = self._buf["obs"].copy()
+        if self.render_mode is not None:
+            st = self.sim.state()
+            self._record_trail(st, idx)
+            self._last_state = st
         if self.render_mode in ("rgb_array_list", "human"):
             if mask.all():  # a full reset starts the list anew (gymnasium's rgb_array_list)
                 self._frames = []
-            self._emit(self._draw(st))
+            self._emit(self._draw(self._last_state))
         return obs, _with_mask(info, mask)
 
     def _seeds(self, seed: Any) -> list[int | None]:
@@ -650,42 +676,30 @@ class PathFollowingVectorEnv(VectorEnv):
             return out
         raise TypeError(f"seed must be an int >= 0, a list of them, or None, got {seed!r}")
 
-    def _reset_envs(
-        self, idx: np.ndarray, seeds: Sequence[int | None]
-    ) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-        """Reset the envs ``idx`` (one scenario draw each); returns their reset info (full-length
-        arrays, meaningful at ``idx``) and the simulator state after the reset."""
-        k = self.num_envs
-        for i, s in zip(idx, seeds, strict=True):
+    def _queue(self, i: int, rng: np.random.Generator, core_seed: int | None = None) -> None:
+        """Draw env ``i``'s next episode from ``rng`` (its scenario, then its noise seed unless
+        given) and hand it to the core, which starts it at the env's next reset."""
+        cfg, summary = sample_scenario(self.base_config, self.scenario_options, rng)
+        if core_seed is None:
+            core_seed = int(rng.integers(0, 2**63))
+        self._core.queue(i, config_json(cfg), core_seed)
+        self._next[i] = (cfg, summary)
+
+    def _started(self, idx: np.ndarray) -> None:
+        """Envs ``idx`` started their queued episode: record it, and queue the next one."""
+        for i in idx:
             i = int(i)
-            if s is not None:
-                rng, _ = seeding.np_random(s)
-                core_seed: int | None = s % 2**64
-            else:
-                rng = self._rngs[i]
-                if rng is None:
-                    rng, _ = seeding.np_random(None)
-                core_seed = None
-            cfg, summary = sample_scenario(self.base_config, self.scenario_options, rng)
-            if core_seed is None:
-                core_seed = int(rng.integers(0, 2**63))
-            self.sim.reconfigure(i, cfg, seed=core_seed, stream=0)
-            self._rngs[i] = rng
-            self._configs[i] = cfg
-            self._scenarios[i] = summary
-            for j, n in enumerate(PARAM_NAMES):
-                section, key = ACTION_PARAMS[n][0].split(".")
-                self._params[i, j] = float(cfg[section][key])
-            self._open[i] = cfg["path"]["kind"] != "circle"
-        self._prev_events[idx] = 0
-        self._prev_t[idx] = 0.0
-        self._speed[idx] = 0.0
-        self._event_rate[idx] = 0.0
-        self._ep_return[idx] = 0.0
-        self._ep_len[idx] = 0
-        self._crit_prev[idx] = 0.0
-        st = self.sim.state(self.curvature_horizon)
-        self._record_trail(st, idx)
+            nxt = self._next[i]
+            assert nxt is not None
+            self._configs[i], self._scenarios[i] = nxt
+            self._next[i] = None
+            if self.autoreset_mode != AutoresetMode.DISABLED:
+                self._queue(i, self._rngs[i])
+
+    def _reset_info(self, idx: np.ndarray) -> dict[str, Any]:
+        """The reset info of envs ``idx`` (full-length arrays, meaningful at ``idx``)."""
+        k = self.num_envs
+        ri = self._buf["reset_info"]
         scen: dict[str, np.ndarray] = {}
         for key, example in (self._scenarios[int(idx[0])] if len(idx) else {}).items():
             if isinstance(example, str):
@@ -700,149 +714,137 @@ class PathFollowingVectorEnv(VectorEnv):
         failing = np.array(
             [self._configs[i]["faults"]["joint_failure"] != "none" for i in range(k)]
         )
-        scen["failed_joint"] = np.where(failing, st["failed_joint"].astype(np.int64), -1)
-        return {"t": st["t"], "e_s": st["e_s"], "scenario": scen}, st
+        scen["failed_joint"] = np.where(failing, ri[:, 2].astype(np.int64), -1)
+        return {"t": ri[:, 0].copy(), "e_s": ri[:, 1].copy(), "scenario": scen}
 
     # ------------------------------------------------------------------ step
+    def _actions(self, actions: Any) -> np.ndarray:
+        """Checked actions as a float64 ``(K, A)`` array, not yet clipped (the core clips them
+        and flags the clipped rows; it rejects NaN and inf with ``ValueError``)."""
+        k, dim = self.num_envs, self._amap.dim
+        if (
+            isinstance(actions, np.ndarray)
+            and actions.dtype.kind == "f"
+            and actions.shape == (k, dim)
+        ):
+            return np.ascontiguousarray(actions, dtype=np.float64)
+        check_actions(actions, k, dim)  # raises for every bad input
+        return np.ascontiguousarray(np.asarray(actions), dtype=np.float64).reshape(k, dim)
+
     def step(
         self, actions: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Advance every env by one decision interval; see the class docs."""
+        self._idle()
         if self._needs_reset:
             raise RuntimeError("call reset() before step()")
-        k = self.num_envs
-        a, clipped = check_actions(actions, k, self._amap.dim)
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            resetting = self._autoreset.copy()
-        else:
-            resetting = np.zeros(k, dtype=bool)
-        live = ~resetting
-
-        # apply the actions (envs about to be reset keep their parameters)
-        phys = self._amap.to_physical(a)
-        cols = self._amap.index
-        new = self._params.copy()
-        new[np.ix_(live, cols)] = phys[live]
-        for j, key in zip(cols, self._amap.keys, strict=True):
-            self.sim.set_params(key, new[:, j])
-        self._params = new
-
-        # one decision interval for every robot, one call (in parts when drawing sub-interval
-        # frames: stepping n then m steps gives the bits of stepping n + m)
-        self.sim.clear_interval_metrics()
-        sub_frames: list[tuple[np.ndarray, ...]] = []
+        a = self._actions(actions)
         if self.render_mode in ("rgb_array_list", "human"):
-            done_steps = 0
-            for n in self._frame_steps[:-1]:
-                self.sim.step(n - done_steps)
-                done_steps = n
-                sub_frames.append(self._draw(self.sim.state(), skip=resetting))
-            self.sim.step(self.n_inner_steps - done_steps)
-        else:
-            self.sim.step(self.n_inner_steps)
-        st = self.sim.state(self.curvature_horizon)
-        m = self.sim.metrics("interval")
+            return self._step_drawn(a)
+        any_done, any_reset = self._core.step(a)
+        return self._results(any_done, any_reset)
 
-        events = st["events"].astype(np.int64)
-        steps_done = np.rint((st["t"] - self._prev_t) / self.dt)
-        event_rate = np.clip(
-            np.where(steps_done > 0, (events - self._prev_events) / np.maximum(steps_done, 1), 0.0),
-            0.0,
-            1.0,
-        )
+    def _step_drawn(
+        self, a: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """A step in parts, drawing the sub-interval frames (stepping n then m steps gives the
+        bits of stepping n + m)."""
+        resetting = self._resetting()
+        self._core.step_begin(a)
+        sub_frames: list[tuple[np.ndarray, ...]] = []
+        done_steps = 0
+        for n in self._frame_steps[:-1]:
+            self._core.step_advance(n - done_steps)
+            done_steps = n
+            sub_frames.append(self._draw(self.sim.state(), skip=resetting))
+        self._core.step_advance(self.n_inner_steps - done_steps)
+        out = self._results(*self._core.step_finish())
+        last = self._draw(self._last_state)
+        for f in sub_frames:
+            # envs reset at the start of this step show their reset frame throughout
+            self._emit(tuple(last[i] if resetting[i] else f[i] for i in range(self.num_envs)))
+        self._emit(last)
+        return out
 
-        speed, rmse, head, torque, max_e = (
-            _finite(m[name])
-            for name in ("speed_along_path", "rmse_e_s", "head_swing_rms", "torque_rms", "max_e_s")
-        )
-        self._ep_len += live
-        if self.reward == "criteria":
-            em_now = self.sim.metrics("episode")
-            samples = np.maximum(np.rint(st["t"] / self.dt), 1.0)
-            potentials = criteria_potentials(
-                self.reward_reference,
-                shape=self.criteria_shape,
-                n_steps=self._ep_len,
-                episode={
-                    "rmse_e_s": _finite(em_now["rmse_e_s"]),
-                    "head_swing_rms": _finite(em_now["head_swing_rms"]),
-                    "torque_rms": _finite(em_now["torque_rms"]),
-                    "event_rate": np.clip(events / samples, 0.0, 1.0),
-                },
-            )
-            terms = criteria_terms(
-                self.reward_weights,
-                self.reward_reference,
-                speed_along_path=speed,
-                potentials=potentials,
-                previous=self._crit_prev,
-            )
-            self._crit_prev = np.where(live[:, None], potentials, self._crit_prev)
-        else:
-            terms = reward_terms(
-                self.reward_weights,
-                speed_along_path=speed,
-                rmse_e_s=rmse,
-                head_swing_rms=head,
-                event_rate=event_rate,
-                torque_rms=torque,
-            )
-        reward = total_reward(terms)
-        diverged = st["diverged"].copy()
-        max_e = np.maximum(max_e, np.abs(st["e_s"]))
-        off_track = max_e > self.max_cross_track
-        success = self._open & (st["s"] >= st["path_length"] - 1e-9)
-        terminated = diverged | off_track | success
-        truncated = st["t"] >= self.max_episode_time - 0.5 * self.dt
-        if self.max_episode_steps is not None:
-            truncated |= self._ep_len >= self.max_episode_steps
-        reward[resetting] = 0.0
-        terminated &= live
-        truncated &= live
+    def _resetting(self) -> np.ndarray:
+        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+            return self._autoreset.copy()
+        return np.zeros(self.num_envs, dtype=bool)
 
-        self._speed = speed
-        self._event_rate = event_rate
-        self._prev_events = events
-        self._prev_t = st["t"].copy()
-        self._ep_return += reward
-        self._record_trail(st)
-        self._last_state = st
-        obs = self._observe(st)
+    def step_values(self) -> dict[str, np.ndarray]:
+        """The last step's per-env record (fresh arrays): the reward terms ``reward_<term>``,
+        ``e_s``, ``speed_along_path``, ``head_swing_rms``, ``event_rate``, ``torque_rms``,
+        ``diverged``, ``off_track``, ``success``, ``action_clipped`` and ``t``; the input of a
+        custom reward (see :meth:`compute_reward`)."""
+        rec = self._buf["record"]
+        out: dict[str, np.ndarray] = {}
+        for j, name in enumerate(_STEP_FIELDS):
+            col = rec[:, j]
+            out[name] = col != 0.0 if name in _FLAGS else col.copy()
+        return out
+
+    def compute_reward(self, values: Mapping[str, np.ndarray], reward: np.ndarray) -> np.ndarray:
+        """The reward returned by :meth:`step`: ``reward`` (the built-in one) by default.
+
+        Override in a subclass for a custom reward: ``values`` is :meth:`step_values` of the
+        step (arrays of shape ``(K,)``); envs that a NEXT_STEP autoreset restarted in the step
+        get reward 0 whatever this returns."""
+        return reward
+
+    def _results(
+        self, any_done: bool, any_reset: bool
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Gymnasium's step result from the core's buffers (copies: the buffers are reused)."""
+        b = self._buf
+        k = self.num_envs
+        resetting = self._resetting()
+        live = ~resetting
+        obs = b["obs"].copy()
+        terminated = b["terminated"].copy()
+        truncated = b["truncated"].copy()
+        step_values = self.step_values()
+        reward = b["reward"].copy()
+        if type(self).compute_reward is not PathFollowingVectorEnv.compute_reward:
+            reward = np.asarray(self.compute_reward(step_values, reward), dtype=np.float64)
+            if reward.shape != (k,):
+                raise ValueError(f"compute_reward must return shape ({k},), got {reward.shape}")
+            reward = np.where(resetting, 0.0, reward)
         done = terminated | truncated
+        reset = b["reset"].copy() if any_reset else np.zeros(k, dtype=bool)
+        idx = np.flatnonzero(reset)
+        if any_reset:
+            self._started(idx)
+        if self.render_mode is not None:
+            st = self.sim.state(self.curvature_horizon)
+            self._record_trail(st)
+            if any_reset:
+                self._record_trail(st, idx)
+            self._last_state = st
 
-        step_values: dict[str, Any] = {
-            **terms,
-            "e_s": st["e_s"],
-            "speed_along_path": speed,
-            "head_swing_rms": head,
-            "event_rate": event_rate,
-            "torque_rms": torque,
-            "diverged": diverged,
-            "off_track": off_track,
-            "success": success,
-            "action_clipped": clipped,
-            "t": st["t"],
-        }
         end_values: dict[str, Any] = {}
-        if done.any():
-            em = self.sim.metrics("episode")
-            end_values["episode_metrics"] = dict(em)
+        if any_done:
+            ep = b["episode"]
+            em: dict[str, np.ndarray] = {}
+            for j, name in enumerate(_METRIC_NAMES):
+                em[name] = ep[:, j].copy()
+            n = len(_METRIC_NAMES)
+            for j, name in enumerate(_EPISODE_COUNTS):
+                em[name] = ep[:, n + j].astype(np.uint64)
+            end_values["episode_metrics"] = em
             if self.episode_stats:
                 end_values["episode"] = {
-                    "r": self._ep_return.copy(),
-                    "l": self._ep_len.copy(),
-                    "t": st["t"].copy(),
+                    "r": ep[:, -3].copy(),
+                    "l": ep[:, -2].astype(np.int64),
+                    "t": ep[:, -1].copy(),
                 }
 
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and any_done:
             final = _merge(_with_mask(step_values, done), _with_mask(end_values, done))
             final_obs = np.full(k, None, dtype=object)
+            fo = b["final_obs"]
             for i in np.flatnonzero(done):
-                final_obs[i] = obs[i].copy()
-            idx = np.flatnonzero(done)
-            reset_info, st2 = self._reset_envs(idx, [None] * len(idx))
-            self._last_state = st2
-            obs[done] = self._observe(st2)[done]
+                final_obs[i] = fo[i].copy()
+            reset_info = self._reset_info(idx)
             infos = _merge(_with_mask(step_values, ~done), _with_mask(reset_info, done))
             infos["final_obs"], infos["_final_obs"] = final_obs, done.copy()
             infos["final_info"], infos["_final_info"] = final, done.copy()
@@ -851,50 +853,86 @@ class PathFollowingVectorEnv(VectorEnv):
             if end_values:
                 infos = _merge(infos, _with_mask(end_values, done))
             if resetting.any():
-                idx = np.flatnonzero(resetting)
-                reset_info, st2 = self._reset_envs(idx, [None] * len(idx))
-                self._last_state = st2
-                obs[resetting] = self._observe(st2)[resetting]
-                infos = _merge(infos, _with_mask(reset_info, resetting))
+                infos = _merge(infos, _with_mask(self._reset_info(idx), resetting))
             if self.autoreset_mode == AutoresetMode.NEXT_STEP:
                 self._autoreset = done
-        if self.render_mode in ("rgb_array_list", "human"):
-            last = self._draw(self._last_state)
-            for f in sub_frames:
-                # envs reset at the start of this step show their reset frame throughout
-                self._emit(tuple(last[i] if resetting[i] else f[i] for i in range(k)))
-            self._emit(last)
         return obs, reward, terminated, truncated, infos
 
-    def _observe(self, st: Mapping[str, np.ndarray]) -> np.ndarray:
-        k, n = self.num_envs, self.n_max
-        obs = np.zeros((k, 21 + 3 * n))
-        cols = (
-            st["e_s"],
-            st["e_theta"],
-            self._speed,
-            st["v_t"],
-            st["v_n"],
-            st["v_theta"],
-            st["kappa"],
-            st["kappa_ahead"],
-            st["head_rel"],
-            st["phi_0"],
-            np.sin(st["psi"]),
-            np.cos(st["psi"]),
-        )
-        obs[:, :12] = np.stack(cols, axis=1)
-        o = 12
-        for key in ("phi", "zhat_2", "zhat_3"):
-            v = st[key]
-            w = min(v.shape[1], n)
-            obs[:, o : o + w] = v[:, :w]
-            o += n
-        obs[:, o : o + len(PARAM_NAMES)] = self._amap.normalise_all(self._params)
-        obs[:, -1] = self._event_rate
-        # clip in float64, then cast: a frozen robot's estimates may lie beyond float32's range
-        # (the bounds are float32 values, so this equals casting first and clipping after)
-        return np.clip(_finite(obs), self._obs_low, self._obs_high).astype(np.float32)
+    # ------------------------------------------------------------------ asynchronous steps
+    def send(self, actions: Any, env_ids: Any = None) -> None:
+        """Start a step on the core's worker thread and return at once (EnvPool-style).
+
+        The actions are checked here (bad ones raise ``TypeError``/``ValueError`` and nothing
+        changes); :meth:`recv` waits for the step and returns what :meth:`step` would. One send
+        may be outstanding; until its :meth:`recv`, every other call on the env raises
+        ``RuntimeError``. ``env_ids`` must be None or every env (all envs step together)."""
+        self._idle()
+        if self._needs_reset:
+            raise RuntimeError("call reset() before send()")
+        if env_ids is not None:
+            ids = np.asarray(env_ids)
+            if ids.shape != (self.num_envs,) or not np.array_equal(
+                np.sort(ids), np.arange(self.num_envs)
+            ):
+                raise ValueError(
+                    f"env_ids must be None or all {self.num_envs} env ids, got {env_ids!r}"
+                )
+        a = self._actions(actions)
+        if not np.isfinite(a).all():
+            bad = sorted({int(i) for i in np.nonzero(~np.isfinite(a))[0]})
+            raise ValueError(f"actions must be finite, got NaN or inf (env {bad})")
+        if self.render_mode in ("rgb_array_list", "human"):
+            self._pending = self._step_drawn(a)  # drawn steps run synchronously
+            return
+        self._core.send(a)
+        self._pending = True
+
+    def recv(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """The result of the step started by :meth:`send` (waits for it)."""
+        pending, self._pending = self._pending, None
+        if pending is None:
+            raise RuntimeError("recv() without a pending send()")
+        if pending is not True:
+            return pending
+        any_done, any_reset = self._core.recv()
+        return self._results(any_done, any_reset)
+
+    def _idle(self) -> None:
+        if getattr(self, "_pending", None) is not None:
+            raise RuntimeError("a send() is outstanding: call recv() first")
+
+    @property
+    def _params(self) -> np.ndarray:
+        """The commanded parameters, ``(K, 8)`` (a view of the core's buffer)."""
+        return self._buf["params"]
+
+    @property
+    def _open(self) -> np.ndarray:
+        """Whether each env's path is open (its end is a success)."""
+        return np.array([c["path"]["kind"] != "circle" for c in self._configs])
+
+    @property
+    def _speed(self) -> np.ndarray:
+        return self._buf["obs"][:, 2].astype(np.float64)
+
+    @property
+    def _event_rate(self) -> np.ndarray:
+        return self._buf["obs"][:, -1].astype(np.float64)
+
+    # ------------------------------------------------------------------ pickling
+    def __getstate__(self) -> dict[str, Any]:
+        self._idle()
+        d = {k: v for k, v in self.__dict__.items() if k not in ("_core", "_buf", "_window")}
+        d["_core_state"] = self._core.get_state()
+        return d
+
+    def __setstate__(self, d: dict[str, Any]) -> None:
+        core_state = d.pop("_core_state")
+        self.__dict__.update(d)
+        self._window = None
+        self._core = _core.VecEnvCore(self.sim._sim, *self._core_args)
+        self._buf = self._core.arrays
+        self._core.set_state(core_state)
 
     # ------------------------------------------------------------------ render
     def render(self) -> tuple[np.ndarray, ...] | list[tuple[np.ndarray, ...]] | None:

@@ -14,9 +14,11 @@
 //! - [`world`]: disturbances (Table 2) and faults
 //! - [`sim`]: the scenario format (`config`), one robot's step (`robot`), packs (`lockstep`),
 //!   batches (`batch`), metrics, records and observables
+//! - [`env`]: the vector environment's step (actions, observation, rewards, episodes)
 //! - [`error`]: the one error type
 
 pub mod control;
+pub mod env;
 pub mod error;
 pub mod guidance;
 pub mod plant;

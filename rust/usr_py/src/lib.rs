@@ -13,6 +13,7 @@ use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use usr_core::sim::batch::Batch;
 use usr_core::sim::config::Config;
 use usr_core::Error;
@@ -45,6 +46,11 @@ fn guarded<T>(what: &str, f: impl FnOnce() -> T) -> PyResult<T> {
             .unwrap_or_else(|| "unknown panic".into());
         PyRuntimeError::new_err(format!("internal error in {what}: {msg} (please report)"))
     })
+}
+
+/// The guarded value of a mutex (a panic inside a guarded call leaves it usable).
+fn lock<T>(m: &Mutex<T>) -> MutexGuard<'_, T> {
+    m.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 fn parse_config(config_json: &str) -> PyResult<Config> {
@@ -188,8 +194,15 @@ fn observer_analysis<'py>(py: Python<'py>, config_json: &str) -> PyResult<Bound<
 /// K robots stepped together in Rust. See `usr_gym.BatchSimulator` for the documented wrapper.
 #[pyclass(module = "usr_gym._core", name = "BatchSimulator")]
 struct PyBatchSimulator {
-    inner: Batch,
+    /// Shared with a `VecEnvCore` built over this simulator (its steps lock it).
+    inner: Arc<Mutex<Batch>>,
     config_json: String,
+}
+
+impl PyBatchSimulator {
+    fn b(&self) -> MutexGuard<'_, Batch> {
+        lock(&self.inner)
+    }
 }
 
 #[pymethods]
@@ -212,13 +225,16 @@ impl PyBatchSimulator {
                 })
             })?
             .map_err(to_py_err)?;
-        Ok(Self { inner, config_json })
+        Ok(Self {
+            inner: Arc::new(Mutex::new(inner)),
+            config_json,
+        })
     }
 
     /// The complete state (every robot's configuration, parameters, dynamic state and random
     /// streams) as bytes; `BatchSimulator.from_state` continues bit-identically from it.
     fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
-        let bytes = guarded("BatchSimulator.get_state", || self.inner.save_state())?;
+        let bytes = guarded("BatchSimulator.get_state", || self.b().save_state())?;
         Ok(PyBytes::new(py, &bytes))
     }
 
@@ -234,31 +250,34 @@ impl PyBatchSimulator {
             })?
             .map_err(to_py_err)?;
         let config_json = inner.config().to_json();
-        Ok(Self { inner, config_json })
+        Ok(Self {
+            inner: Arc::new(Mutex::new(inner)),
+            config_json,
+        })
     }
 
     /// Number of robots.
     #[getter]
     fn num_envs(&self) -> usize {
-        self.inner.len()
+        self.b().len()
     }
 
     /// Joints per robot (N - 1; the largest over the robots if they differ).
     #[getter]
     fn n_joints(&self) -> usize {
-        self.inner.max_joints()
+        self.b().max_joints()
     }
 
     /// Integration step, s.
     #[getter]
     fn dt(&self) -> f64 {
-        self.inner.config().dt
+        self.b().config().dt
     }
 
     /// Worker threads.
     #[getter]
     fn num_threads(&self) -> usize {
-        self.inner.num_threads()
+        self.b().num_threads()
     }
 
     /// The validated configuration (all keys) as JSON.
@@ -269,8 +288,8 @@ impl PyBatchSimulator {
 
     /// Advance every robot `n_steps` steps of dt, with the GIL released.
     fn step(&mut self, py: Python<'_>, n_steps: usize) -> PyResult<()> {
-        let inner = &mut self.inner;
-        py.detach(|| guarded("BatchSimulator.step", || inner.step(n_steps)))
+        let inner = self.inner.clone();
+        py.detach(|| guarded("BatchSimulator.step", || lock(&inner).step(n_steps)))
     }
 
     /// Reset robots where `mask` is true (all if None); `seed` restarts their noise streams.
@@ -287,7 +306,7 @@ impl PyBatchSimulator {
             ),
             None => None,
         };
-        guarded("BatchSimulator.reset", || self.inner.reset(m, seed))?.map_err(to_py_err)
+        guarded("BatchSimulator.reset", || self.b().reset(m, seed))?.map_err(to_py_err)
     }
 
     /// Set `section.key` per robot (values of length num_envs or 1).
@@ -295,10 +314,7 @@ impl PyBatchSimulator {
         let v = values
             .as_slice()
             .map_err(|e| PyValueError::new_err(format!("values: {e}")))?;
-        guarded("BatchSimulator.set_params", || {
-            self.inner.set_param(name, v)
-        })?
-        .map_err(to_py_err)
+        guarded("BatchSimulator.set_params", || self.b().set_param(name, v))?.map_err(to_py_err)
     }
 
     /// Current value of `section.key` per robot.
@@ -307,18 +323,18 @@ impl PyBatchSimulator {
         py: Python<'py>,
         name: &str,
     ) -> PyResult<Bound<'py, numpy::PyArray1<f64>>> {
-        let v = self.inner.get_param(name).map_err(to_py_err)?;
+        let v = self.b().get_param(name).map_err(to_py_err)?;
         Ok(v.into_pyarray(py))
     }
 
     /// Start a new metrics window for every robot.
     fn clear_metrics(&mut self) {
-        self.inner.clear_metrics();
+        self.b().clear_metrics();
     }
 
     /// Start a new interval window for every robot (the episode window is kept).
     fn clear_interval_metrics(&mut self) {
-        self.inner.clear_interval_metrics();
+        self.b().clear_interval_metrics();
     }
 
     /// Give robot `index` a new scenario and reset it; streams continue unless `seed` is given
@@ -333,10 +349,10 @@ impl PyBatchSimulator {
         stream: Option<u64>,
     ) -> PyResult<()> {
         let cfg = parse_config(config_json)?;
-        let inner = &mut self.inner;
+        let inner = self.inner.clone();
         py.detach(|| {
             guarded("BatchSimulator.reconfigure", || {
-                inner.reconfigure(index, cfg, seed, stream)
+                lock(&inner).reconfigure(index, cfg, seed, stream)
             })
         })?
         .map_err(to_py_err)
@@ -355,13 +371,13 @@ impl PyBatchSimulator {
             }
         };
         let names = usr_core::sim::metrics::METRIC_NAMES;
-        let k = self.inner.len();
+        let k = self.b().len();
         let mut cols: Vec<Vec<f64>> = vec![Vec::with_capacity(k); names.len()];
         let mut events = Vec::with_capacity(k);
         let mut evals = Vec::with_capacity(k);
         let mut steps = Vec::with_capacity(k);
         let mut min_int = Vec::with_capacity(k);
-        for r in self.inner.robots() {
+        for r in self.b().robots() {
             let m = if interval {
                 r.interval_metrics()
             } else {
@@ -400,8 +416,8 @@ impl PyBatchSimulator {
                 "curvature_horizon must be a finite number >= 0 (m), got {curvature_horizon}"
             )));
         }
-        let k = self.inner.len();
-        let n = self.inner.max_joints();
+        let k = self.b().len();
+        let n = self.b().max_joints();
         let mut sc: Vec<Vec<f64>> = vec![Vec::with_capacity(k); observables::SCALARS.len()];
         let mut vc: Vec<Vec<f64>> = vec![Vec::with_capacity(k * n); observables::JOINTS.len()];
         let mut kappa_ahead = Vec::with_capacity(k);
@@ -410,7 +426,7 @@ impl PyBatchSimulator {
         let mut n_joints = Vec::with_capacity(k);
         let mut failure = Vec::with_capacity(k);
         let mut failed_joint = Vec::with_capacity(k);
-        for r in self.inner.robots_mut() {
+        for r in self.b().robots_mut() {
             for (c, v) in sc.iter_mut().zip(observables::scalars(r)) {
                 c.push(v);
             }
@@ -453,11 +469,11 @@ impl PyBatchSimulator {
 
     /// Link centre positions `(x, y)`, each of shape (num_envs, N), m.
     fn link_positions<'py>(&mut self, py: Python<'py>) -> PyResult<ArrayPair<'py>> {
-        let k = self.inner.len();
-        let links = self.inner.max_joints() + 1;
+        let k = self.b().len();
+        let links = self.b().max_joints() + 1;
         let mut xs = vec![0.0; k * links];
         let mut ys = vec![0.0; k * links];
-        for (j, r) in self.inner.robots_mut().iter_mut().enumerate() {
+        for (j, r) in self.b().robots_mut().iter_mut().enumerate() {
             // robots with fewer links repeat their tail link's position in the padding
             let own = r.n_joints() + 1;
             let (rx, ry) = (
@@ -479,17 +495,15 @@ impl PyBatchSimulator {
 
     /// Diverged reason per robot (None where fine).
     fn diverged_reasons(&self) -> Vec<Option<&'static str>> {
-        self.inner.robots().iter().map(|r| r.diverged()).collect()
+        self.b().robots().iter().map(|r| r.diverged()).collect()
     }
 
     /// The sample points `(x, y)` (m) of robot `index`'s path.
     #[pyo3(signature = (index = 0))]
     fn path_points<'py>(&self, py: Python<'py>, index: usize) -> PyResult<PathPoints<'py>> {
-        let r = self.inner.robots().get(index).ok_or_else(|| {
-            PyValueError::new_err(format!(
-                "index must be in [0, {}), got {index}",
-                self.inner.len()
-            ))
+        let g = self.b();
+        let r = g.robots().get(index).ok_or_else(|| {
+            PyValueError::new_err(format!("index must be in [0, {}), got {index}", g.len()))
         })?;
         let (x, y) = r.path().samples();
         Ok((x.to_vec().into_pyarray(py), y.to_vec().into_pyarray(py)))
@@ -500,6 +514,7 @@ impl PyBatchSimulator {
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyBatchSimulator>()?;
+    m.add_class::<PyVecEnvCore>()?;
     m.add_function(wrap_pyfunction!(default_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(validate_config_json, m)?)?;
     m.add_function(wrap_pyfunction!(metric_names, m)?)?;
@@ -510,4 +525,477 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(observer_analysis, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
+}
+
+// ---------------------------------------------------------------- the environment step
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use usr_core::env::{
+    actions::{ActionMap, ParamRange},
+    episode::{Autoreset, Limits},
+    reward::RewardSpec,
+    EnvSpec, StepOut, StepSummary, VecEnv, EPISODE_WIDTH, RESET_FIELDS, STEP_FIELDS,
+};
+
+/// Raw views of the numpy buffers a step writes (owned by `PyVecEnvCore::arrays`, which
+/// outlives every use; written only while no Python code reads them: inside a call, or between
+/// `send` and `recv`).
+#[derive(Clone, Copy)]
+struct Raw {
+    obs: *mut f32,
+    final_obs: *mut f32,
+    reward: *mut f64,
+    terminated: *mut bool,
+    truncated: *mut bool,
+    record: *mut f64,
+    episode: *mut f64,
+    reset: *mut bool,
+    reset_info: *mut f64,
+    params: *mut f64,
+    actions: *mut f64,
+    k: usize,
+    d: usize,
+    a: usize,
+}
+
+// SAFETY: the pointers address numpy buffers kept alive by the owning object; access is
+// serialised by the `busy` protocol (one step at a time, Python does not read during it).
+unsafe impl Send for Raw {}
+
+impl Raw {
+    /// # Safety
+    /// The buffers are alive and no other reference to them is in use.
+    unsafe fn out(&self) -> StepOut<'static> {
+        use std::slice::from_raw_parts_mut as s;
+        let (k, d) = (self.k, self.d);
+        StepOut {
+            obs: s(self.obs, k * d),
+            final_obs: s(self.final_obs, k * d),
+            reward: s(self.reward, k),
+            terminated: s(self.terminated, k),
+            truncated: s(self.truncated, k),
+            record: s(self.record, k * STEP_FIELDS.len()),
+            episode: s(self.episode, k * EPISODE_WIDTH),
+            reset: s(self.reset, k),
+            reset_info: s(self.reset_info, k * RESET_FIELDS.len()),
+        }
+    }
+
+    /// # Safety
+    /// As [`Raw::out`].
+    unsafe fn actions(&self) -> &'static [f64] {
+        std::slice::from_raw_parts(self.actions, self.k * self.a)
+    }
+
+    /// # Safety
+    /// As [`Raw::out`].
+    unsafe fn write_params(&self, env: &VecEnv) {
+        let p = std::slice::from_raw_parts_mut(self.params, self.k * 8);
+        for i in 0..self.k {
+            p[i * 8..i * 8 + 8].copy_from_slice(&env.episode(i).params);
+        }
+    }
+}
+
+/// The environment state and the batch it drives, one step at a time.
+struct Core {
+    env: VecEnv,
+    batch: Arc<Mutex<Batch>>,
+    raw: Raw,
+}
+
+impl Core {
+    fn step(&mut self, part: Part) -> usr_core::Result<StepSummary> {
+        let mut batch = lock(&self.batch);
+        // SAFETY: see `Raw`; the caller holds the busy flag.
+        let (acts, mut out) = unsafe { (self.raw.actions(), self.raw.out()) };
+        let r = match part {
+            Part::Whole => self.env.step(&mut batch, acts, &mut out),
+            Part::Begin => {
+                let mut clipped = vec![false; self.env.len()];
+                self.env.begin(&mut batch, acts, &mut clipped).map(|()| {
+                    self.env.set_clipped(&clipped, out.record);
+                    StepSummary::default()
+                })
+            }
+            Part::Advance(n) => {
+                batch.step(n);
+                Ok(StepSummary::default())
+            }
+            Part::Finish => self.env.finish(&mut batch, &mut out),
+        };
+        // SAFETY: as above.
+        unsafe { self.raw.write_params(&self.env) };
+        r
+    }
+}
+
+#[derive(Clone, Copy)]
+enum Part {
+    Whole,
+    Begin,
+    Advance(usize),
+    Finish,
+}
+
+type Job = (
+    Part,
+    std::sync::mpsc::Sender<std::thread::Result<usr_core::Result<StepSummary>>>,
+);
+
+/// The vector environment's step in Rust (see `usr_gym.envs.PathFollowingVectorEnv`, which
+/// wraps it). Every buffer is a numpy array allocated once (`arrays`); each step overwrites them.
+#[pyclass(module = "usr_gym._core", name = "VecEnvCore")]
+struct PyVecEnvCore {
+    core: Arc<Mutex<Core>>,
+    arrays: Py<PyDict>,
+    worker: Option<std::sync::mpsc::Sender<(Job, Arc<Mutex<Core>>)>>,
+    pending: Option<
+        Mutex<std::sync::mpsc::Receiver<std::thread::Result<usr_core::Result<StepSummary>>>>,
+    >,
+    k: usize,
+    a: usize,
+}
+
+fn summary_tuple(s: StepSummary) -> (bool, bool) {
+    (s.any_done, s.any_reset)
+}
+
+fn parse_autoreset(s: &str) -> PyResult<Autoreset> {
+    Ok(match s {
+        "NextStep" => Autoreset::NextStep,
+        "SameStep" => Autoreset::SameStep,
+        "Disabled" => Autoreset::Disabled,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "autoreset_mode must be 'NextStep', 'SameStep' or 'Disabled', got '{other}'"
+            )))
+        }
+    })
+}
+
+#[pymethods]
+impl PyVecEnvCore {
+    /// `sim`: the simulator whose robots the env drives (shared). `columns`: the action's
+    /// parameter indices (0..8); `ranges`: `(lo, hi, log)` of all eight parameters; `reward`:
+    /// "weighted" or "criteria" (then `reference`: speed, rmse_e_s, head_swing_rms, event_rate,
+    /// torque_rms; `hinge`); `max_episode_steps` 0 = none; `max_cross_track` may be inf.
+    #[new]
+    #[pyo3(signature = (sim, columns, ranges, reward, weights, reference, hinge, n_inner_steps,
+        max_episode_time, max_cross_track, max_episode_steps, curvature_horizon, n_max, autoreset))]
+    fn new(
+        py: Python<'_>,
+        sim: &PyBatchSimulator,
+        columns: Vec<usize>,
+        ranges: Vec<(f64, f64, bool)>,
+        reward: &str,
+        weights: [f64; 5],
+        reference: [f64; 5],
+        hinge: bool,
+        n_inner_steps: usize,
+        max_episode_time: f64,
+        max_cross_track: f64,
+        max_episode_steps: u64,
+        curvature_horizon: f64,
+        n_max: usize,
+        autoreset: &str,
+    ) -> PyResult<Self> {
+        let ranges: [ParamRange; 8] = ranges
+            .iter()
+            .map(|&(lo, hi, log)| ParamRange { lo, hi, log })
+            .collect::<Vec<_>>()
+            .try_into()
+            .map_err(|_| PyValueError::new_err("ranges must have 8 entries (lo, hi, log)"))?;
+        let actions = ActionMap::new(columns, ranges).map_err(to_py_err)?;
+        let reward = match reward {
+            "weighted" => RewardSpec::Weighted { weights },
+            "criteria" => RewardSpec::Criteria {
+                weights,
+                reference,
+                hinge,
+            },
+            other => {
+                return Err(PyValueError::new_err(format!(
+                    "reward must be 'weighted' or 'criteria', got '{other}'"
+                )))
+            }
+        };
+        let (k, dt) = {
+            let b = sim.b();
+            (b.len(), b.config().dt)
+        };
+        let a = actions.dim();
+        let spec = EnvSpec {
+            actions,
+            reward,
+            n_inner_steps,
+            limits: Limits {
+                max_episode_time,
+                max_cross_track,
+                max_episode_steps: if max_episode_steps == 0 {
+                    u64::MAX
+                } else {
+                    max_episode_steps
+                },
+            },
+            curvature_horizon,
+            n_max,
+            autoreset: parse_autoreset(autoreset)?,
+        };
+        let env = VecEnv::new(spec, k, dt).map_err(to_py_err)?;
+        let d = env.obs_dim();
+        let arrays = PyDict::new(py);
+        let f32_2 = |r, c| PyArray2::<f32>::zeros(py, [r, c], false);
+        let f64_2 = |r, c| PyArray2::<f64>::zeros(py, [r, c], false);
+        let b1 = |n| PyArray1::<bool>::zeros(py, [n], false);
+        let obs = f32_2(k, d);
+        let final_obs = f32_2(k, d);
+        let reward_a = PyArray1::<f64>::zeros(py, [k], false);
+        let (term, trunc, reset) = (b1(k), b1(k), b1(k));
+        let record = f64_2(k, STEP_FIELDS.len());
+        let episode = f64_2(k, EPISODE_WIDTH);
+        let reset_info = f64_2(k, RESET_FIELDS.len());
+        let params = f64_2(k, 8);
+        let acts = f64_2(k, a);
+        let raw = Raw {
+            obs: obs.data(),
+            final_obs: final_obs.data(),
+            reward: reward_a.data(),
+            terminated: term.data(),
+            truncated: trunc.data(),
+            record: record.data(),
+            episode: episode.data(),
+            reset: reset.data(),
+            reset_info: reset_info.data(),
+            params: params.data(),
+            actions: acts.data(),
+            k,
+            d,
+            a,
+        };
+        arrays.set_item("obs", obs)?;
+        arrays.set_item("final_obs", final_obs)?;
+        arrays.set_item("reward", reward_a)?;
+        arrays.set_item("terminated", term)?;
+        arrays.set_item("truncated", trunc)?;
+        arrays.set_item("record", record)?;
+        arrays.set_item("episode", episode)?;
+        arrays.set_item("reset", reset)?;
+        arrays.set_item("reset_info", reset_info)?;
+        arrays.set_item("params", params)?;
+        arrays.set_item("actions", acts)?;
+        let core = Core {
+            env,
+            batch: sim.inner.clone(),
+            raw,
+        };
+        Ok(Self {
+            core: Arc::new(Mutex::new(core)),
+            arrays: arrays.unbind(),
+            worker: None,
+            pending: None,
+            k,
+            a,
+        })
+    }
+
+    /// The buffers (numpy arrays, overwritten by every step / reset): obs, final_obs, reward,
+    /// terminated, truncated, record, episode, reset, reset_info, params, actions.
+    #[getter]
+    fn arrays(&self, py: Python<'_>) -> Py<PyDict> {
+        self.arrays.clone_ref(py)
+    }
+
+    /// Names of the record's columns.
+    #[staticmethod]
+    fn step_fields() -> Vec<&'static str> {
+        STEP_FIELDS.to_vec()
+    }
+
+    /// Queue env `index`'s next episode: its config (validated and its path built now) and the
+    /// seed its streams restart from.
+    fn queue(&mut self, index: usize, config_json: &str, seed: u64) -> PyResult<()> {
+        self.idle()?;
+        let cfg = parse_config(config_json)?;
+        guarded("VecEnvCore.queue", || {
+            lock(&self.core).env.queue(index, cfg, seed)
+        })?
+        .map_err(to_py_err)
+    }
+
+    /// Reset the envs in `mask` from their queues; writes every env's obs, reset_info, params.
+    fn reset(&mut self, py: Python<'_>, mask: PyReadonlyArray1<'_, bool>) -> PyResult<()> {
+        self.idle()?;
+        let m = mask
+            .as_slice()
+            .map_err(|e| PyValueError::new_err(format!("mask: {e}")))?
+            .to_vec();
+        let core = self.core.clone();
+        py.detach(|| {
+            guarded("VecEnvCore.reset", || {
+                let mut c = lock(&core);
+                let c = &mut *c;
+                let mut batch = lock(&c.batch);
+                // SAFETY: see `Raw`; no step is outstanding (checked above).
+                let out = unsafe { c.raw.out() };
+                let r = c.env.reset(&mut batch, &m, out.obs, out.reset_info);
+                unsafe { c.raw.write_params(&c.env) };
+                r
+            })
+        })?
+        .map_err(to_py_err)
+    }
+
+    /// One decision for every env (GIL released): actions `(K, A)` float64. Returns
+    /// `(any_done, any_reset)`; the results are in `arrays`.
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        actions: PyReadonlyArray2<'_, f64>,
+    ) -> PyResult<(bool, bool)> {
+        self.run(py, Part::Whole, Some(actions))
+    }
+
+    /// The first part of a step (actions applied, interval started).
+    fn step_begin(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        self.run(py, Part::Begin, Some(actions)).map(|_| ())
+    }
+
+    /// Advance every robot `n_steps` inside a step (between `step_begin` and `step_finish`).
+    fn step_advance(&mut self, py: Python<'_>, n_steps: usize) -> PyResult<()> {
+        self.run(py, Part::Advance(n_steps), None).map(|_| ())
+    }
+
+    /// The last part of a step (after the robots were advanced one decision interval).
+    fn step_finish(&mut self, py: Python<'_>) -> PyResult<(bool, bool)> {
+        self.run(py, Part::Finish, None)
+    }
+
+    /// Start a step on the worker thread and return at once; `recv` waits for it. One send may
+    /// be outstanding; until `recv`, every other call raises and the buffers must not be read.
+    fn send(&mut self, actions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        self.idle()?;
+        self.stage(&actions)?;
+        if self.worker.is_none() {
+            let (tx, rx) = std::sync::mpsc::channel::<(Job, Arc<Mutex<Core>>)>();
+            std::thread::Builder::new()
+                .name("usr-env-step".into())
+                .spawn(move || {
+                    for ((part, reply), core) in rx {
+                        let r = catch_unwind(AssertUnwindSafe(|| lock(&core).step(part)));
+                        let _ = reply.send(r);
+                    }
+                })
+                .map_err(|e| PyRuntimeError::new_err(format!("worker thread: {e}")))?;
+            self.worker = Some(tx);
+        }
+        let (tx, rx) = std::sync::mpsc::channel();
+        self.worker
+            .as_ref()
+            .expect("worker started")
+            .send(((Part::Whole, tx), self.core.clone()))
+            .map_err(|_| PyRuntimeError::new_err("the env's worker thread has stopped"))?;
+        self.pending = Some(Mutex::new(rx));
+        Ok(())
+    }
+
+    /// Wait for the step started by `send` (GIL released); returns as `step`.
+    fn recv(&mut self, py: Python<'_>) -> PyResult<(bool, bool)> {
+        let rx = self
+            .pending
+            .take()
+            .ok_or_else(|| PyRuntimeError::new_err("recv() without a pending send()"))?;
+        let rx = rx.into_inner().unwrap_or_else(PoisonError::into_inner);
+        let r = py.detach(move || rx.recv());
+        match r {
+            Ok(Ok(res)) => res.map(summary_tuple).map_err(to_py_err),
+            Ok(Err(p)) => Err(PyRuntimeError::new_err(format!(
+                "internal error in VecEnvCore.recv: {} (please report)",
+                p.downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| (*s).to_string()))
+                    .unwrap_or_else(|| "unknown panic".into())
+            ))),
+            Err(_) => Err(PyRuntimeError::new_err(
+                "the env's worker thread has stopped",
+            )),
+        }
+    }
+
+    /// The env's episode states and queued scenarios as bytes (the simulator's state is saved
+    /// by `BatchSimulator.get_state`).
+    fn get_state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        self.idle()?;
+        let bytes = guarded("VecEnvCore.get_state", || lock(&self.core).env.save_state())?;
+        Ok(PyBytes::new(py, &bytes))
+    }
+
+    /// Restore `get_state` bytes (ValueError if corrupt or of another number of envs).
+    fn set_state(&mut self, state: &[u8]) -> PyResult<()> {
+        self.idle()?;
+        guarded("VecEnvCore.set_state", || {
+            let mut c = lock(&self.core);
+            let r = c.env.load_state(state);
+            // SAFETY: see `Raw`; no step is outstanding.
+            unsafe { c.raw.write_params(&c.env) };
+            r
+        })?
+        .map_err(to_py_err)
+    }
+
+    /// Whether a `send` awaits its `recv`.
+    #[getter]
+    fn pending(&self) -> bool {
+        self.pending.is_some()
+    }
+}
+
+impl PyVecEnvCore {
+    fn idle(&self) -> PyResult<()> {
+        if self.pending.is_some() {
+            return Err(PyRuntimeError::new_err(
+                "a send() is outstanding: call recv() first",
+            ));
+        }
+        Ok(())
+    }
+
+    fn stage(&self, actions: &PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+        if actions.shape() != [self.k, self.a] {
+            return Err(PyValueError::new_err(format!(
+                "actions must have shape ({}, {}), got {:?}",
+                self.k,
+                self.a,
+                actions.shape()
+            )));
+        }
+        let c = lock(&self.core);
+        // SAFETY: see `Raw`; no step is outstanding.
+        let dst = unsafe { std::slice::from_raw_parts_mut(c.raw.actions, self.k * self.a) };
+        match actions.as_slice() {
+            Ok(s) => dst.copy_from_slice(s),
+            Err(_) => {
+                for (d, v) in dst.iter_mut().zip(actions.as_array().iter()) {
+                    *d = *v;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn run(
+        &mut self,
+        py: Python<'_>,
+        part: Part,
+        actions: Option<PyReadonlyArray2<'_, f64>>,
+    ) -> PyResult<(bool, bool)> {
+        self.idle()?;
+        if let Some(a) = &actions {
+            self.stage(a)?;
+        }
+        let core = self.core.clone();
+        py.detach(|| guarded("VecEnvCore.step", || lock(&core).step(part)))?
+            .map(summary_tuple)
+            .map_err(to_py_err)
+    }
 }

@@ -246,6 +246,25 @@ impl Batch {
         self.robots[i].reconfigure(Arc::new(cfg), path, seed, stream.unwrap_or(i as u64))
     }
 
+    /// [`Batch::reconfigure`] with a configuration validated and a path built beforehand
+    /// (environments prepare the next episode's scenario in advance).
+    pub fn reconfigure_prepared(
+        &mut self,
+        i: usize,
+        cfg: Arc<Config>,
+        path: Arc<Path>,
+        seed: Option<u64>,
+        stream: Option<u64>,
+    ) -> Result<()> {
+        if i >= self.robots.len() {
+            return Err(Error::Invalid(format!(
+                "robot index must be in [0, {}), got {i}",
+                self.robots.len()
+            )));
+        }
+        self.robots[i].reconfigure(cfg, path, seed, stream.unwrap_or(i as u64))
+    }
+
     /// Largest joint count over the robots (arrays of joint values are padded to it).
     pub fn max_joints(&self) -> usize {
         self.robots.iter().map(Robot::n_joints).max().unwrap_or(0)

@@ -677,6 +677,16 @@ impl Robot {
         }
     }
 
+    /// The current gait and suppression parameters (Eq. 2, 27).
+    pub fn gait_params(&self) -> (&GaitParams, &SuppressionParams) {
+        self.gait.params()
+    }
+
+    /// The current trigger parameters (Eq. 39-43).
+    pub fn trigger_params(&self) -> &TriggerParams {
+        self.trigger.params()
+    }
+
     /// The state vector of Eq. 1 (layout of [`StateIndex`]).
     pub fn state(&self) -> &[f64] {
         &self.x

@@ -1,0 +1,243 @@
+//! The action map: normalised actions in `[-1, 1]` to controller parameters and back.
+//!
+//! Each of the eight action parameters ([`PARAMS`]) has a physical range `[lo, hi]` and a scale:
+//! `linear` maps `a` affinely onto `[lo, hi]`, `log` affinely onto `[ln lo, ln hi]` and then
+//! exponentiates. The formulas are evaluated in the same order as `usr_gym.envs.actions`
+//! (so both give the same bits): `t = t_lo + ((a + 1) * 0.5) * (t_hi - t_lo)`, the ends exactly.
+
+use crate::control::gait::{GaitParams, SuppressionParams};
+use crate::control::trigger::TriggerParams;
+use crate::error::{Error, Result};
+use crate::sim::robot::{ParamChange, Robot};
+
+/// The eight action parameters in canonical order (the observation's order too): config key.
+pub const PARAMS: [&str; 8] = [
+    "gait.alpha",
+    "gait.omega",
+    "gait.beta",
+    "suppression.varsigma",
+    "suppression.kappa",
+    "trigger.eps",
+    "trigger.sigma_0",
+    "trigger.k_1",
+];
+
+/// Range and scale of one parameter.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ParamRange {
+    /// Lower end (physical unit of the parameter).
+    pub lo: f64,
+    /// Upper end.
+    pub hi: f64,
+    /// Log scale (`lo > 0`) instead of linear.
+    pub log: bool,
+}
+
+/// The mapping for one action mode: the controlled columns and all eight ranges.
+#[derive(Clone, Debug)]
+pub struct ActionMap {
+    /// Index into [`PARAMS`] of each action element, in action order.
+    pub columns: Vec<usize>,
+    ranges: [ParamRange; 8],
+    t_lo: [f64; 8],
+    t_hi: [f64; 8],
+}
+
+impl ActionMap {
+    /// Validate and build; `ranges` covers all eight parameters in [`PARAMS`] order.
+    pub fn new(columns: Vec<usize>, ranges: [ParamRange; 8]) -> Result<ActionMap> {
+        if columns.is_empty() {
+            return Err(Error::Invalid("action map: no controlled parameter".into()));
+        }
+        for (j, &c) in columns.iter().enumerate() {
+            if c >= PARAMS.len() || columns[..j].contains(&c) {
+                return Err(Error::Invalid(format!(
+                    "action map: column {c} is out of range [0, 8) or repeated"
+                )));
+            }
+        }
+        let mut t_lo = [0.0; 8];
+        let mut t_hi = [0.0; 8];
+        for (j, r) in ranges.iter().enumerate() {
+            if !(r.lo.is_finite() && r.hi.is_finite() && r.lo < r.hi) || (r.log && r.lo <= 0.0) {
+                return Err(Error::Invalid(format!(
+                    "action map: range of {} must be finite with lo < hi (lo > 0 when log), got ({}, {})",
+                    PARAMS[j], r.lo, r.hi
+                )));
+            }
+            (t_lo[j], t_hi[j]) = if r.log {
+                (r.lo.ln(), r.hi.ln())
+            } else {
+                (r.lo, r.hi)
+            };
+        }
+        Ok(ActionMap {
+            columns,
+            ranges,
+            t_lo,
+            t_hi,
+        })
+    }
+
+    /// Number of action elements.
+    pub fn dim(&self) -> usize {
+        self.columns.len()
+    }
+
+    /// The physical value of parameter `j` for the normalised `a` (clipped to `[-1, 1]`).
+    pub fn to_physical(&self, j: usize, a: f64) -> f64 {
+        let a = a.clamp(-1.0, 1.0);
+        let r = self.ranges[j];
+        if a <= -1.0 {
+            return r.lo;
+        }
+        if a >= 1.0 {
+            return r.hi;
+        }
+        let t = self.t_lo[j] + (a + 1.0) * 0.5 * (self.t_hi[j] - self.t_lo[j]);
+        if r.log {
+            t.exp()
+        } else {
+            t
+        }
+    }
+
+    /// The normalised value in `[-1, 1]` of parameter `j` at physical value `p` (saturating).
+    pub fn normalise(&self, j: usize, p: f64) -> f64 {
+        let t = if self.ranges[j].log {
+            p.max(1e-300).ln()
+        } else {
+            p
+        };
+        let a = 2.0 * (t - self.t_lo[j]) / (self.t_hi[j] - self.t_lo[j]) - 1.0;
+        a.clamp(-1.0, 1.0)
+    }
+}
+
+/// The current values of the eight parameters of robot `r`, [`PARAMS`] order.
+pub fn read_params(r: &Robot) -> [f64; 8] {
+    let (g, s) = r.gait_params();
+    let t = r.trigger_params();
+    [
+        g.alpha, g.omega, g.beta, s.varsigma, s.kappa, t.eps, t.sigma_0, t.k_1,
+    ]
+}
+
+/// The validated parameter changes that set the `columns` of robot `r` to `values` (the
+/// sections touched, each once, so that `set` equals setting the keys one by one).
+pub fn prepare(
+    r: &Robot,
+    columns: &[usize],
+    values: &[f64; 8],
+) -> Result<[Option<ParamChange>; 3]> {
+    let (g0, s0) = r.gait_params();
+    let t0 = r.trigger_params();
+    let (mut g, mut s, mut t): (
+        Option<GaitParams>,
+        Option<SuppressionParams>,
+        Option<TriggerParams>,
+    ) = (None, None, None);
+    for &c in columns {
+        let v = values[c];
+        if !v.is_finite() {
+            return Err(crate::error::config_err(
+                PARAMS[c],
+                format!("must be a finite number, got {v}"),
+            ));
+        }
+        match c {
+            0..=2 => {
+                let p = g.get_or_insert_with(|| g0.clone());
+                *[&mut p.alpha, &mut p.omega, &mut p.beta][c] = v;
+            }
+            3 | 4 => {
+                let p = s.get_or_insert_with(|| s0.clone());
+                *[&mut p.varsigma, &mut p.kappa][c - 3] = v;
+            }
+            _ => {
+                let p = t.get_or_insert_with(|| t0.clone());
+                *[&mut p.eps, &mut p.sigma_0, &mut p.k_1][c - 5] = v;
+            }
+        }
+    }
+    if let Some(p) = &g {
+        p.validate("gait")?;
+    }
+    if let Some(p) = &s {
+        p.validate("suppression")?;
+    }
+    if let Some(p) = &t {
+        p.validate("trigger")?;
+    }
+    Ok([
+        g.map(ParamChange::Gait),
+        s.map(ParamChange::Suppression),
+        t.map(ParamChange::Trigger),
+    ])
+}
+
+/// Apply changes from [`prepare`].
+pub fn apply(r: &mut Robot, changes: [Option<ParamChange>; 3]) {
+    for c in changes.into_iter().flatten() {
+        r.apply_param(c);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map() -> ActionMap {
+        let lin = |lo, hi| ParamRange { lo, hi, log: false };
+        let log = |lo, hi| ParamRange { lo, hi, log: true };
+        ActionMap::new(
+            vec![0, 5],
+            [
+                lin(0.02, 0.15),
+                lin(0.5, 3.0),
+                lin(0.6, 1.6),
+                lin(0.1, 5.0),
+                lin(0.0, 6.0),
+                log(0.05, 5.0),
+                log(1e-6, 1e-4),
+                lin(0.0, 30.0),
+            ],
+        )
+        .unwrap()
+    }
+
+    #[test]
+    fn ends_are_exact_and_clipped() {
+        let m = map();
+        assert_eq!(m.to_physical(5, -1.0), 0.05);
+        assert_eq!(m.to_physical(5, 7.0), 5.0);
+        assert_eq!(m.to_physical(0, -3.0), 0.02);
+        assert!((m.to_physical(5, 0.0) - 0.5).abs() < 1e-12);
+        assert_eq!(m.normalise(0, 1.0), 1.0);
+        assert_eq!(m.normalise(6, 0.0), -1.0);
+    }
+
+    proptest::proptest! {
+        #[test]
+        fn normalise_inverts_to_physical(a in -1.0f64..1.0, j in 0usize..8) {
+            let m = map();
+            let back = m.normalise(j, m.to_physical(j, a));
+            proptest::prop_assert!((back - a).abs() < 1e-9);
+        }
+    }
+
+    #[test]
+    fn bad_maps_are_rejected() {
+        let r = ParamRange {
+            lo: 0.0,
+            hi: 1.0,
+            log: false,
+        };
+        assert!(ActionMap::new(vec![], [r; 8]).is_err());
+        assert!(ActionMap::new(vec![1, 1], [r; 8]).is_err());
+        assert!(ActionMap::new(vec![9], [r; 8]).is_err());
+        let mut rs = [r; 8];
+        rs[5].log = true;
+        assert!(ActionMap::new(vec![0], rs).is_err());
+    }
+}

@@ -1,0 +1,120 @@
+//! The observation vector of one robot (`21 + 3 n` elements for `n` joint slots), float32.
+//!
+//! Order: e_s (Eq. 22), e_theta (Eq. 23), speed along the path over the last interval, v_t,
+//! v_n, v_theta, path curvature, largest absolute curvature ahead, head angle relative to the
+//! path, phi_0 (Eq. 26), sin psi, cos psi, the joint angles, the observer's rate and disturbance
+//! estimates (Eq. 17-21; zero-padded to `n`), the eight commanded parameters normalised like
+//! the actions, and the event rate. Every element is made finite (NaN -> 0, +-inf -> +-1e3) and
+//! clipped to its bounds in f64, then cast to f32 (the bounds are f32 values, so this equals
+//! casting first and clipping after).
+
+use crate::env::actions::ActionMap;
+use crate::sim::robot::Robot;
+
+/// Bound of the unbounded elements.
+pub const OBS_LIMIT: f64 = 1e3;
+
+/// Number of elements for `n` joint slots.
+pub fn obs_dim(n: usize) -> usize {
+    21 + 3 * n
+}
+
+/// The `(low, high)` bounds of element `e` for `n` joint slots.
+pub fn bounds(e: usize, n: usize) -> (f64, f64) {
+    let params = 12 + 3 * n;
+    match e {
+        10 | 11 => (-1.0, 1.0),
+        7 => (0.0, OBS_LIMIT),
+        _ if (params..params + 8).contains(&e) => (-1.0, 1.0),
+        _ if e == params + 8 => (0.0, 1.0),
+        _ => (-OBS_LIMIT, OBS_LIMIT),
+    }
+}
+
+fn finite(x: f64) -> f64 {
+    if x.is_nan() {
+        0.0
+    } else if x == f64::INFINITY {
+        OBS_LIMIT
+    } else if x == f64::NEG_INFINITY {
+        -OBS_LIMIT
+    } else {
+        x
+    }
+}
+
+/// The robot-dependent inputs besides the robot itself.
+pub struct ObsInputs<'a> {
+    /// Speed along the path over the last interval, m/s.
+    pub speed: f64,
+    /// Events per integration step over the last interval.
+    pub event_rate: f64,
+    /// The commanded parameters ([`crate::env::actions::PARAMS`] order).
+    pub params: &'a [f64; 8],
+    /// Look-ahead of the curvature element, m.
+    pub curvature_horizon: f64,
+}
+
+/// Write the observation of `r` into `out` (length [`obs_dim`]`(n)`).
+pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out: &mut [f32]) {
+    debug_assert_eq!(out.len(), obs_dim(n));
+    let head_rel = r.head_relative();
+    let idx = r.index();
+    let x = r.state();
+    let g = r.guidance_output();
+    let kappa_ahead = r.path().curvature_ahead(g.s, inp.curvature_horizon);
+    let psi = r.gait_phase();
+    let scalars = [
+        g.e_s,
+        g.e_theta,
+        inp.speed,
+        x[idx.v_t()],
+        x[idx.v_n()],
+        x[idx.v_theta()],
+        g.kappa,
+        kappa_ahead,
+        head_rel,
+        g.phi_0,
+        psi.sin(),
+        psi.cos(),
+    ];
+    let mut put = |e: usize, v: f64| {
+        let (lo, hi) = bounds(e, n);
+        // np.clip: max then min
+        out[e] = finite(v).max(lo).min(hi) as f32;
+    };
+    for (e, v) in scalars.into_iter().enumerate() {
+        put(e, v);
+    }
+    let (_, z2, z3) = r.estimates();
+    let phi = &x[idx.phi()];
+    for (b, v) in [phi, z2, z3].into_iter().enumerate() {
+        let base = 12 + b * n;
+        for j in 0..n {
+            put(base + j, v.get(j).copied().unwrap_or(0.0));
+        }
+    }
+    let base = 12 + 3 * n;
+    for j in 0..8 {
+        put(base + j, amap.normalise(j, inp.params[j]));
+    }
+    put(base + 8, inp.event_rate);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounds_follow_the_layout() {
+        let n = 9;
+        assert_eq!(obs_dim(n), 48);
+        assert_eq!(bounds(0, n), (-1e3, 1e3));
+        assert_eq!(bounds(7, n), (0.0, 1e3));
+        assert_eq!(bounds(10, n), (-1.0, 1.0));
+        assert_eq!(bounds(12 + 3 * n, n), (-1.0, 1.0));
+        assert_eq!(bounds(47, n), (0.0, 1.0));
+        assert_eq!(finite(f64::NAN), 0.0);
+        assert_eq!(finite(f64::NEG_INFINITY), -1e3);
+    }
+}

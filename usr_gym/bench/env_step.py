@@ -1,0 +1,164 @@
+"""The share of a vector-env step spent outside the physics: ``python -m usr_gym.bench.env_step``.
+
+For each K and decision interval, one run times :meth:`PathFollowingVectorEnv.step` (actions in,
+observations, rewards, flags and infos out) and :meth:`BatchSimulator.step` of as many robots
+over as many integration steps, alternating blocks of the two; the share outside the physics is
+``1 - t_physics / t_env`` from the fastest block of each (the machine is shared). A second part
+measures SB3 PPO steps/s at the defaults of ``training/train_ppo.py`` with ``step_async``
+running the core's step on its worker thread and with synchronous stepping (needs torch and
+stable-baselines3). Nothing is asserted: the module only reports.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from functools import partial
+from typing import Any
+
+import numpy as np
+
+__all__ = ["env_step_rows", "ppo_rows"]
+
+
+def _best_per_step(fn: Any, n: int, rounds: int) -> float:
+    best = float("inf")
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return best
+
+
+def env_step_rows(
+    ks: tuple[int, ...] = (16, 64),
+    intervals_ms: tuple[float, ...] = (1.0, 10.0, 100.0, 500.0),
+    robot_steps: int = 20_000,
+    rounds: int = 5,
+) -> list[dict[str, Any]]:
+    """One row per (K, interval): seconds per env step and per physics step, and the share.
+
+    Each block runs about ``robot_steps`` robot-steps (at least 20 decisions); 1 thread."""
+    from usr_gym import BatchSimulator
+    from usr_gym.envs import PathFollowingVectorEnv
+
+    rows = []
+    for k in ks:
+        for ms in intervals_ms:
+            env = PathFollowingVectorEnv(
+                k, num_threads=1, decision_interval=ms / 1000.0, max_episode_time=1e6
+            )
+            env.reset(seed=0)
+            sim = BatchSimulator(env.episode_configs[0], k, seed=0, num_threads=1)
+            n_inner = env.n_inner_steps
+            n = max(20, robot_steps // (k * n_inner))
+            act = np.zeros(env.action_space.shape, dtype=np.float32)
+            t_env = t_sim = float("inf")
+            for _ in range(rounds):
+                t_env = min(t_env, _best_per_step(partial(env.step, act), n, 1))
+                t_sim = min(t_sim, _best_per_step(partial(sim.step, n_inner), n, 1))
+            rows.append(
+                {
+                    "num_envs": k,
+                    "decision_ms": ms,
+                    "inner_steps": n_inner,
+                    "env_step_s": t_env,
+                    "physics_step_s": t_sim,
+                    "share_outside_physics": max(0.0, 1.0 - t_sim / t_env),
+                }
+            )
+            env.close()
+    return rows
+
+
+def ppo_rows(total_steps: int = 2048, rounds: int = 2) -> list[dict[str, Any]]:
+    """SB3 PPO steps/s at ``training/train_ppo.py``'s defaults (its env, PPO arguments and
+    ``VecNormalize``), with ``step_async`` on the core's worker thread and synchronous stepping,
+    alternating ``rounds`` times."""
+    import warnings
+
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from usr_gym.bench.runner import _ppo_defaults
+    from usr_gym.sb3 import SB3VecEnv
+
+    a, kw, _ = _ppo_defaults()
+    rows = []
+    old_threads = torch.get_num_threads()
+    torch.set_num_threads(int(a["torch_threads"]))
+    try:
+        for asynchronous in (True, False) * rounds:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                raw = SB3VecEnv(
+                    num_envs=int(a["n_envs"]),
+                    num_threads=a["num_threads"],
+                    asynchronous=asynchronous,
+                    **kw,
+                )
+                raw.seed(int(a["seed"]))
+                venv: Any = raw if a["no_normalize"] else VecNormalize(raw, gamma=a["gamma"])
+                arch = [int(x) for x in str(a["net_arch"]).split(",") if x]
+                model = PPO(
+                    "MlpPolicy",
+                    venv,
+                    n_steps=int(a["n_steps"]),
+                    batch_size=int(a["batch_size"]),
+                    n_epochs=int(a["n_epochs"]),
+                    learning_rate=a["lr"],
+                    gamma=a["gamma"],
+                    gae_lambda=a["gae_lambda"],
+                    clip_range=a["clip_range"],
+                    ent_coef=a["ent_coef"],
+                    policy_kwargs={
+                        "net_arch": {"pi": arch, "vf": arch},
+                        "log_std_init": a["log_std_init"],
+                    },
+                    seed=int(a["seed"]),
+                    device="cpu",
+                    verbose=0,
+                )
+                t0 = time.perf_counter()
+                model.learn(total_timesteps=total_steps)
+                wall = time.perf_counter() - t0
+                venv.close()
+            rows.append(
+                {
+                    "asynchronous": asynchronous,
+                    "num_envs": int(a["n_envs"]),
+                    "timesteps": int(model.num_timesteps),
+                    "steps_per_s": model.num_timesteps / wall,
+                }
+            )
+    finally:
+        torch.set_num_threads(old_threads)
+    return rows
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--robot-steps", type=int, default=20_000)
+    p.add_argument("--rounds", type=int, default=5)
+    p.add_argument("--ppo-steps", type=int, default=0, help="PPO timesteps per run (0: skip)")
+    a = p.parse_args(argv)
+    print("| K | decision | env step | physics | share outside physics |")
+    print("|---|---|---|---|---|")
+    for r in env_step_rows(robot_steps=a.robot_steps, rounds=a.rounds):
+        print(
+            f"| {r['num_envs']} | {r['decision_ms']:g} ms | {r['env_step_s'] * 1e6:.0f} us "
+            f"| {r['physics_step_s'] * 1e6:.0f} us | {100 * r['share_outside_physics']:.0f} % |"
+        )
+    if a.ppo_steps:
+        print()
+        print("| PPO stepping | K | timesteps | steps/s |")
+        print("|---|---|---|---|")
+        for r in ppo_rows(a.ppo_steps):
+            kind = "step_async (worker thread)" if r["asynchronous"] else "synchronous"
+            print(f"| {kind} | {r['num_envs']} | {r['timesteps']} | {r['steps_per_s']:.0f} |")
+
+
+if __name__ == "__main__":
+    main()
