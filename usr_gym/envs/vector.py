@@ -88,7 +88,8 @@ def _observation_bounds(n_max: int) -> tuple[np.ndarray, np.ndarray]:
 def _with_mask(values: Mapping[str, Any], mask: np.ndarray) -> dict[str, Any]:
     out: dict[str, Any] = {}
     for k, v in values.items():
-        out[k] = _with_mask(v, mask) if isinstance(v, Mapping) else v
+        nested = not isinstance(v, np.ndarray) and isinstance(v, Mapping)
+        out[k] = _with_mask(v, mask) if nested else v
         out[f"_{k}"] = mask.copy()
     return out
 
@@ -155,6 +156,14 @@ def _unbatch_all(info: Mapping[str, Any], n: int) -> list[dict[str, Any]]:
             if kept:
                 out[k] = val
     return outs
+
+
+def _take(info: Mapping[str, Any], ids: np.ndarray) -> dict[str, Any]:
+    """The masked vector info restricted to the envs ``ids``, in that order."""
+    out: dict[str, Any] = {}
+    for k, v in info.items():
+        out[k] = _take(v, ids) if isinstance(v, Mapping) else np.asarray(v)[ids]
+    return out
 
 
 def _as_autoreset_mode(mode: Any) -> AutoresetMode:
@@ -288,6 +297,14 @@ class PathFollowingVectorEnv(VectorEnv):
     scenario generator is ``np_random(s + i)`` and its noise streams restart at ``(s + i, 0)``,
     so env ``i`` of any batch reproduces a lone env seeded ``s + i``, bit for bit. Later resets
     without a seed continue the generator and draw each episode's noise seed from it.
+
+    ## Stepping in the core
+
+    A step is one GIL-released call into the Rust core (``usr_core::env``), which writes into
+    buffers allocated once; the results returned here are copies. :meth:`send` /
+    :meth:`recv` run the step on the core's worker thread (``env_ids`` steps only those envs);
+    :meth:`step_values` and :meth:`compute_reward` are the custom-reward hook. See
+    ``docs/envs.md``, "The step in the core".
 
     ## Info
 
@@ -776,12 +793,11 @@ class PathFollowingVectorEnv(VectorEnv):
         ``e_s``, ``speed_along_path``, ``head_swing_rms``, ``event_rate``, ``torque_rms``,
         ``diverged``, ``off_track``, ``success``, ``action_clipped`` and ``t``; the input of a
         custom reward (see :meth:`compute_reward`)."""
-        rec = self._buf["record"]
-        out: dict[str, np.ndarray] = {}
-        for j, name in enumerate(_STEP_FIELDS):
-            col = rec[:, j]
-            out[name] = col != 0.0 if name in _FLAGS else col.copy()
-        return out
+        cols = self._buf["record"].T.copy()  # one fresh array; each value is a row of it
+        return {
+            name: cols[j] != 0.0 if name in _FLAGS else cols[j]
+            for j, name in enumerate(_STEP_FIELDS)
+        }
 
     def compute_reward(self, values: Mapping[str, np.ndarray], reward: np.ndarray) -> np.ndarray:
         """The reward returned by :meth:`step`: ``reward`` (the built-in one) by default.
@@ -792,12 +808,15 @@ class PathFollowingVectorEnv(VectorEnv):
         return reward
 
     def _results(
-        self, any_done: bool, any_reset: bool
+        self, any_done: bool, any_reset: bool, active: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Gymnasium's step result from the core's buffers (copies: the buffers are reused)."""
+        """Gymnasium's step result from the core's buffers (copies: the buffers are reused);
+        ``active``: the envs stepped (None: all)."""
         b = self._buf
         k = self.num_envs
         resetting = self._resetting()
+        if active is not None:
+            resetting &= active
         live = ~resetting
         obs = b["obs"].copy()
         terminated = b["terminated"].copy()
@@ -855,47 +874,81 @@ class PathFollowingVectorEnv(VectorEnv):
             if resetting.any():
                 infos = _merge(infos, _with_mask(self._reset_info(idx), resetting))
             if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-                self._autoreset = done
+                if active is None:
+                    self._autoreset = done
+                else:
+                    self._autoreset[active] = done[active]
         return obs, reward, terminated, truncated, infos
 
     # ------------------------------------------------------------------ asynchronous steps
     def send(self, actions: Any, env_ids: Any = None) -> None:
         """Start a step on the core's worker thread and return at once (EnvPool-style).
 
-        The actions are checked here (bad ones raise ``TypeError``/``ValueError`` and nothing
-        changes); :meth:`recv` waits for the step and returns what :meth:`step` would. One send
-        may be outstanding; until its :meth:`recv`, every other call on the env raises
-        ``RuntimeError``. ``env_ids`` must be None or every env (all envs step together)."""
+        ``env_ids`` (None: every env) selects the envs stepped, with ``actions`` of shape
+        ``(len(env_ids), A)`` in that order; the other envs keep their state. The actions are
+        checked here (bad ones raise ``TypeError``/``ValueError`` and nothing changes);
+        :meth:`recv` waits for the step. One send may be outstanding; until its :meth:`recv`,
+        every other call on the env raises ``RuntimeError``."""
         self._idle()
         if self._needs_reset:
             raise RuntimeError("call reset() before send()")
+        k, dim = self.num_envs, self._amap.dim
+        ids = None
         if env_ids is not None:
             ids = np.asarray(env_ids)
-            if ids.shape != (self.num_envs,) or not np.array_equal(
-                np.sort(ids), np.arange(self.num_envs)
+            if (
+                ids.ndim != 1
+                or ids.dtype.kind not in "iu"
+                or len(ids) == 0
+                or len(np.unique(ids)) != len(ids)
+                or ids.min() < 0
+                or ids.max() >= k
             ):
                 raise ValueError(
-                    f"env_ids must be None or all {self.num_envs} env ids, got {env_ids!r}"
+                    f"env_ids must be distinct env indices in [0, {k}), got {env_ids!r}"
                 )
-        a = self._actions(actions)
-        if not np.isfinite(a).all():
-            bad = sorted({int(i) for i in np.nonzero(~np.isfinite(a))[0]})
-            raise ValueError(f"actions must be finite, got NaN or inf (env {bad})")
+            ids = ids.astype(np.int64)
+            if self.render_mode in ("rgb_array_list", "human") and len(ids) != k:
+                raise ValueError("env_ids must select every env in rgb_array_list/human modes")
+        n = k if ids is None else len(ids)
+        check_actions(actions, n, dim)  # raises for every bad input
+        a = np.ascontiguousarray(np.asarray(actions), dtype=np.float64).reshape(n, dim)
+        if ids is not None:
+            full = np.zeros((k, dim))
+            full[ids] = a
+            a = full
         if self.render_mode in ("rgb_array_list", "human"):
-            self._pending = self._step_drawn(a)  # drawn steps run synchronously
+            out = self._step_drawn(a)  # drawn steps run synchronously
+            self._pending = ("done", out, ids)
             return
-        self._core.send(a)
-        self._pending = True
+        if ids is None:
+            self._core.send(a)
+            self._pending = ("sent", None, None)
+        else:
+            mask = np.zeros(k, dtype=bool)
+            mask[ids] = True
+            self._core.send(a, mask)
+            self._pending = ("sent", mask, ids)
 
     def recv(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """The result of the step started by :meth:`send` (waits for it)."""
+        """The result of the step started by :meth:`send` (waits for it): what :meth:`step`
+        returns, for the envs of ``env_ids`` in their order (rows ``i`` is ``env_ids[i]``; the
+        info then has ``env_id``)."""
         pending, self._pending = self._pending, None
         if pending is None:
             raise RuntimeError("recv() without a pending send()")
-        if pending is not True:
-            return pending
-        any_done, any_reset = self._core.recv()
-        return self._results(any_done, any_reset)
+        kind, extra, ids = pending
+        if kind == "done":
+            out = extra
+        else:
+            any_done, any_reset = self._core.recv()
+            out = self._results(any_done, any_reset, active=extra)
+        if ids is None:
+            return out
+        obs, reward, terminated, truncated, infos = out
+        infos = _take(infos, ids)
+        infos["env_id"], infos["_env_id"] = ids.copy(), np.ones(len(ids), dtype=bool)
+        return obs[ids], reward[ids], terminated[ids], truncated[ids], infos
 
     def _idle(self) -> None:
         if getattr(self, "_pending", None) is not None:

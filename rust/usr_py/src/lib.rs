@@ -602,6 +602,8 @@ struct Core {
     env: VecEnv,
     batch: Arc<Mutex<Batch>>,
     raw: Raw,
+    /// The envs a masked step advances.
+    mask: Vec<bool>,
 }
 
 impl Core {
@@ -611,6 +613,7 @@ impl Core {
         let (acts, mut out) = unsafe { (self.raw.actions(), self.raw.out()) };
         let r = match part {
             Part::Whole => self.env.step(&mut batch, acts, &mut out),
+            Part::Masked => self.env.step_masked(&mut batch, acts, &self.mask, &mut out),
             Part::Begin => {
                 let mut clipped = vec![false; self.env.len()];
                 self.env.begin(&mut batch, acts, &mut clipped).map(|()| {
@@ -633,6 +636,7 @@ impl Core {
 #[derive(Clone, Copy)]
 enum Part {
     Whole,
+    Masked,
     Begin,
     Advance(usize),
     Finish,
@@ -720,9 +724,9 @@ impl PyVecEnvCore {
                 )))
             }
         };
-        let (k, dt) = {
+        let (k, base) = {
             let b = sim.b();
-            (b.len(), b.config().dt)
+            (b.len(), b.config().clone())
         };
         let a = actions.dim();
         let spec = EnvSpec {
@@ -742,7 +746,7 @@ impl PyVecEnvCore {
             n_max,
             autoreset: parse_autoreset(autoreset)?,
         };
-        let env = VecEnv::new(spec, k, dt).map_err(to_py_err)?;
+        let env = VecEnv::new(spec, k, &base).map_err(to_py_err)?;
         let d = env.obs_dim();
         let arrays = PyDict::new(py);
         let f32_2 = |r, c| PyArray2::<f32>::zeros(py, [r, c], false);
@@ -788,6 +792,7 @@ impl PyVecEnvCore {
             env,
             batch: sim.inner.clone(),
             raw,
+            mask: vec![true; k],
         };
         Ok(Self {
             core: Arc::new(Mutex::new(core)),
@@ -873,9 +878,32 @@ impl PyVecEnvCore {
 
     /// Start a step on the worker thread and return at once; `recv` waits for it. One send may
     /// be outstanding; until `recv`, every other call raises and the buffers must not be read.
-    fn send(&mut self, actions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+    /// With `mask`, only the envs where it is true step (the others keep their state).
+    #[pyo3(signature = (actions, mask = None))]
+    fn send(
+        &mut self,
+        actions: PyReadonlyArray2<'_, f64>,
+        mask: Option<PyReadonlyArray1<'_, bool>>,
+    ) -> PyResult<()> {
         self.idle()?;
         self.stage(&actions)?;
+        let part = match &mask {
+            None => Part::Whole,
+            Some(m) => {
+                let m = m
+                    .as_slice()
+                    .map_err(|e| PyValueError::new_err(format!("mask: {e}")))?;
+                if m.len() != self.k {
+                    return Err(PyValueError::new_err(format!(
+                        "mask must have length {} (num_envs), got {}",
+                        self.k,
+                        m.len()
+                    )));
+                }
+                lock(&self.core).mask.copy_from_slice(m);
+                Part::Masked
+            }
+        };
         if self.worker.is_none() {
             let (tx, rx) = std::sync::mpsc::channel::<(Job, Arc<Mutex<Core>>)>();
             std::thread::Builder::new()
@@ -893,7 +921,7 @@ impl PyVecEnvCore {
         self.worker
             .as_ref()
             .expect("worker started")
-            .send(((Part::Whole, tx), self.core.clone()))
+            .send(((part, tx), self.core.clone()))
             .map_err(|_| PyRuntimeError::new_err("the env's worker thread has stopped"))?;
         self.pending = Some(Mutex::new(rx));
         Ok(())

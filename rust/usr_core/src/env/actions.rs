@@ -114,6 +114,61 @@ impl ActionMap {
     }
 }
 
+impl ActionMap {
+    /// Whether `v` lies in the range of parameter `j` (whose ends [`ActionMap::check_ends`]
+    /// validated, so `v` is a value the core accepts: every constraint on these keys is an
+    /// interval).
+    pub fn in_range(&self, j: usize, v: f64) -> bool {
+        let r = self.ranges[j];
+        v >= r.lo && v <= r.hi
+    }
+
+    /// Both ends of every controlled parameter's range must be values the core accepts in
+    /// configuration `cfg` (so that no action fails mid-episode).
+    pub fn check_ends(&self, cfg: &crate::sim::config::Config) -> Result<()> {
+        for &c in &self.columns {
+            let r = self.ranges[c];
+            for end in [r.lo, r.hi] {
+                let mut g = cfg.gait.clone();
+                let mut s = cfg.suppression.clone();
+                let mut t = cfg.trigger.clone();
+                set_field(&mut g, &mut s, &mut t, c, end);
+                let res = match c {
+                    0..=2 => g.validate("gait"),
+                    3 | 4 => s.validate("suppression"),
+                    _ => t.validate("trigger"),
+                };
+                res.map_err(|e| {
+                    Error::Invalid(format!(
+                        "action range of {} = ({}, {}) goes beyond the values the core accepts: {e}",
+                        PARAMS[c], r.lo, r.hi
+                    ))
+                })?;
+            }
+        }
+        Ok(())
+    }
+}
+
+fn set_field(
+    g: &mut GaitParams,
+    s: &mut SuppressionParams,
+    t: &mut TriggerParams,
+    c: usize,
+    v: f64,
+) {
+    match c {
+        0 => g.alpha = v,
+        1 => g.omega = v,
+        2 => g.beta = v,
+        3 => s.varsigma = v,
+        4 => s.kappa = v,
+        5 => t.eps = v,
+        6 => t.sigma_0 = v,
+        _ => t.k_1 = v,
+    }
+}
+
 /// The current values of the eight parameters of robot `r`, [`PARAMS`] order.
 pub fn read_params(r: &Robot) -> [f64; 8] {
     let (g, s) = r.gait_params();
@@ -123,13 +178,10 @@ pub fn read_params(r: &Robot) -> [f64; 8] {
     ]
 }
 
-/// The validated parameter changes that set the `columns` of robot `r` to `values` (the
-/// sections touched, each once, so that `set` equals setting the keys one by one).
-pub fn prepare(
-    r: &Robot,
-    columns: &[usize],
-    values: &[f64; 8],
-) -> Result<[Option<ParamChange>; 3]> {
+/// The parameter changes that set the `columns` of robot `r` to `values` (the sections
+/// touched, each once, so that applying them equals setting the keys one by one). Each touched
+/// section is validated unless every value lies in `amap`'s (construction-checked) ranges.
+pub fn prepare(r: &Robot, amap: &ActionMap, values: &[f64; 8]) -> Result<[Option<ParamChange>; 3]> {
     let (g0, s0) = r.gait_params();
     let t0 = r.trigger_params();
     let (mut g, mut s, mut t): (
@@ -137,7 +189,8 @@ pub fn prepare(
         Option<SuppressionParams>,
         Option<TriggerParams>,
     ) = (None, None, None);
-    for &c in columns {
+    let mut checked = true;
+    for &c in &amap.columns {
         let v = values[c];
         if !v.is_finite() {
             return Err(crate::error::config_err(
@@ -145,29 +198,28 @@ pub fn prepare(
                 format!("must be a finite number, got {v}"),
             ));
         }
+        checked &= amap.in_range(c, v);
         match c {
-            0..=2 => {
-                let p = g.get_or_insert_with(|| g0.clone());
-                *[&mut p.alpha, &mut p.omega, &mut p.beta][c] = v;
-            }
-            3 | 4 => {
-                let p = s.get_or_insert_with(|| s0.clone());
-                *[&mut p.varsigma, &mut p.kappa][c - 3] = v;
-            }
-            _ => {
-                let p = t.get_or_insert_with(|| t0.clone());
-                *[&mut p.eps, &mut p.sigma_0, &mut p.k_1][c - 5] = v;
-            }
+            0 => g.get_or_insert_with(|| g0.clone()).alpha = v,
+            1 => g.get_or_insert_with(|| g0.clone()).omega = v,
+            2 => g.get_or_insert_with(|| g0.clone()).beta = v,
+            3 => s.get_or_insert_with(|| s0.clone()).varsigma = v,
+            4 => s.get_or_insert_with(|| s0.clone()).kappa = v,
+            5 => t.get_or_insert_with(|| t0.clone()).eps = v,
+            6 => t.get_or_insert_with(|| t0.clone()).sigma_0 = v,
+            _ => t.get_or_insert_with(|| t0.clone()).k_1 = v,
         }
     }
-    if let Some(p) = &g {
-        p.validate("gait")?;
-    }
-    if let Some(p) = &s {
-        p.validate("suppression")?;
-    }
-    if let Some(p) = &t {
-        p.validate("trigger")?;
+    if !checked {
+        if let Some(p) = &g {
+            p.validate("gait")?;
+        }
+        if let Some(p) = &s {
+            p.validate("suppression")?;
+        }
+        if let Some(p) = &t {
+            p.validate("trigger")?;
+        }
     }
     Ok([
         g.map(ParamChange::Gait),
@@ -178,8 +230,18 @@ pub fn prepare(
 
 /// Apply changes from [`prepare`].
 pub fn apply(r: &mut Robot, changes: [Option<ParamChange>; 3]) {
-    for c in changes.into_iter().flatten() {
-        r.apply_param(c);
+    match changes {
+        [Some(ParamChange::Gait(g)), Some(ParamChange::Suppression(s)), t] => {
+            r.set_gait_params(&g, &s);
+            if let Some(t) = t {
+                r.apply_param(t);
+            }
+        }
+        other => {
+            for c in other.into_iter().flatten() {
+                r.apply_param(c);
+            }
+        }
     }
 }
 

@@ -125,12 +125,22 @@ pub struct VecEnv {
     queue: Vec<Option<Queued>>,
     live: Vec<bool>,
     clipped: Vec<bool>,
+    changes: Vec<(
+        usize,
+        [f64; 8],
+        bool,
+        [Option<crate::sim::robot::ParamChange>; 3],
+    )>,
+    active: Vec<bool>,
     dt: f64,
 }
 
 impl VecEnv {
-    /// An environment over `k` robots (their scenarios come with [`VecEnv::queue`]).
-    pub fn new(spec: EnvSpec, k: usize, dt: f64) -> Result<VecEnv> {
+    /// An environment over `k` robots of configuration `base` (the action ranges are checked
+    /// against it; each episode's scenario comes with [`VecEnv::queue`]).
+    pub fn new(spec: EnvSpec, k: usize, base: &Config) -> Result<VecEnv> {
+        spec.actions.check_ends(base)?;
+        let dt = base.dt;
         let l = spec.limits;
         if !(l.max_episode_time > 0.0 && l.max_cross_track > 0.0 && l.max_episode_steps >= 1) {
             return Err(Error::Invalid(
@@ -148,6 +158,8 @@ impl VecEnv {
             queue: vec![None; k],
             live: vec![true; k],
             clipped: vec![false; k],
+            changes: Vec::with_capacity(k),
+            active: vec![true; k],
             dt,
         })
     }
@@ -337,8 +349,22 @@ impl VecEnv {
     /// start the robots' interval metrics. `clipped` receives which rows were clipped. Nothing
     /// changes on error.
     pub fn begin(&mut self, batch: &mut Batch, acts: &[f64], clipped: &mut [bool]) -> Result<()> {
+        let all = vec![true; self.len()];
+        self.begin_masked(batch, acts, &all, clipped)
+    }
+
+    /// [`VecEnv::begin`] for the envs where `active` is true (the rows of the others are
+    /// ignored; those envs keep their state until a step that includes them).
+    pub fn begin_masked(
+        &mut self,
+        batch: &mut Batch,
+        acts: &[f64],
+        active: &[bool],
+        clipped: &mut [bool],
+    ) -> Result<()> {
         let (k, a) = (self.len(), self.spec.actions.dim());
         self.check_sizes(batch, clipped.len())?;
+        self.check_sizes(batch, active.len())?;
         if acts.len() != k * a {
             return Err(Error::Invalid(format!(
                 "actions must have shape ({k}, {a}), got {} values",
@@ -346,7 +372,7 @@ impl VecEnv {
             )));
         }
         let bad: Vec<usize> = (0..k)
-            .filter(|&i| acts[i * a..(i + 1) * a].iter().any(|v| !v.is_finite()))
+            .filter(|&i| active[i] && acts[i * a..(i + 1) * a].iter().any(|v| !v.is_finite()))
             .collect();
         if !bad.is_empty() {
             return Err(Error::Invalid(format!(
@@ -355,7 +381,7 @@ impl VecEnv {
         }
         if self.spec.autoreset != Autoreset::Disabled {
             for i in 0..k {
-                if self.queue[i].is_none() {
+                if active[i] && self.queue[i].is_none() {
                     return Err(Error::Invalid(format!(
                         "env {i} has no queued scenario (autoreset needs one)"
                     )));
@@ -363,28 +389,43 @@ impl VecEnv {
             }
         }
         let next_step = self.spec.autoreset == Autoreset::NextStep;
-        let cols = self.spec.actions.columns.clone();
-        let mut new = Vec::with_capacity(k);
+        let amap = &self.spec.actions;
+        let mut changes = std::mem::take(&mut self.changes);
+        changes.clear();
         for i in 0..k {
+            if !active[i] {
+                clipped[i] = false;
+                continue;
+            }
             let row = &acts[i * a..(i + 1) * a];
             clipped[i] = row.iter().any(|v| v.abs() > 1.0);
             let live = !(next_step && self.episodes[i].pending_reset);
-            self.live[i] = live;
             let mut p = self.episodes[i].params;
             if live {
-                for (&c, &v) in cols.iter().zip(row) {
-                    p[c] = self.spec.actions.to_physical(c, v);
+                for (&c, &v) in amap.columns.iter().zip(row) {
+                    p[c] = amap.to_physical(c, v);
                 }
             }
-            actions::prepare(&batch.robots()[i], &cols, &p)?;
-            new.push(p);
+            match actions::prepare(&batch.robots()[i], amap, &p) {
+                Ok(ch) => changes.push((i, p, live, ch)),
+                Err(e) => {
+                    self.changes = changes;
+                    return Err(e);
+                }
+            }
         }
-        for (i, p) in new.into_iter().enumerate() {
-            let ch = actions::prepare(&batch.robots()[i], &cols, &p)?;
+        for (i, p, live, ch) in changes.drain(..) {
             actions::apply(&mut batch.robots_mut()[i], ch);
             self.episodes[i].params = p;
+            self.live[i] = live;
         }
-        batch.clear_interval_metrics();
+        self.changes = changes;
+        for (r, &m) in batch.robots_mut().iter_mut().zip(active) {
+            if m {
+                r.clear_interval_metrics();
+            }
+        }
+        self.active.copy_from_slice(active);
         Ok(())
     }
 
@@ -409,6 +450,13 @@ impl VecEnv {
         };
         let mut any_done = false;
         for i in 0..k {
+            out.reset[i] = false;
+            if !self.active[i] {
+                out.reward[i] = 0.0;
+                out.terminated[i] = false;
+                out.truncated[i] = false;
+                continue;
+            }
             let r = &batch.robots()[i];
             let e = &mut self.episodes[i];
             let live = self.live[i];
@@ -491,14 +539,18 @@ impl VecEnv {
                 clipped,
                 t,
             ]);
-            out.reset[i] = false;
         }
         for i in 0..k {
-            self.observe(batch, i, out.obs);
+            if self.active[i] {
+                self.observe(batch, i, out.obs);
+            }
         }
         if any_done {
             let w = EPISODE_WIDTH;
             for (i, r) in batch.robots().iter().enumerate() {
+                if !self.active[i] {
+                    continue;
+                }
                 let row = &mut out.episode[i * w..(i + 1) * w];
                 let nm = METRIC_NAMES.len();
                 row[..nm].copy_from_slice(&r.metrics().values());
@@ -517,6 +569,9 @@ impl VecEnv {
         }
         let mut any_reset = false;
         for i in 0..k {
+            if !self.active[i] {
+                continue;
+            }
             let done = out.terminated[i] || out.truncated[i];
             let reset_now = match self.spec.autoreset {
                 Autoreset::SameStep => done,
@@ -564,11 +619,203 @@ impl VecEnv {
         self.finish(batch, out)
     }
 
+    /// One decision for the envs where `active` is true; the others keep their state and their
+    /// buffer rows (their reward, flags and reset flag read 0 / false).
+    pub fn step_masked(
+        &mut self,
+        batch: &mut Batch,
+        acts: &[f64],
+        active: &[bool],
+        out: &mut StepOut<'_>,
+    ) -> Result<StepSummary> {
+        let mut clipped = std::mem::take(&mut self.clipped);
+        let r = self.begin_masked(batch, acts, active, &mut clipped);
+        if r.is_ok() {
+            self.set_clipped(&clipped, out.record);
+        }
+        self.clipped = clipped;
+        r?;
+        batch.step_masked(active, self.spec.n_inner_steps);
+        self.finish(batch, out)
+    }
+
     /// Write the action-clipped flags into the record (column `action_clipped`).
     pub fn set_clipped(&self, clipped: &[bool], record: &mut [f64]) {
         let nf = STEP_FIELDS.len();
         for (i, &c) in clipped.iter().enumerate() {
             record[i * nf + 13] = if c { 1.0 } else { 0.0 };
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use actions::ParamRange;
+
+    fn spec(autoreset: Autoreset, max_steps: u64) -> EnvSpec {
+        let lin = |lo, hi| ParamRange { lo, hi, log: false };
+        let log = |lo, hi| ParamRange { lo, hi, log: true };
+        EnvSpec {
+            actions: ActionMap::new(
+                vec![0, 1, 2, 3, 4],
+                [
+                    lin(0.02, 0.15),
+                    lin(0.5, 3.0),
+                    lin(0.6, 1.6),
+                    lin(0.1, 5.0),
+                    lin(0.0, 6.0),
+                    log(0.05, 5.0),
+                    log(1e-6, 1e-4),
+                    lin(0.0, 30.0),
+                ],
+            )
+            .unwrap(),
+            reward: RewardSpec::Weighted {
+                weights: [10.0, 1.0, 1.0, 0.1, 0.01],
+            },
+            n_inner_steps: 20,
+            limits: Limits {
+                max_episode_time: 1e6,
+                max_cross_track: f64::INFINITY,
+                max_episode_steps: if max_steps == 0 { u64::MAX } else { max_steps },
+            },
+            curvature_horizon: 3.0,
+            n_max: 9,
+            autoreset,
+        }
+    }
+
+    struct Bufs {
+        obs: Vec<f32>,
+        final_obs: Vec<f32>,
+        reward: Vec<f64>,
+        terminated: Vec<bool>,
+        truncated: Vec<bool>,
+        record: Vec<f64>,
+        episode: Vec<f64>,
+        reset: Vec<bool>,
+        reset_info: Vec<f64>,
+    }
+
+    impl Bufs {
+        fn new(k: usize, d: usize) -> Bufs {
+            Bufs {
+                obs: vec![0.0; k * d],
+                final_obs: vec![0.0; k * d],
+                reward: vec![0.0; k],
+                terminated: vec![false; k],
+                truncated: vec![false; k],
+                record: vec![0.0; k * STEP_FIELDS.len()],
+                episode: vec![0.0; k * EPISODE_WIDTH],
+                reset: vec![false; k],
+                reset_info: vec![0.0; k * 3],
+            }
+        }
+        fn out(&mut self) -> StepOut<'_> {
+            StepOut {
+                obs: &mut self.obs,
+                final_obs: &mut self.final_obs,
+                reward: &mut self.reward,
+                terminated: &mut self.terminated,
+                truncated: &mut self.truncated,
+                record: &mut self.record,
+                episode: &mut self.episode,
+                reset: &mut self.reset,
+                reset_info: &mut self.reset_info,
+            }
+        }
+    }
+
+    fn make(
+        k: usize,
+        threads: usize,
+        autoreset: Autoreset,
+        max_steps: u64,
+    ) -> (VecEnv, Batch, Bufs) {
+        let cfg = Config::default();
+        let mut batch = Batch::new(cfg.clone(), k, 0, Some(threads)).unwrap();
+        let mut env = VecEnv::new(spec(autoreset, max_steps), k, &cfg).unwrap();
+        let mut b = Bufs::new(k, env.obs_dim());
+        for i in 0..k {
+            env.queue(i, cfg.clone(), 10 + i as u64).unwrap();
+        }
+        env.reset(&mut batch, &vec![true; k], &mut b.obs, &mut b.reset_info)
+            .unwrap();
+        for i in 0..k {
+            env.queue(i, cfg.clone(), 100 + i as u64).unwrap();
+        }
+        (env, batch, b)
+    }
+
+    fn actions(k: usize, t: usize) -> Vec<f64> {
+        (0..k * 5)
+            .map(|j| ((j * 7 + t * 3) % 11) as f64 / 4.0 - 1.2)
+            .collect()
+    }
+
+    #[test]
+    fn steps_are_bounded_and_identical_for_any_thread_count() {
+        let (mut e1, mut b1, mut o1) = make(5, 1, Autoreset::SameStep, 3);
+        let (mut e2, mut b2, mut o2) = make(5, 2, Autoreset::SameStep, 3);
+        let d = e1.obs_dim();
+        for t in 0..4 {
+            let a = actions(5, t);
+            let s1 = e1.step(&mut b1, &a, &mut o1.out()).unwrap();
+            let s2 = e2.step(&mut b2, &a, &mut o2.out()).unwrap();
+            assert_eq!(s1, s2);
+            for i in 0..5 {
+                if !e1.is_queued(i) {
+                    e1.queue(i, Config::default(), 7).unwrap();
+                    e2.queue(i, Config::default(), 7).unwrap();
+                }
+            }
+            assert_eq!(o1.obs, o2.obs);
+            assert_eq!(o1.record, o2.record);
+            assert_eq!(s1.any_done, t == 2, "step {t}");
+            for i in 0..5 * d {
+                let (lo, hi) = observation::bounds(i % d, 9);
+                let v = f64::from(o1.obs[i]);
+                assert!(v.is_finite() && (lo..=hi).contains(&v));
+            }
+        }
+        // the clipped flags follow |a| > 1
+        let a = actions(5, 3);
+        for i in 0..5 {
+            let clipped = a[i * 5..i * 5 + 5].iter().any(|v| v.abs() > 1.0);
+            assert_eq!(o1.record[i * STEP_FIELDS.len() + 13] == 1.0, clipped);
+        }
+    }
+
+    #[test]
+    fn next_step_autoreset_ignores_the_action_and_pays_nothing() {
+        let (mut env, mut batch, mut o) = make(2, 1, Autoreset::NextStep, 2);
+        for t in 0..2 {
+            env.step(&mut batch, &actions(2, t), &mut o.out()).unwrap();
+        }
+        assert!(o.truncated.iter().all(|&x| x));
+        let before = env.episode(0).params;
+        let s = env.step(&mut batch, &actions(2, 5), &mut o.out()).unwrap();
+        assert!(s.any_reset && o.reset.iter().all(|&x| x));
+        assert_eq!(o.reward, vec![0.0; 2]);
+        assert!(!o.truncated[0] && !o.terminated[0]);
+        assert_eq!(env.episode(0).len, 0);
+        assert_ne!(env.episode(0).params, before); // the queued scenario's parameters
+        assert_eq!(batch.robots()[0].time(), 0.0);
+    }
+
+    #[test]
+    fn bad_actions_change_nothing() {
+        let (mut env, mut batch, mut o) = make(3, 1, Autoreset::SameStep, 0);
+        let state = batch.save_state();
+        let env_state = env.save_state();
+        let mut a = actions(3, 0);
+        a[7] = f64::NAN;
+        let e = env.step(&mut batch, &a, &mut o.out()).unwrap_err();
+        assert!(e.to_string().contains("env [1]"), "{e}");
+        assert!(env.step(&mut batch, &a[..4], &mut o.out()).is_err());
+        assert_eq!(batch.save_state(), state);
+        assert_eq!(env.save_state(), env_state);
+        assert!(env.load_state(b"junk").is_err());
     }
 }

@@ -199,6 +199,34 @@ impl Batch {
         self.robots = robots;
     }
 
+    /// Advance the robots where `mask` is true by `n_steps` (the others keep their state). The
+    /// results are those of [`Batch::step`]: a robot's step does not depend on the others.
+    pub fn step_masked(&mut self, mask: &[bool], n_steps: usize) {
+        assert_eq!(mask.len(), self.robots.len(), "step mask length");
+        if mask.iter().all(|&m| m) {
+            self.step(n_steps);
+            return;
+        }
+        let all = std::mem::take(&mut self.robots);
+        let mut rest = Vec::with_capacity(all.len());
+        for (r, &m) in all.into_iter().zip(mask) {
+            if m {
+                self.robots.push(r);
+            } else {
+                rest.push(r);
+            }
+        }
+        if !self.robots.is_empty() {
+            self.step(n_steps);
+        }
+        let mut sel = std::mem::take(&mut self.robots).into_iter();
+        let mut rest = rest.into_iter();
+        self.robots = mask
+            .iter()
+            .map(|&m| if m { sel.next() } else { rest.next() }.expect("counts match"))
+            .collect();
+    }
+
     /// Reset the robots where `mask` is true (all when `None`). With `seed`, those robots'
     /// streams restart at `(seed, i)`; without, their streams continue.
     pub fn reset(&mut self, mask: Option<&[bool]>, seed: Option<u64>) -> Result<()> {

@@ -682,6 +682,12 @@ impl Robot {
         self.gait.params()
     }
 
+    /// Set the gait and suppression parameters at once (equal to applying
+    /// [`ParamChange::Gait`] then [`ParamChange::Suppression`], with one weight update).
+    pub fn set_gait_params(&mut self, gait: &GaitParams, sup: &SuppressionParams) {
+        self.gait.set_params(gait, sup);
+    }
+
     /// The current trigger parameters (Eq. 39-43).
     pub fn trigger_params(&self) -> &TriggerParams {
         self.trigger.params()
