@@ -685,6 +685,7 @@ impl PyVecEnvCore {
     /// "weighted" or "criteria" (then `reference`: speed, rmse_e_s, head_swing_rms, event_rate,
     /// torque_rms; `hinge`); `max_episode_steps` 0 = none; `max_cross_track` may be inf.
     #[new]
+    #[allow(clippy::too_many_arguments)] // the constructor's keywords, one per constant
     #[pyo3(signature = (sim, columns, ranges, reward, weights, reference, hinge, n_inner_steps,
         max_episode_time, max_cross_track, max_episode_steps, curvature_horizon, n_max, autoreset))]
     fn new(

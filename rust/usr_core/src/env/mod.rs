@@ -118,6 +118,14 @@ pub struct StepSummary {
     pub any_reset: bool,
 }
 
+/// One env's prepared step: index, new parameters, live, the changes to apply.
+type PreparedRow = (
+    usize,
+    [f64; 8],
+    bool,
+    [Option<crate::sim::robot::ParamChange>; 3],
+);
+
 /// The environment state over a batch.
 pub struct VecEnv {
     spec: EnvSpec,
@@ -125,12 +133,7 @@ pub struct VecEnv {
     queue: Vec<Option<Queued>>,
     live: Vec<bool>,
     clipped: Vec<bool>,
-    changes: Vec<(
-        usize,
-        [f64; 8],
-        bool,
-        [Option<crate::sim::robot::ParamChange>; 3],
-    )>,
+    changes: Vec<PreparedRow>,
     active: Vec<bool>,
     dt: f64,
 }
@@ -147,7 +150,10 @@ impl VecEnv {
                 "env limits must be positive (max_episode_time, max_cross_track, max_episode_steps)".into(),
             ));
         }
-        if spec.n_inner_steps == 0 || !(spec.curvature_horizon >= 0.0) {
+        if spec.n_inner_steps == 0
+            || spec.curvature_horizon.is_nan()
+            || spec.curvature_horizon < 0.0
+        {
             return Err(Error::Invalid(
                 "n_inner_steps must be >= 1 and curvature_horizon >= 0".into(),
             ));
@@ -380,8 +386,8 @@ impl VecEnv {
             )));
         }
         if self.spec.autoreset != Autoreset::Disabled {
-            for i in 0..k {
-                if active[i] && self.queue[i].is_none() {
+            for (i, (&m, q)) in active.iter().zip(&self.queue).enumerate() {
+                if m && q.is_none() {
                     return Err(Error::Invalid(format!(
                         "env {i} has no queued scenario (autoreset needs one)"
                     )));
