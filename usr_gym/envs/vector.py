@@ -52,7 +52,8 @@ _SCALARS = (
 
 
 _STEP_FIELDS: tuple[str, ...] = tuple(_core.VecEnvCore.step_fields())
-_FLAGS = frozenset({"diverged", "off_track", "success", "action_clipped"})
+_FLAG_NAMES = ("diverged", "off_track", "success", "action_clipped")
+_FLAG_ROWS = [_STEP_FIELDS.index(n) for n in _FLAG_NAMES]
 _METRIC_NAMES: tuple[str, ...] = tuple(_core.metric_names())
 _EPISODE_COUNTS = ("events", "evaluations", "steps", "min_interval_steps")
 _REFERENCE_ORDER = ("speed_along_path", "rmse_e_s", "head_swing_rms", "event_rate", "torque_rms")
@@ -87,10 +88,12 @@ def _observation_bounds(n_max: int) -> tuple[np.ndarray, np.ndarray]:
 
 def _with_mask(values: Mapping[str, Any], mask: np.ndarray) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for k, v in values.items():
+    # one copy of the mask per key: the rows of one fresh array (distinct memory each)
+    masks = np.broadcast_to(mask, (len(values), *np.shape(mask))).copy()
+    for j, (k, v) in enumerate(values.items()):
         nested = not isinstance(v, np.ndarray) and isinstance(v, Mapping)
         out[k] = _with_mask(v, mask) if nested else v
-        out[f"_{k}"] = mask.copy()
+        out[f"_{k}"] = masks[j]
     return out
 
 
@@ -794,10 +797,11 @@ class PathFollowingVectorEnv(VectorEnv):
         ``diverged``, ``off_track``, ``success``, ``action_clipped`` and ``t``; the input of a
         custom reward (see :meth:`compute_reward`)."""
         cols = self._buf["record"].T.copy()  # one fresh array; each value is a row of it
-        return {
-            name: cols[j] != 0.0 if name in _FLAGS else cols[j]
-            for j, name in enumerate(_STEP_FIELDS)
-        }
+        flags = cols[_FLAG_ROWS] != 0.0
+        out = dict(zip(_STEP_FIELDS, cols, strict=True))
+        for j, name in enumerate(_FLAG_NAMES):
+            out[name] = flags[j]
+        return out
 
     def compute_reward(self, values: Mapping[str, np.ndarray], reward: np.ndarray) -> np.ndarray:
         """The reward returned by :meth:`step`: ``reward`` (the built-in one) by default.
