@@ -139,3 +139,30 @@ def test_sb3_step_async_overlaps_and_equals_synchronous_stepping():
         same(outs[0], outs[1])
     with pytest.raises(RuntimeError, match="step_async must be called"):
         envs[0].step_wait()
+
+
+def _child_step(env, a, q):
+    env.send(a)
+    q.put(env.recv()[1].tolist())
+
+
+def test_send_in_a_forked_child_starts_its_own_worker():
+    import multiprocessing as mp
+
+    if "fork" not in mp.get_all_start_methods():
+        pytest.skip("no fork on this platform")
+    env = PathFollowingVectorEnv(2, **KW)
+    ref = PathFollowingVectorEnv(2, **KW)
+    env.reset(seed=0)
+    ref.reset(seed=0)
+    a = np.full(env.action_space.shape, 0.2, np.float32)
+    env.send(a)  # the parent's worker thread exists now
+    env.recv()
+    ref.step(a)
+    ctx = mp.get_context("fork")
+    q = ctx.Queue()
+    p = ctx.Process(target=_child_step, args=(env, a, q))
+    p.start()
+    p.join(timeout=120)
+    assert p.exitcode == 0
+    assert q.get(timeout=5) == ref.step(a)[1].tolist()

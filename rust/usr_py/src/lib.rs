@@ -642,6 +642,9 @@ enum Part {
     Finish,
 }
 
+/// Jobs for the worker thread: the step part, where to reply, and the core it runs on.
+type WorkerQueue = std::sync::mpsc::Sender<(Job, Arc<Mutex<Core>>)>;
+
 type Job = (
     Part,
     std::sync::mpsc::Sender<std::thread::Result<usr_core::Result<StepSummary>>>,
@@ -653,7 +656,9 @@ type Job = (
 struct PyVecEnvCore {
     core: Arc<Mutex<Core>>,
     arrays: Py<PyDict>,
-    worker: Option<std::sync::mpsc::Sender<(Job, Arc<Mutex<Core>>)>>,
+    /// The worker thread's queue and the process it was started in (a forked child has no
+    /// worker thread and starts its own).
+    worker: Option<(u32, WorkerQueue)>,
     pending: Option<
         Mutex<std::sync::mpsc::Receiver<std::thread::Result<usr_core::Result<StepSummary>>>>,
     >,
@@ -905,7 +910,8 @@ impl PyVecEnvCore {
                 Part::Masked
             }
         };
-        if self.worker.is_none() {
+        let pid = std::process::id();
+        if self.worker.as_ref().is_none_or(|(p, _)| *p != pid) {
             let (tx, rx) = std::sync::mpsc::channel::<(Job, Arc<Mutex<Core>>)>();
             std::thread::Builder::new()
                 .name("usr-env-step".into())
@@ -916,12 +922,13 @@ impl PyVecEnvCore {
                     }
                 })
                 .map_err(|e| PyRuntimeError::new_err(format!("worker thread: {e}")))?;
-            self.worker = Some(tx);
+            self.worker = Some((pid, tx));
         }
         let (tx, rx) = std::sync::mpsc::channel();
         self.worker
             .as_ref()
             .expect("worker started")
+            .1
             .send(((part, tx), self.core.clone()))
             .map_err(|_| PyRuntimeError::new_err("the env's worker thread has stopped"))?;
         self.pending = Some(Mutex::new(rx));
