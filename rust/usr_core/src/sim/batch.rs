@@ -488,6 +488,29 @@ mod tests {
     }
 
     #[test]
+    fn masked_step_advances_only_the_selected_robots() {
+        let mut all = Batch::new(cfg_ext(), 6, 4, Some(2)).unwrap();
+        let mut some = Batch::new(cfg_ext(), 6, 4, Some(2)).unwrap();
+        let mask = [true, false, true, true, false, true];
+        let before = snapshot(&some);
+        all.step(150);
+        some.step_masked(&mask, 150);
+        let (a, s) = (snapshot(&all), snapshot(&some));
+        for i in 0..6 {
+            assert_eq!(
+                s[i],
+                if mask[i] {
+                    a[i].clone()
+                } else {
+                    before[i].clone()
+                }
+            );
+        }
+        some.step_masked(&[false; 6], 10);
+        assert_eq!(snapshot(&some), s);
+    }
+
+    #[test]
     fn bad_sizes_are_rejected() {
         assert!(Batch::new(short_cfg(), 0, 0, None).is_err());
         assert!(Batch::new(short_cfg(), 1, 0, Some(5000)).is_err());
