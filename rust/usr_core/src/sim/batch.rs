@@ -200,6 +200,34 @@ impl Batch {
         self.robots = robots;
     }
 
+    /// Advance the robots where `mask` is true by `n_steps` (the others keep their state). The
+    /// results are those of [`Batch::step`]: a robot's step does not depend on the others.
+    pub fn step_masked(&mut self, mask: &[bool], n_steps: usize) {
+        assert_eq!(mask.len(), self.robots.len(), "step mask length");
+        if mask.iter().all(|&m| m) {
+            self.step(n_steps);
+            return;
+        }
+        let all = std::mem::take(&mut self.robots);
+        let mut rest = Vec::with_capacity(all.len());
+        for (r, &m) in all.into_iter().zip(mask) {
+            if m {
+                self.robots.push(r);
+            } else {
+                rest.push(r);
+            }
+        }
+        if !self.robots.is_empty() {
+            self.step(n_steps);
+        }
+        let mut sel = std::mem::take(&mut self.robots).into_iter();
+        let mut rest = rest.into_iter();
+        self.robots = mask
+            .iter()
+            .map(|&m| if m { sel.next() } else { rest.next() }.expect("counts match"))
+            .collect();
+    }
+
     /// Reset the robots where `mask` is true (all when `None`). With `seed`, those robots'
     /// streams restart at `(seed, i)`; without, their streams continue.
     pub fn reset(&mut self, mask: Option<&[bool]>, seed: Option<u64>) -> Result<()> {
@@ -245,6 +273,25 @@ impl Batch {
         cfg.validate()?;
         let path = Arc::new(Path::new(&cfg.path)?);
         self.robots[i].reconfigure(Arc::new(cfg), path, seed, stream.unwrap_or(i as u64))
+    }
+
+    /// [`Batch::reconfigure`] with a configuration validated and a path built beforehand
+    /// (environments prepare the next episode's scenario in advance).
+    pub fn reconfigure_prepared(
+        &mut self,
+        i: usize,
+        cfg: Arc<Config>,
+        path: Arc<Path>,
+        seed: Option<u64>,
+        stream: Option<u64>,
+    ) -> Result<()> {
+        if i >= self.robots.len() {
+            return Err(Error::Invalid(format!(
+                "robot index must be in [0, {}), got {i}",
+                self.robots.len()
+            )));
+        }
+        self.robots[i].reconfigure(cfg, path, seed, stream.unwrap_or(i as u64))
     }
 
     /// Largest joint count over the robots (arrays of joint values are padded to it).
@@ -459,6 +506,29 @@ mod tests {
         fn corrupt_state_bytes_never_panic(bytes in proptest::collection::vec(0u8..=255, 0..300)) {
             let _ = Batch::load_state(&bytes, Some(1));
         }
+    }
+
+    #[test]
+    fn masked_step_advances_only_the_selected_robots() {
+        let mut all = Batch::new(cfg_ext(), 6, 4, Some(2)).unwrap();
+        let mut some = Batch::new(cfg_ext(), 6, 4, Some(2)).unwrap();
+        let mask = [true, false, true, true, false, true];
+        let before = snapshot(&some);
+        all.step(150);
+        some.step_masked(&mask, 150);
+        let (a, s) = (snapshot(&all), snapshot(&some));
+        for i in 0..6 {
+            assert_eq!(
+                s[i],
+                if mask[i] {
+                    a[i].clone()
+                } else {
+                    before[i].clone()
+                }
+            );
+        }
+        some.step_masked(&[false; 6], 10);
+        assert_eq!(snapshot(&some), s);
     }
 
     #[test]

@@ -657,6 +657,22 @@ impl Robot {
         }
     }
 
+    /// The current gait and suppression parameters (Eq. 2, 27).
+    pub fn gait_params(&self) -> (&GaitParams, &SuppressionParams) {
+        self.gait.params()
+    }
+
+    /// Set the gait and suppression parameters at once (equal to applying
+    /// [`ParamChange::Gait`] then [`ParamChange::Suppression`], with one weight update).
+    pub fn set_gait_params(&mut self, gait: &GaitParams, sup: &SuppressionParams) {
+        self.gait.set_params(gait, sup);
+    }
+
+    /// The current trigger parameters (Eq. 39-43).
+    pub fn trigger_params(&self) -> &TriggerParams {
+        self.trigger.params()
+    }
+
     /// The state vector of Eq. 1 (layout of [`StateIndex`]).
     pub fn state(&self) -> &[f64] {
         &self.x
