@@ -560,13 +560,13 @@ impl VecEnv {
                 let row = &mut out.episode[i * w..(i + 1) * w];
                 let nm = METRIC_NAMES.len();
                 row[..nm].copy_from_slice(&r.metrics().values());
-                let (ev, evl, st, mi) = r.window_counts(false);
+                let c = r.window_counts(false);
                 let e = &self.episodes[i];
                 row[nm..].copy_from_slice(&[
-                    ev as f64,
-                    evl as f64,
-                    st as f64,
-                    mi as f64,
+                    c.events as f64,
+                    c.evaluations as f64,
+                    c.steps as f64,
+                    c.min_interval_steps as f64,
                     e.ret,
                     e.len as f64,
                     r.time(),
