@@ -6,6 +6,7 @@ Public API:
 - :func:`simulate` — one robot, time series of every signal.
 - :class:`BatchSimulator` — K robots stepped together in Rust (GIL released).
 - :func:`default_config`, :func:`load_config`, :func:`validate_config` — the scenario format.
+- :func:`simd_info`, :func:`set_simd_path` — the SIMD dispatch path (``USR_GYM_SIMD``).
 """
 
 from __future__ import annotations
@@ -17,6 +18,9 @@ from . import _core
 from .batch import BatchSimulator
 from .config import default_config, load_config, validate_config
 from .simulate import simulate
+
+simd_info = _core.simd_info
+set_simd_path = _core.set_simd_path
 
 
 def _version() -> str:
@@ -41,6 +45,8 @@ __all__ = [
     "__version__",
     "default_config",
     "load_config",
+    "set_simd_path",
+    "simd_info",
     "simulate",
     "validate_config",
 ]

@@ -497,6 +497,43 @@ impl PyBatchSimulator {
 }
 
 /// The extension module.
+/// The SIMD dispatch paths: the active one, what this CPU runs, what every build contains.
+#[pyfunction]
+fn simd_info(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
+    use usr_core::plant::dispatch::{self, SimdPath};
+    let d = PyDict::new(py);
+    let p = dispatch::active();
+    d.set_item("path", p.name())?;
+    d.set_item("lanes", p.lanes())?;
+    d.set_item("fma", p.fma())?;
+    d.set_item(
+        "available",
+        dispatch::runnable()
+            .into_iter()
+            .map(SimdPath::name)
+            .collect::<Vec<_>>(),
+    )?;
+    d.set_item("compiled", SimdPath::ALL.map(SimdPath::name).to_vec())?;
+    d.set_item("fastest", SimdPath::fastest().name())?;
+    d.set_item("env", std::env::var(dispatch::ENV_VAR).ok())?;
+    d.set_item("env_error", dispatch::env_request().as_ref().err().cloned())?;
+    Ok(d)
+}
+
+/// Pin the SIMD path for the whole process (`None` or `"auto"`: back to `USR_GYM_SIMD`, else
+/// the fastest the CPU runs).
+#[pyfunction]
+#[pyo3(signature = (name=None))]
+fn set_simd_path(name: Option<&str>) -> PyResult<()> {
+    use usr_core::plant::dispatch::{self, SimdPath};
+    let path = match name {
+        None => None,
+        Some(n) if n.trim().eq_ignore_ascii_case("auto") => None,
+        Some(n) => Some(SimdPath::parse(n).map_err(to_py_err)?),
+    };
+    dispatch::set_path(path).map_err(to_py_err)
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<PyBatchSimulator>()?;
@@ -508,6 +545,8 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lemma4_settling, m)?)?;
     m.add_function(wrap_pyfunction!(fixed_time_bounds, m)?)?;
     m.add_function(wrap_pyfunction!(observer_analysis, m)?)?;
+    m.add_function(wrap_pyfunction!(simd_info, m)?)?;
+    m.add_function(wrap_pyfunction!(set_simd_path, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

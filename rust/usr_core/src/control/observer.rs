@@ -21,16 +21,26 @@
 //! [`analyse`] is the setup-time analysis of Appendix A.2 (A.7)-(A.18): the matrices `H_1`, `H_2`,
 //! their Lyapunov solutions and the settling-time estimate (21) (reconstruction, see its docs).
 //! Default gains and their justification: docs/model.md (observer section).
+//!
+//! The module holds the ESO dynamics (parameters, [`Observer`], its RK4 or Heun step); the
+//! submodules hold the `psi` kernels of (20) (`psi`: portable and AVX2, four values at a
+//! time), the pack of four observers stepped at once (`lanes`, [`crate::sim::lockstep`]) and
+//! the offline analysis (A.7)-(A.18) (`analysis`, [`analyse`]).
 
 use crate::control::fixed_time::{sign, FtGains, LamInRule};
 use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
-use crate::plant::fastmath::{self, Avx2, Lanes4, Scalar};
+use crate::plant::fastmath::{self, Avx2, Scalar};
 use crate::plant::linalg::{adt_mul, ddt_mul};
-use nalgebra::{Matrix3, SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
+mod analysis;
 mod lanes;
+mod psi;
+pub use analysis::{analyse, h_matrix, lyapunov, ObserverAnalysis};
 pub(crate) use lanes::ObserverPack;
+use psi::{homogeneous, LamShortcut, Psi4Consts, PsiKernel};
+#[cfg(test)]
+use {analysis::max_real_eig, nalgebra::Matrix3};
 
 /// Which observer estimates `phi`, `phi'` and `d` (config key `observer.kind`).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -43,6 +53,21 @@ pub enum ObserverKind {
     Linear,
     /// No observer: the estimates are the true values (set with [`Observer::set_truth`]).
     None,
+}
+
+/// How the observer's ODE (18)/(19) is integrated over one step (config key
+/// `observer.integrator`). The plant keeps its own RK4 either way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum ObserverIntegrator {
+    /// Classical RK4: four right-hand sides per step (default).
+    #[default]
+    Rk4,
+    /// Heun's method (explicit trapezoidal rule, second order): `k_1 = f(x)`,
+    /// `k_2 = f(x + dt k_1)`, `x += dt (k_1 + k_2) / 2`. Two right-hand sides (and two `psi`
+    /// evaluations) per step instead of four; its difference from RK4 is measured in
+    /// docs/config.md.
+    Heun,
 }
 
 /// Design bandwidth (rad/s) behind the default fixed-time gains: `l_(1,i) = l_(2,i) =
@@ -102,6 +127,9 @@ pub struct ObserverParams {
     /// `Gamma / lambda_min(Q_2)` in `(0, 1)` (dimensionless): the share of the decay rate of `V_2`
     /// left after the disturbance term (the paper requires `Gamma < lambda_min(Q_2)`). Default 0.5.
     pub gamma_factor: f64,
+    /// The integrator of the observer's ODE over one step ([`ObserverIntegrator`]). Default
+    /// `rk4`.
+    pub integrator: ObserverIntegrator,
 }
 
 impl Default for ObserverParams {
@@ -128,6 +156,7 @@ impl Default for ObserverParams {
             chi: 0.01,
             l_bound: 0.05,
             gamma_factor: 0.5,
+            integrator: ObserverIntegrator::Rk4,
         }
     }
 }
@@ -277,6 +306,8 @@ pub struct Observer {
     eta: f64,
     /// Linear gains `(3 w_o, 3 w_o^2, w_o^3)`.
     lin: [f64; 3],
+    /// RK4 or Heun over one step.
+    pub(crate) integrator: ObserverIntegrator,
     /// Stacked estimates `[zhat_1 | zhat_2 | zhat_3]`, each of length `n`.
     x: Vec<f64>,
     /// RK4 stage derivatives and the stage state (each `3 n`).
@@ -336,6 +367,7 @@ impl Observer {
             channels,
             eta: params.eta,
             lin: [3.0 * w, 3.0 * w * w, w * w * w],
+            integrator: params.integrator,
             x: vec![0.0; 3 * n],
             k: [
                 vec![0.0; 3 * n],
@@ -636,8 +668,9 @@ impl Observer {
         self.rk4_stages::<Avx2>(held, dt, k1, k2, k3, k4, stage, adt)
     }
 
-    /// The four RK4 stages of [`Observer::step`]; writes the update into `stage` and returns
-    /// whether it is finite.
+    /// The stages of [`Observer::step`] (RK4's four, or Heun's two with
+    /// [`ObserverIntegrator::Heun`]); writes the update into `stage` and returns whether it is
+    /// finite.
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn rk4_stages<M: PsiKernel>(
@@ -653,6 +686,19 @@ impl Observer {
     ) -> bool {
         let n = self.n;
         self.rhs::<M>(&self.x, held, k1, adt);
+        if self.integrator == ObserverIntegrator::Heun {
+            for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
+                *s = x + dt * d;
+            }
+            self.rhs::<M>(stage, held, k2, adt);
+            let mut finite = true;
+            for i in 0..3 * n {
+                let v = self.x[i] + 0.5 * dt * (k1[i] + k2[i]);
+                finite &= v.is_finite();
+                stage[i] = v;
+            }
+            return finite;
+        }
         for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
             *s = x + 0.5 * dt * d;
         }
@@ -674,438 +720,6 @@ impl Observer {
         }
         finite
     }
-}
-
-/// Constants of `psi` (20) for the 4-lane kernel.
-#[derive(Clone, Copy, Debug)]
-struct Psi4Consts {
-    /// `c_1 == 1` (then `|e|^c_1 = |e|` exactly, no `exp`).
-    xi_c1: bool,
-    xa: f64,
-    xb: f64,
-    xc: f64,
-    channels: [Channel; 3],
-    /// How `|e|^lam_i` follows from `t = |e|^q_i` for `|e| < 1` (the `lam_in_rule` with `k_1 = 1`).
-    lam: LamShortcut,
-    /// The exponents follow the homogeneous-weight rule ([`homogeneous`]): `|e|^(q_i)` and
-    /// `|e|^(p_i k)` of channels 2 and 3 from channel 1's by multiplication, no `exp`.
-    chain: bool,
-}
-
-/// Whether the channels' exponents are the homogeneous weights `q_i = i q_1 - (i - 1)` and
-/// `p_i k = i p_1 k - (i - 1)` (to 1e-12; the defaults `q = [0.95, 0.9, 0.85]`,
-/// `p = [1.1, 1.2, 1.3]` with `k_1 = 1` are). Then `|e|^(a_i) = |e|^(a_(i-1)) g` with
-/// `g = |e|^(a_1) / |e| = |e|^(a_1 - 1)`: one `exp` for the three channels instead of three.
-/// The exponents used differ from the configured ones by at most 1e-12 (for the defaults by
-/// 1.1e-16, from `2 * 0.95 - 1 != 0.9` in binary), i.e. a relative change of `1e-12 |ln |e||`.
-fn homogeneous(ch: &[Channel; 3]) -> bool {
-    let rule = |a: [f64; 3]| {
-        (a[1] - (2.0 * a[0] - 1.0)).abs() <= 1e-12 && (a[2] - (3.0 * a[0] - 2.0)).abs() <= 1e-12
-    };
-    rule(ch.each_ref().map(|c| c.q)) && rule(ch.each_ref().map(|c| c.pk))
-}
-
-/// `|e|^lam` from `t = |e|^q` without another `exp`, where the rule allows it (`k_1 = 1`).
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-enum LamShortcut {
-    /// `lam = 5 q - 2` (rule `5q-2/k`): `|e|^lam = t^5 / e^2`; 0 below `|e| = 1e-100`, where
-    /// the term is below 1e-225 and vanishes against `l_1 t` in double precision anyway.
-    FiveQMinusTwo,
-    /// `lam = q` (rule `q`): `|e|^lam = t`.
-    Same,
-    /// Any other rule: `exp(lam ln |e|)`.
-    None,
-}
-
-/// `(psi_1, psi_2, psi_3)` of (20) for four joint errors at once (`k_1 = 1`): one `ln |e|`, one
-/// `exp` for `xi_1` (two if `c_1 != 1`) and one per channel, `|e|^a = exp(a ln |e|)` (only
-/// channel 1's for homogeneous exponents, [`homogeneous`]), with
-/// `|e|^lam` from `|e|^q` where the `lam_in_rule` allows it ([`LamShortcut`]; else one more
-/// `exp` per channel). The
-/// portable ([`Scalar`]) and the AVX2 ([`Avx2`]) implementation perform the same IEEE
-/// operations in the same order (identical bits, tested).
-trait PsiKernel: Lanes4 {
-    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3];
-    /// Two independent blocks (same bits as two [`PsiKernel::psi4`] calls).
-    #[inline(always)]
-    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
-        [Self::psi4(a, k), Self::psi4(b, k)]
-    }
-}
-
-impl PsiKernel for Scalar {
-    #[inline(always)]
-    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
-        let r = e.map(f64::abs);
-        let outer = r.map(|v| v >= 1.0);
-        let lr = Self::ln4(r);
-        let rc = if k.xi_c1 {
-            r
-        } else {
-            Self::exp4(lr.map(|v| k.xc * v))
-        };
-        let mut arg = [0.0; 4];
-        for l in 0..4 {
-            arg[l] = -k.xb * if outer[l] { rc[l] } else { r[l] };
-        }
-        let ex = Self::exp4(arg);
-        let xi = ex.map(|v| k.xa + (1.0 - k.xa) * v);
-        // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
-        let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
-            r.map(|v| 1.0 / v)
-        } else {
-            [0.0; 4]
-        };
-        let rinv2 = if k.lam == LamShortcut::FiveQMinusTwo {
-            rinv.map(|ri| ri * ri)
-        } else {
-            [0.0; 4]
-        };
-        let mut p = [[0.0; 4]; 3];
-        // the chain's factor |e|^(a_1 - 1) and the previous channel's power
-        let mut g = [0.0; 4];
-        let mut prev = [0.0; 4];
-        for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
-            let t1 = if k.chain && i > 0 {
-                let mut t = [0.0; 4];
-                for l in 0..4 {
-                    t[l] = if r[l] < 1e-300 { 0.0 } else { prev[l] * g[l] };
-                }
-                t
-            } else {
-                let mut a1 = [0.0; 4];
-                for l in 0..4 {
-                    a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
-                }
-                let t = Self::exp4(a1);
-                for l in 0..4 {
-                    g[l] = t[l] * rinv[l];
-                }
-                t
-            };
-            prev = t1;
-            let t2 = match k.lam {
-                LamShortcut::FiveQMinusTwo => {
-                    let mut t2 = [0.0; 4];
-                    for l in 0..4 {
-                        let t12 = t1[l] * t1[l];
-                        let t15 = (t12 * t12) * t1[l];
-                        t2[l] = if r[l] < 1e-100 { 0.0 } else { t15 * rinv2[l] };
-                    }
-                    t2
-                }
-                LamShortcut::Same => t1,
-                LamShortcut::None => Self::exp4(lr.map(|v| c.lam * v)),
-            };
-            for l in 0..4 {
-                let mag = if outer[l] {
-                    xi[l] * c.outer_gain * t1[l]
-                } else {
-                    xi[l] * (c.l_1 * t1[l] + c.l_2 * t2[l])
-                };
-                pc[l] = if e[l] == 0.0 { 0.0 } else { mag.copysign(e[l]) };
-            }
-        }
-        p
-    }
-}
-
-#[cfg(not(target_arch = "x86_64"))]
-impl PsiKernel for Avx2 {
-    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
-        Scalar::psi4(e, k)
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-impl PsiKernel for Avx2 {
-    #[inline(always)]
-    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
-        // SAFETY: `Avx2` is only used after `fastmath::avx2_available()`.
-        unsafe { psi4_avx2(e, k) }
-    }
-    #[inline(always)]
-    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
-        // SAFETY: as above.
-        unsafe { psi_avx2_streams::<2>([a, b], k) }
-    }
-}
-
-/// The AVX2 build of [`Scalar`]'s `psi4`, operation for operation.
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
-    psi_avx2_streams::<1>([e], k)[0]
-}
-
-/// [`psi4_avx2`] of `S` independent blocks at once, every operation issued for all `S` before
-/// the next: the kernel is a long dependency chain (`ln`, then `exp`), and `S = 2` lets the
-/// out-of-order core overlap two chains. Each block gets the bits `psi4_avx2` gives it.
-///
-/// # Safety
-/// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-#[inline]
-unsafe fn psi_avx2_streams<const S: usize>(e: [[f64; 4]; S], k: &Psi4Consts) -> [[[f64; 4]; 3]; S] {
-    use std::arch::x86_64::{
-        __m256d, _mm256_add_pd, _mm256_and_pd, _mm256_andnot_pd, _mm256_blendv_pd, _mm256_cmp_pd,
-        _mm256_div_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set1_pd,
-        _mm256_setzero_pd, _mm256_storeu_pd, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_LT_OQ,
-    };
-    // `each!(s => expr)`: `[expr(0), .., expr(S - 1)]`
-    macro_rules! each {
-        ($s:ident => $e:expr) => {
-            std::array::from_fn::<_, S, _>(|$s| $e)
-        };
-    }
-    let ld = |v: [f64; 4]| -> __m256d { _mm256_loadu_pd(v.as_ptr()) };
-    let st = |v: __m256d| -> [f64; 4] {
-        let mut o = [0.0; 4];
-        _mm256_storeu_pd(o.as_mut_ptr(), v);
-        o
-    };
-    let ev: [__m256d; S] = each!(s => ld(e[s]));
-    let sign = _mm256_set1_pd(-0.0);
-    let r: [__m256d; S] = each!(s => _mm256_andnot_pd(sign, ev[s]));
-    let outer: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_GE_OQ>(r[s], _mm256_set1_pd(1.0)));
-    let zero_e: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_EQ_OQ>(ev[s], _mm256_setzero_pd()));
-    let lr: [__m256d; S] = each!(s => ld(fastmath::avx2_ln4(st(r[s]))));
-    let rc: [__m256d; S] = if k.xi_c1 {
-        r
-    } else {
-        each!(s => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(_mm256_set1_pd(k.xc), lr[s])))))
-    };
-    let arg: [__m256d; S] = each!(s => _mm256_mul_pd(
-        _mm256_set1_pd(-k.xb),
-        _mm256_blendv_pd(r[s], rc[s], outer[s])
-    ));
-    let ex: [__m256d; S] = each!(s => ld(fastmath::avx2_exp4(st(arg[s]))));
-    let xi: [__m256d; S] = each!(s => _mm256_add_pd(
-        _mm256_set1_pd(k.xa),
-        _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex[s])
-    ));
-    let esign: [__m256d; S] = each!(s => _mm256_and_pd(sign, ev[s]));
-    // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
-    let rinv: [__m256d; S] = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
-        each!(s => _mm256_div_pd(_mm256_set1_pd(1.0), r[s]))
-    } else {
-        [_mm256_setzero_pd(); S]
-    };
-    let rinv2: [__m256d; S] = if k.lam == LamShortcut::FiveQMinusTwo {
-        each!(s => _mm256_mul_pd(rinv[s], rinv[s]))
-    } else {
-        [_mm256_setzero_pd(); S]
-    };
-    let tiny: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_LT_OQ>(r[s], _mm256_set1_pd(1e-100)));
-    let tiny_chain: [__m256d; S] =
-        each!(s => _mm256_cmp_pd::<_CMP_LT_OQ>(r[s], _mm256_set1_pd(1e-300)));
-    let mut p = [[[0.0; 4]; 3]; S];
-    let mut g = [_mm256_setzero_pd(); S];
-    let mut prev = [_mm256_setzero_pd(); S];
-    for (i, c) in k.channels.iter().enumerate() {
-        let t1: [__m256d; S] = if k.chain && i > 0 {
-            each!(s => _mm256_blendv_pd(
-                _mm256_mul_pd(prev[s], g[s]),
-                _mm256_setzero_pd(),
-                tiny_chain[s]
-            ))
-        } else {
-            let a1: [__m256d; S] = each!(s => _mm256_mul_pd(
-                _mm256_blendv_pd(_mm256_set1_pd(c.q), _mm256_set1_pd(c.pk), outer[s]),
-                lr[s]
-            ));
-            let t: [__m256d; S] = each!(s => ld(fastmath::avx2_exp4(st(a1[s]))));
-            g = each!(s => _mm256_mul_pd(t[s], rinv[s]));
-            t
-        };
-        prev = t1;
-        let t2: [__m256d; S] = match k.lam {
-            LamShortcut::FiveQMinusTwo => each!(s => {
-                let t12 = _mm256_mul_pd(t1[s], t1[s]);
-                let t15 = _mm256_mul_pd(_mm256_mul_pd(t12, t12), t1[s]);
-                _mm256_blendv_pd(_mm256_mul_pd(t15, rinv2[s]), _mm256_setzero_pd(), tiny[s])
-            }),
-            LamShortcut::Same => t1,
-            LamShortcut::None => {
-                each!(s => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(_mm256_set1_pd(c.lam), lr[s])))))
-            }
-        };
-        for (s, ps) in p.iter_mut().enumerate() {
-            let mag_out = _mm256_mul_pd(_mm256_mul_pd(xi[s], _mm256_set1_pd(c.outer_gain)), t1[s]);
-            let mag_in = _mm256_mul_pd(
-                xi[s],
-                _mm256_add_pd(
-                    _mm256_mul_pd(_mm256_set1_pd(c.l_1), t1[s]),
-                    _mm256_mul_pd(_mm256_set1_pd(c.l_2), t2[s]),
-                ),
-            );
-            let mag = _mm256_blendv_pd(mag_in, mag_out, outer[s]);
-            let signed = _mm256_or_pd(_mm256_andnot_pd(sign, mag), esign[s]);
-            ps[i] = st(_mm256_blendv_pd(signed, _mm256_setzero_pd(), zero_e[s]));
-        }
-    }
-    p
-}
-
-/// Setup-time analysis of the FTESO (Appendix A.2, (A.7)-(A.18)).
-#[derive(Clone, Debug, PartialEq)]
-pub struct ObserverAnalysis {
-    /// `H_1(xi)` (A.7) Hurwitz at both ends `xi = 1` and `xi = a_1`.
-    pub hurwitz_1: bool,
-    /// `H_2(xi)` (A.11) Hurwitz at both ends.
-    pub hurwitz_2: bool,
-    /// Largest real part of the eigenvalues of `H_1` over both ends (1/s).
-    pub eig_h1_max_real: f64,
-    /// Largest real part of the eigenvalues of `H_2` over both ends (1/s).
-    pub eig_h2_max_real: f64,
-    /// `(lambda_min, lambda_max)` of `M_1` solving `M_1 H_1 + H_1^T M_1 = -I` (A.9): the minimum
-    /// over both ends of `xi` of `lambda_min` and the maximum of `lambda_max` (s).
-    pub m1_eig: (f64, f64),
-    /// Same for `M_2` (A.13).
-    pub m2_eig: (f64, f64),
-    /// The settling-time estimate (21) (s), reconstruction: see [`analyse`]. Infinite when a
-    /// matrix is not Hurwitz or `eta <= l_bound`.
-    pub t_bound_21: f64,
-}
-
-/// `H_j(xi)` of (A.7) / (A.11): first column `-xi g_i`, ones on the super-diagonal.
-pub fn h_matrix(g: [f64; 3], xi: f64) -> Matrix3<f64> {
-    Matrix3::new(
-        -xi * g[0],
-        1.0,
-        0.0,
-        -xi * g[1],
-        0.0,
-        1.0,
-        -xi * g[2],
-        0.0,
-        0.0,
-    )
-}
-
-/// Solve the Lyapunov equation `M H + H^T M = -Q` for symmetric `M` through the 9 x 9 Kronecker
-/// system `(I (x) H^T + H^T (x) I) vec(M) = -vec(Q)` (column-major `vec`). `None` if singular.
-pub fn lyapunov(h: &Matrix3<f64>, q: &Matrix3<f64>) -> Option<Matrix3<f64>> {
-    let i3 = Matrix3::<f64>::identity();
-    let ht = h.transpose();
-    let a: SMatrix<f64, 9, 9> = i3.kronecker(&ht) + ht.kronecker(&i3);
-    let b = SVector::<f64, 9>::from_iterator(q.iter().map(|v| -v));
-    let v = a.lu().solve(&b)?;
-    let m = Matrix3::from_iterator(v.iter().copied());
-    Some(0.5 * (m + m.transpose()))
-}
-
-/// Largest real part of the eigenvalues of a 3 x 3 matrix.
-fn max_real_eig(h: &Matrix3<f64>) -> f64 {
-    h.complex_eigenvalues()
-        .iter()
-        .map(|z| z.re)
-        .fold(f64::NEG_INFINITY, f64::max)
-}
-
-/// `(lambda_min, lambda_max)` of a symmetric 3 x 3 matrix.
-fn sym_eig_range(m: &Matrix3<f64>) -> (f64, f64) {
-    let e = m.symmetric_eigenvalues();
-    (e.min(), e.max())
-}
-
-/// Setup-time analysis (A.7)-(A.18) of the FTESO with `params`.
-///
-/// - `H_1(xi)`, `H_2(xi)` (A.7), (A.11) with gains `g_i = l_(1,i)^k_1`, resp. `l_(2,i)^k_1`
-///   (the paper writes `xi l_(j,i)`, equal at the default `k_1 = 1`), at `xi = 1` and `xi = a_1`;
-///   Hurwitz checked from the eigenvalues (for `xi` between the ends the Routh condition
-///   `xi g_1 g_2 > g_3` is monotone in `xi`, so the ends suffice).
-/// - `M_j` from `M_j H_j + H_j^T M_j = -Q_j` with `Q_j = I` ([`lyapunov`]).
-/// - **Reconstruction of (21)** (the printed formula lost its fraction bars and exponents). With
-///   `eps = max_i q_(1,i) k_1 < 1` (the inner degree closest to 1, the slowest) and
-///   `lam = min_i p_(1,i) k_1 > 1`, and the fractional analogue of (A.10), (A.14):
-///   `V_1' <= -lambda_min(Q_1) ||E||^(1+eps)` for `||E|| <= 1` and
-///   `V_2' <= -Gamma ||E||^(1+lam)` for `||E|| >= 1` (`Gamma = gamma_factor lambda_min(Q_2)`,
-///   the rate left after the `l(t)` term), the comparison lemma with
-///   `lambda_min(M) ||E||^2 <= V <= lambda_max(M) ||E||^2` gives
-///   phase 2 (from any `E` to `V_2 = lambda_min(M_2)`, hence `||E|| <= 1`):
-///   `T_b = 2 lambda_max(M_2)^((1+lam)/2) / (Gamma (lam - 1) lambda_min(M_2)^((lam-1)/2))`;
-///   phase 1 (from `V_1 <= lambda_max(M_1)` to 0): `T_a = 2 lambda_max(M_1) / (lambda_min(Q_1) (1 - eps))`;
-///   phase 3 (A.17): `T_2 = chi / (eta - L)`.
-///   `t_bound_21 = T_a + T_b + T_2` (worst `M` over both ends of `xi`). The premise treats the
-///   nonlinear error system as the paper does (as if `H_j` were constant); it is an estimate, not
-///   a proof — the measured settling of the simulated FTESO is reported in docs/model.md.
-pub fn analyse(params: &ObserverParams) -> Result<ObserverAnalysis> {
-    for i in 0..3 {
-        params
-            .channel(i)
-            .validate(&format!("observer.channel_{}", i + 1))?;
-    }
-    check_nonneg("observer.eta", params.eta)?;
-    check_positive("observer.chi", params.chi)?;
-    check_nonneg("observer.l_bound", params.l_bound)?;
-    if !(params.gamma_factor > 0.0 && params.gamma_factor < 1.0) {
-        return Err(config_err(
-            "observer.gamma_factor",
-            format!("must be in (0, 1), got {}", params.gamma_factor),
-        ));
-    }
-    let k = params.k_1;
-    let g1 = params.l_1.map(|x| x.powf(k));
-    let g2 = params.l_2.map(|x| x.powf(k));
-    let q = Matrix3::<f64>::identity();
-    let mut out = ObserverAnalysis {
-        hurwitz_1: true,
-        hurwitz_2: true,
-        eig_h1_max_real: f64::NEG_INFINITY,
-        eig_h2_max_real: f64::NEG_INFINITY,
-        m1_eig: (f64::INFINITY, f64::NEG_INFINITY),
-        m2_eig: (f64::INFINITY, f64::NEG_INFINITY),
-        t_bound_21: f64::INFINITY,
-    };
-    for xi in [1.0, params.a_1] {
-        for (g, hur, eig, m_eig) in [
-            (
-                g1,
-                &mut out.hurwitz_1,
-                &mut out.eig_h1_max_real,
-                &mut out.m1_eig,
-            ),
-            (
-                g2,
-                &mut out.hurwitz_2,
-                &mut out.eig_h2_max_real,
-                &mut out.m2_eig,
-            ),
-        ] {
-            let h = h_matrix(g, xi);
-            let re = max_real_eig(&h);
-            *eig = eig.max(re);
-            *hur &= re < 0.0;
-            match lyapunov(&h, &q) {
-                Some(m) => {
-                    let (lo, hi) = sym_eig_range(&m);
-                    *m_eig = (m_eig.0.min(lo), m_eig.1.max(hi));
-                }
-                None => *m_eig = (f64::NAN, f64::NAN),
-            }
-        }
-    }
-    let eps = params.q.iter().fold(0.0f64, |a, &v| a.max(v * k));
-    let lam = params.p.iter().fold(f64::INFINITY, |a, &v| a.min(v * k));
-    let (m1_min, m1_max) = out.m1_eig;
-    let (m2_min, m2_max) = out.m2_eig;
-    if out.hurwitz_1 && out.hurwitz_2 && m1_min > 0.0 && m2_min > 0.0 && params.eta > params.l_bound
-    {
-        let q_min = 1.0; // lambda_min(Q_1) = lambda_min(Q_2) = 1
-        let gamma = params.gamma_factor * q_min;
-        let t_a = 2.0 * m1_max / (q_min * (1.0 - eps));
-        let t_b = 2.0 * m2_max.powf(0.5 * (1.0 + lam))
-            / (gamma * (lam - 1.0) * m2_min.powf(0.5 * (lam - 1.0)));
-        let t_2 = params.chi / (params.eta - params.l_bound);
-        out.t_bound_21 = t_a + t_b + t_2;
-    }
-    Ok(out)
 }
 
 #[cfg(test)]

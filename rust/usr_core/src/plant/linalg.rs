@@ -5,9 +5,11 @@
 //! tridiagonal with 2 on the diagonal and -1 beside it. Nothing here forms a dense matrix: every
 //! product is O(N) and the solve with `D D^T` is a Thomas sweep with precomputed coefficients.
 //! Joint vectors have length `n = N - 1`, link vectors length `N`. The kernels are generic over
-//! [`Real`]: one robot (`f64`) or a pack of four ([`crate::plant::lane::F64x4`]), same bits per lane.
+//! [`Real`]: one robot or a pack ([`crate::plant::simd`]), same bits per lane. Products are
+//! accumulated with [`Real::mul_add`]: one rounding on the FMA paths, the plain `acc + a * b` (the
+//! same bits as before it existed) otherwise.
 
-use crate::plant::lane::Real;
+use crate::plant::simd::Real;
 
 /// `out = (A D^T) x`, i.e. `out_i = x_(i+1) - x_(i-1)` (missing neighbours are zero).
 #[inline(always)]
@@ -41,11 +43,11 @@ pub fn adt_quad<V: Real>(x: &[V], y: &[V]) -> V {
         1 => acc = acc + x[0] * zero, // x_0 (0 - 0)
         _ => {
             // summed in index order, as the plain loop over i with 0 for missing neighbours
-            acc = acc + x[0] * (y[1] - zero);
+            acc = x[0].mul_add(y[1] - zero, acc);
             for (xi, w) in x[1..n - 1].iter().zip(y.windows(3)) {
-                acc = acc + *xi * (w[2] - w[0]);
+                acc = xi.mul_add(w[2] - w[0], acc);
             }
-            acc = acc + x[n - 1] * (zero - y[n - 2]);
+            acc = x[n - 1].mul_add(zero - y[n - 2], acc);
         }
     }
     acc
@@ -178,14 +180,15 @@ impl DdtSolver {
         let (wf, wb) = (&self.w_fwd[..n], &self.w_bwd[..n]);
         let mut p = V::splat(0.0);
         for i in 0..n {
-            p = p + V::splat(wf[i]) * rhs[i];
+            p = V::splat(wf[i]).mul_add(rhs[i], p);
             out[i] = p;
         }
         let mut sfx = V::splat(0.0);
         let inv_np1 = V::splat(self.inv_np1);
         for i in (0..n).rev() {
-            out[i] = (V::splat(wb[i]) * out[i] + V::splat(wf[i]) * sfx) * inv_np1;
-            sfx = sfx + V::splat(wb[i]) * rhs[i];
+            // (wb out + wf sfx) / (n + 1), the first product rounded on its own
+            out[i] = V::splat(wf[i]).mul_add(sfx, V::splat(wb[i]) * out[i]) * inv_np1;
+            sfx = V::splat(wb[i]).mul_add(rhs[i], sfx);
         }
     }
 
@@ -204,7 +207,8 @@ impl DdtSolver {
         }
         // back substitution: w_i = d'_i - c'_i w_(i+1)
         for i in (0..n.saturating_sub(1)).rev() {
-            out[i] = out[i] - V::splat(self.cprime[i]) * out[i + 1];
+            // out_i - c'_i out_(i+1) as (-c'_i) out_(i+1) + out_i (the same bits unfused)
+            out[i] = (-V::splat(self.cprime[i])).mul_add(out[i + 1], out[i]);
         }
     }
 

@@ -24,9 +24,10 @@
 //! structure of [`crate::plant::linalg`]; no dense matrix is formed outside the tests.
 
 use crate::error::{check_range, config_err, Result};
+use crate::plant::dispatch::SimdPath;
 use crate::plant::fastmath;
-use crate::plant::lane::{self, F64x4, Real, PACK};
 use crate::plant::linalg::{adt_mul, adt_quad, ddt_mul, DdtSolver};
+use crate::plant::simd::{self, as_fused, as_fused_mut, F64x1Fma, Real, MAX_LANES};
 use crate::world::disturbance::LinearDisturbance;
 use serde::{Deserialize, Serialize};
 use std::ops::Range;
@@ -281,8 +282,27 @@ struct RhsScratch<V> {
     links2: Vec<V>,
 }
 
+/// The right-hand side's joint-length temporaries, borrowed from a [`ModelScratch`].
+struct RhsBufs<'a, V> {
+    a: &'a mut [V],
+    b: &'a mut [V],
+}
+
+/// The buffers of one RK4 step, borrowed from a [`ModelScratch`] (of the step's lane type, or
+/// of `f64` viewed as [`F64x1Fma`]).
+struct Rk4Bufs<'a, V> {
+    rhs: RhsBufs<'a, V>,
+    k1: &'a mut [V],
+    k2: &'a mut [V],
+    k3: &'a mut [V],
+    k4: &'a mut [V],
+    xtmp: &'a mut [V],
+    dtmp: &'a mut [V],
+    du: &'a mut [V],
+}
+
 /// All buffers [`Model::rhs`], [`Model::rk4_step`] and the geometry functions need, allocated
-/// once per robot (`V = f64`) or per pack of four robots (`V = F64x4`, [`Model::rk4_step_pack`]).
+/// once per robot (`V = f64`) or per pack of robots (`V` a pack type, [`Model::rk4_step_pack`]).
 #[derive(Clone, Debug)]
 pub struct ModelScratch<V = f64> {
     rhs: RhsScratch<V>,
@@ -319,9 +339,44 @@ impl<V: Real> ModelScratch<V> {
             du: vec![z; n],
         }
     }
+
+    fn bufs(&mut self) -> Rk4Bufs<'_, V> {
+        Rk4Bufs {
+            rhs: RhsBufs {
+                a: &mut self.rhs.a,
+                b: &mut self.rhs.b,
+            },
+            k1: &mut self.k1,
+            k2: &mut self.k2,
+            k3: &mut self.k3,
+            k4: &mut self.k4,
+            xtmp: &mut self.xtmp,
+            dtmp: &mut self.dtmp,
+            du: &mut self.du,
+        }
+    }
 }
 
-/// The coefficients of Eq. 1's right-hand side, per robot (`f64`) or per pack lane (`F64x4`),
+impl ModelScratch<f64> {
+    /// The buffers viewed as one-robot fused values (the FMA paths' step of a robot alone).
+    fn bufs_fused(&mut self) -> Rk4Bufs<'_, F64x1Fma> {
+        Rk4Bufs {
+            rhs: RhsBufs {
+                a: as_fused_mut(&mut self.rhs.a),
+                b: as_fused_mut(&mut self.rhs.b),
+            },
+            k1: as_fused_mut(&mut self.k1),
+            k2: as_fused_mut(&mut self.k2),
+            k3: as_fused_mut(&mut self.k3),
+            k4: as_fused_mut(&mut self.k4),
+            xtmp: as_fused_mut(&mut self.xtmp),
+            dtmp: as_fused_mut(&mut self.dtmp),
+            du: as_fused_mut(&mut self.du),
+        }
+    }
+}
+
+/// The coefficients of Eq. 1's right-hand side, per robot (`f64`) or per pack lane,
 /// each formed by the same IEEE operations from [`RobotParams`] and [`CurrentParams`].
 #[derive(Clone, Copy, Debug)]
 struct RhsCoeffs<V> {
@@ -364,10 +419,15 @@ impl RhsCoeffs<f64> {
     }
 }
 
-impl RhsCoeffs<F64x4> {
-    fn pack(m: [&Model; PACK]) -> Self {
-        let c = m.map(|m| RhsCoeffs::of(&m.params, &m.current));
-        let f = |g: fn(&RhsCoeffs<f64>) -> f64| F64x4(c.each_ref().map(g));
+impl<V: Real> RhsCoeffs<V> {
+    /// Lane `l` from `m[l]` (`m.len() == V::LANES`).
+    fn pack(m: &[&Model]) -> Self {
+        debug_assert_eq!(m.len(), V::LANES);
+        let c: [RhsCoeffs<f64>; MAX_LANES] = std::array::from_fn(|l| {
+            let m = m[l.min(m.len() - 1)];
+            RhsCoeffs::of(&m.params, &m.current)
+        });
+        let f = |g: fn(&RhsCoeffs<f64>) -> f64| V::from_fn(|l| g(&c[l]));
         RhsCoeffs {
             cn_m: f(|c| c.cn_m),
             cp_m: f(|c| c.cp_m),
@@ -402,18 +462,19 @@ impl From<LinearDisturbance> for LinCoeffs<f64> {
     }
 }
 
-impl From<[LinearDisturbance; PACK]> for LinCoeffs<F64x4> {
-    fn from(l: [LinearDisturbance; PACK]) -> Self {
+impl<V: Real> LinCoeffs<V> {
+    /// Lane `l` from `l[l]` (`l.len() == V::LANES`).
+    fn pack(l: &[LinearDisturbance]) -> Self {
+        debug_assert_eq!(l.len(), V::LANES);
         LinCoeffs {
-            k_v: F64x4(l.map(|l| l.k_v)),
-            k_x: F64x4(l.map(|l| l.k_x)),
-            k_a: F64x4(l.map(|l| l.k_a)),
+            k_v: V::from_fn(|i| l[i].k_v),
+            k_x: V::from_fn(|i| l[i].k_x),
+            k_a: V::from_fn(|i| l[i].k_a),
         }
     }
 }
 
-/// What every right-hand side of one RK4 step shares, per robot (`f64`) or per pack lane
-/// (`F64x4`): the model, its coefficients, and the inputs held over the step.
+/// What every right-hand side of one RK4 step shares, per robot or per pack lane: the model, its coefficients, and the inputs held over the step.
 #[derive(Clone, Copy)]
 struct StepInputs<'a, V> {
     solver: &'a DdtSolver,
@@ -427,7 +488,7 @@ struct StepInputs<'a, V> {
     dt: V,
 }
 
-/// Eq. 1 right-hand side, written once for one robot and for a pack (see [`crate::plant::lane`]).
+/// Eq. 1 right-hand side, written once for one robot and for a pack (see [`crate::plant::simd`]).
 /// `du = (D D^T) u`, computed by the caller once per step; `(sn, cs)` = `sin_cos(theta)`.
 #[inline(always)]
 fn rhs_generic<V: Real>(
@@ -437,7 +498,7 @@ fn rhs_generic<V: Real>(
     (sn, cs): (V, V),
     dx: &mut [V],
     d: &mut [V],
-    s: &mut RhsScratch<V>,
+    s: &mut RhsBufs<'_, V>,
 ) {
     let StepInputs {
         solver,
@@ -467,7 +528,7 @@ fn rhs_generic<V: Real>(
     dx[ix.py()] = vt * sn + vn * cs + c.u_y;
 
     // joint accelerations
-    adt_mul(phi, &mut s.a); // (A D^T) phi
+    adt_mul(phi, s.a); // (A D^T) phi
     let one = V::splat(1.0);
     let inv_1ka = one / (one - lin.k_a);
     let neg_cn_m = -c.cn_m;
@@ -476,58 +537,108 @@ fn rhs_generic<V: Real>(
     // equal lengths, so that the loop has no bounds checks
     let (acc, d, w, du, sa) = (&mut acc[..n], &mut d[..n], &w[..n], &du[..n], &s.a[..n]);
     for j in 0..n {
-        let f = neg_cn_m * vphi[j] + cp_m_vt * sa[j] + c.inv_m * du[j];
-        let lin_part = w[j] + lin.k_v * vphi[j] + lin.k_x * phi[j];
+        // f = -(c_n/m) v_phi + (c_p/m) v_t (A D^T) phi + (1/m) (D D^T) u, left to right
+        let f = c
+            .inv_m
+            .mul_add(du[j], neg_cn_m.mul_add(vphi[j], cp_m_vt * sa[j]));
+        let lin_part = lin.k_x.mul_add(phi[j], lin.k_v.mul_add(vphi[j], w[j]));
         let a = (f + lin_part) * inv_1ka;
         acc[j] = a;
-        d[j] = lin_part + lin.k_a * a;
+        d[j] = lin.k_a.mul_add(a, lin_part);
     }
 
     // body velocities
-    let esum = lane::sum(phi);
-    solver.solve(vphi, &mut s.b); // (D D^T)^-1 v_phi
-    let quad = adt_quad(phi, &s.b); // phi^T (A D^T)(D D^T)^-1 v_phi = phi^T A Dbar v_phi
+    let esum = simd::sum(phi);
+    solver.solve(vphi, s.b); // (D D^T)^-1 v_phi
+    let quad = adt_quad(phi, s.b); // phi^T (A D^T)(D D^T)^-1 v_phi = phi^T A Dbar v_phi
     dx[ix.v_theta()] = c.neg_lam1 * vth + c.lam2_n * vt * esum;
     dx[ix.v_t()] = c.neg_ct_m * vt + c.g * vn * esum - c.cp_nm * quad;
     dx[ix.v_n()] = neg_cn_m * vn + c.g * vt * esum;
 }
 
-/// [`rhs_generic`] out of line: the four RK4 stages call one copy instead of each inlining
-/// their own (for a pack the inlined step was 23 KB of straight-line code, more than a core's
-/// decoded-instruction cache holds). It is compiled for the baseline x86-64 (SSE2) even when
-/// the pack's step runs as AVX2 ([`rk4_pack_avx2`]): on the development machine's Zen 1, which
-/// splits every 256-bit operation into two 128-bit ones, this was the fastest of the variants
-/// measured (PD workload, K = 1024, 1 thread: 1.10 M robot-steps/s with the right-hand side
-/// inlined as AVX2, 1.10 M out of line as AVX2, 1.13 M out of line as SSE2;
-/// `examples/profile_step.rs pd 1024 5000`, 4 runs each). Same operations, same bits.
+/// [`rhs_generic`] as a function pointer of one dispatch path (the four RK4 stages call one
+/// out-of-line copy instead of each inlining their own: for a pack the inlined step was 23 KB
+/// of straight-line code, more than a core's decoded-instruction cache holds).
+type RhsFn<V> =
+    unsafe fn(&StepInputs<'_, V>, &[V], &[V], (V, V), &mut [V], &mut [V], &mut RhsBufs<'_, V>);
+
+/// [`rhs_generic`] out of line, compiled for the baseline target (SSE2 on x86-64) even when the
+/// `portable` pack's step runs as AVX2 ([`rk4_avx2_unfused`]): on AMD Zen 1, which splits every
+/// 256-bit operation into two 128-bit ones, this was the fastest of the variants measured for
+/// the unfused arithmetic. Same operations, same bits.
+///
+/// # Safety
+/// None beyond the signature's (`unsafe` only to share [`RhsFn`] with the FMA builds).
 #[inline(never)]
-fn rhs_out_of_line<V: Real>(
+unsafe fn rhs_base<V: Real>(
     p: &StepInputs<'_, V>,
     du: &[V],
     x: &[V],
     sc: (V, V),
     dx: &mut [V],
     d: &mut [V],
-    s: &mut RhsScratch<V>,
+    s: &mut RhsBufs<'_, V>,
+) {
+    rhs_generic(p, du, x, sc, dx, d, s);
+}
+
+/// [`rhs_generic`] out of line, compiled for AVX2 + FMA (`mul_add` is one `vfmadd`).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn rhs_fma<V: Real>(
+    p: &StepInputs<'_, V>,
+    du: &[V],
+    x: &[V],
+    sc: (V, V),
+    dx: &mut [V],
+    d: &mut [V],
+    s: &mut RhsBufs<'_, V>,
+) {
+    rhs_generic(p, du, x, sc, dx, d, s);
+}
+
+/// [`rhs_generic`] out of line, compiled for AVX-512F + FMA.
+///
+/// # Safety
+/// The CPU must support AVX-512F, AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[inline(never)]
+unsafe fn rhs_avx512<V: Real>(
+    p: &StepInputs<'_, V>,
+    du: &[V],
+    x: &[V],
+    sc: (V, V),
+    dx: &mut [V],
+    d: &mut [V],
+    s: &mut RhsBufs<'_, V>,
 ) {
     rhs_generic(p, du, x, sc, dx, d, s);
 }
 
 /// One classical RK4 step (see [`Model::rk4_step`]), written once for one robot and a pack;
-/// the four stages call [`rhs_out_of_line`].
+/// the four stages call `rhs`, the right-hand side built for the same path.
+///
+/// # Safety
+/// The CPU must support the target features `rhs` was compiled for.
 #[inline(always)]
-fn rk4_generic<V: Real>(
+unsafe fn rk4_generic<V: Real>(
     p: &StepInputs<'_, V>,
     x: &mut [V],
     u: &[V],
     d: &mut [V],
-    s: &mut ModelScratch<V>,
+    s: Rk4Bufs<'_, V>,
+    rhs_fn: RhsFn<V>,
 ) {
     let StepInputs { ix, fast, dt, .. } = *p;
     let len = x.len();
     debug_assert_eq!(len, ix.len());
-    let ModelScratch {
-        rhs,
+    let Rk4Bufs {
+        mut rhs,
         k1,
         k2,
         k3,
@@ -537,6 +648,7 @@ fn rk4_generic<V: Real>(
         du,
     } = s;
     ddt_mul(u, du);
+    let du = &*du;
     let it = ix.theta();
     let z = V::splat(0.0);
     let mut sc0 = (z, z);
@@ -562,44 +674,115 @@ fn rk4_generic<V: Real>(
         out
     };
     let half_dt = V::splat(0.5) * dt;
-    rhs_out_of_line(p, du, x, sc0, k1, d, rhs);
+    // SAFETY (the four calls): the caller's CPU runs `rhs_fn`'s features.
+    // the stages `x + c dt k` as `(c dt) k + x`: the same bits unfused, one rounding fused
+    let (k1, k2, k3, k4, xtmp) = (
+        &mut k1[..len],
+        &mut k2[..len],
+        &mut k3[..len],
+        &mut k4[..len],
+        &mut xtmp[..len],
+    );
+    rhs_fn(p, du, x, sc0, k1, d, &mut rhs);
     for i in 0..len {
-        xtmp[i] = x[i] + half_dt * k1[i];
+        xtmp[i] = half_dt.mul_add(k1[i], x[i]);
     }
     let sc = stage_sc(xtmp, half_dt * k1[it]);
-    rhs_out_of_line(p, du, xtmp, sc, k2, dtmp, rhs);
+    rhs_fn(p, du, xtmp, sc, k2, dtmp, &mut rhs);
     for i in 0..len {
-        xtmp[i] = x[i] + half_dt * k2[i];
+        xtmp[i] = half_dt.mul_add(k2[i], x[i]);
     }
     let sc = stage_sc(xtmp, half_dt * k2[it]);
-    rhs_out_of_line(p, du, xtmp, sc, k3, dtmp, rhs);
+    rhs_fn(p, du, xtmp, sc, k3, dtmp, &mut rhs);
     for i in 0..len {
-        xtmp[i] = x[i] + dt * k3[i];
+        xtmp[i] = dt.mul_add(k3[i], x[i]);
     }
     let sc = stage_sc(xtmp, dt * k3[it]);
-    rhs_out_of_line(p, du, xtmp, sc, k4, dtmp, rhs);
+    rhs_fn(p, du, xtmp, sc, k4, dtmp, &mut rhs);
     let h6 = dt / V::splat(6.0);
     let two = V::splat(2.0);
     for i in 0..len {
-        x[i] = x[i] + h6 * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+        // x + h/6 (k1 + 2 k2 + 2 k3 + k4), summed left to right
+        let k = two.mul_add(k3[i], two.mul_add(k2[i], k1[i])) + k4[i];
+        x[i] = h6.mul_add(k, x[i]);
     }
 }
 
-/// [`rk4_generic`] for a pack, compiled for AVX2 (same bits as the portable build); its
-/// right-hand side [`rhs_out_of_line`] is not.
+/// [`rk4_generic`] compiled for AVX2, unfused (the `portable` path where the CPU has AVX2; the
+/// same bits as the baseline build); its right-hand side [`rhs_base`] is not.
 ///
 /// # Safety
 /// The CPU must support AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn rk4_pack_avx2(
-    p: &StepInputs<'_, F64x4>,
-    x: &mut [F64x4],
-    u: &[F64x4],
-    d: &mut [F64x4],
-    s: &mut ModelScratch<F64x4>,
+unsafe fn rk4_avx2_unfused<V: Real>(
+    p: &StepInputs<'_, V>,
+    x: &mut [V],
+    u: &[V],
+    d: &mut [V],
+    s: Rk4Bufs<'_, V>,
 ) {
-    rk4_generic(p, x, u, d, s);
+    rk4_generic(p, x, u, d, s, rhs_base::<V>);
+}
+
+/// [`rk4_generic`] compiled for AVX2 + FMA (the `avx2` and `avx2x8` paths).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn rk4_fma<V: Real>(
+    p: &StepInputs<'_, V>,
+    x: &mut [V],
+    u: &[V],
+    d: &mut [V],
+    s: Rk4Bufs<'_, V>,
+) {
+    rk4_generic(p, x, u, d, s, rhs_fma::<V>);
+}
+
+/// [`rk4_generic`] compiled for AVX-512F + FMA (the `avx512` path).
+///
+/// # Safety
+/// The CPU must support AVX-512F, AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn rk4_avx512<V: Real>(
+    p: &StepInputs<'_, V>,
+    x: &mut [V],
+    u: &[V],
+    d: &mut [V],
+    s: Rk4Bufs<'_, V>,
+) {
+    rk4_generic(p, x, u, d, s, rhs_avx512::<V>);
+}
+
+/// One RK4 step on `path`'s build. `V::FUSED` must match `path.fma()`, and `path` must be
+/// runnable (both hold for the callers: [`Model::rk4_step`], [`Model::rk4_step_pack`]).
+#[inline(always)]
+fn rk4_on<V: Real>(
+    path: SimdPath,
+    p: &StepInputs<'_, V>,
+    x: &mut [V],
+    u: &[V],
+    d: &mut [V],
+    s: Rk4Bufs<'_, V>,
+) {
+    assert_eq!(V::FUSED, path.fma(), "lane type and simd path disagree");
+    debug_assert!(path.runnable());
+    // SAFETY: each arm runs only where the CPU has its features (`SimdPath::runnable`, checked when
+    // the path is chosen; `avx2_available` at run time); the baseline build needs none.
+    unsafe {
+        match path {
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::Portable if fastmath::avx2_available() => rk4_avx2_unfused(p, x, u, d, s),
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::Avx2 | SimdPath::Avx2x8 => rk4_fma(p, x, u, d, s),
+            #[cfg(target_arch = "x86_64")]
+            SimdPath::Avx512 => rk4_avx512(p, x, u, d, s),
+            _ => rk4_generic(p, x, u, d, s, rhs_base::<V>),
+        }
+    }
 }
 
 /// Eq. 1 for one robot: parameters plus the precomputed `D D^T` solver.
@@ -719,7 +902,11 @@ impl Model {
         let c = RhsCoeffs::of(&self.params, &self.current);
         let lin = lin.into();
         let p = self.step_inputs(&c, w, &lin, 0.0);
-        rhs_generic(&p, &s.du, x, sc, dx, d, &mut s.rhs);
+        let mut bufs = RhsBufs {
+            a: &mut s.rhs.a,
+            b: &mut s.rhs.b,
+        };
+        rhs_generic(&p, &s.du, x, sc, dx, d, &mut bufs);
     }
 
     /// The shared inputs of one step of this robot.
@@ -742,7 +929,9 @@ impl Model {
     }
 
     /// One classical RK4 step of length `dt` (s) with `u`, `w`, `lin` held constant over the
-    /// step (zero-order hold). Writes the disturbance at the step start into `d`.
+    /// step (zero-order hold). Writes the disturbance at the step start into `d`. Runs on the
+    /// calling thread's SIMD path ([`crate::plant::dispatch::active`]): the unfused arithmetic on
+    /// `portable`, the fused one (the bits of a lane of the FMA paths' packs) otherwise.
     pub fn rk4_step(
         &self,
         x: &mut [f64],
@@ -753,9 +942,34 @@ impl Model {
         d: &mut [f64],
         s: &mut ModelScratch,
     ) {
-        let c = RhsCoeffs::of(&self.params, &self.current);
-        let lin = lin.into();
-        rk4_generic(&self.step_inputs(&c, w, &lin, dt), x, u, d, s);
+        let path = crate::plant::dispatch::active();
+        if path.fma() {
+            let c = RhsCoeffs::<F64x1Fma>::pack(&[self]);
+            let lin = LinCoeffs::pack(&[lin]);
+            let p = StepInputs {
+                solver: &self.solver,
+                c: &c,
+                ix: self.index(),
+                w: as_fused(w),
+                lin: &lin,
+                fast: self.fast_math,
+                dt: F64x1Fma(dt),
+            };
+            rk4_on(
+                path,
+                &p,
+                as_fused_mut(x),
+                as_fused(u),
+                as_fused_mut(d),
+                s.bufs_fused(),
+            );
+        } else {
+            let c = RhsCoeffs::of(&self.params, &self.current);
+            let lin = lin.into();
+            let p = self.step_inputs(&c, w, &lin, dt);
+            // SAFETY: the baseline build needs no CPU feature.
+            unsafe { rk4_generic(&p, x, u, d, s.bufs(), rhs_base::<f64>) };
+        }
     }
 
     /// Whether `self` and `other` can share a pack in [`Model::rk4_step_pack`] (same number of
@@ -764,27 +978,30 @@ impl Model {
         self.params.n_links == other.params.n_links && self.fast_math == other.fast_math
     }
 
-    /// [`Model::rk4_step`] for four robots at once, robot `l` in lane `l` of every argument
-    /// (struct-of-arrays: `x[i]` holds state component `i` of the four robots). Each lane gets
-    /// the same bits as [`Model::rk4_step`] of its model would (tested); AVX2 where the CPU has
-    /// it. All four models must [`Model::packs_with`] each other.
-    pub fn rk4_step_pack(
-        models: [&Model; PACK],
-        x: &mut [F64x4],
-        u: &[F64x4],
-        w: &[F64x4],
-        lin: [LinearDisturbance; PACK],
-        dt: F64x4,
-        d: &mut [F64x4],
-        s: &mut ModelScratch<F64x4>,
+    /// [`Model::rk4_step`] for a pack of `V::LANES` robots at once, robot `l` in lane `l` of
+    /// every argument (struct-of-arrays: `x[i]` holds state component `i` of the pack's robots),
+    /// on `path`'s build (its lane type `V`: [`crate::plant::simd`]). Each lane gets the same bits
+    /// as [`Model::rk4_step`] of its model on the same path would (tested). All models must
+    /// [`Model::packs_with`] each other; `path` must be runnable.
+    pub fn rk4_step_pack<V: Real>(
+        path: SimdPath,
+        models: &[&Model],
+        x: &mut [V],
+        u: &[V],
+        w: &[V],
+        lin: &[LinearDisturbance],
+        dt: V,
+        d: &mut [V],
+        s: &mut ModelScratch<V>,
     ) {
         let m0 = models[0];
         assert!(
-            models.iter().all(|m| m0.packs_with(m)),
-            "pack models differ in n_links or fast_math"
+            models.len() == V::LANES && models.iter().all(|m| m0.packs_with(m)),
+            "pack models differ in number, n_links or fast_math"
         );
+        assert!(path.runnable(), "simd path {} is not runnable", path.name());
         let c = RhsCoeffs::pack(models);
-        let lin = LinCoeffs::from(lin);
+        let lin = LinCoeffs::pack(lin);
         let p = StepInputs {
             solver: &m0.solver,
             c: &c,
@@ -794,13 +1011,7 @@ impl Model {
             fast: m0.fast_math,
             dt,
         };
-        #[cfg(target_arch = "x86_64")]
-        if fastmath::avx2_available() {
-            // SAFETY: the CPU supports AVX2 (checked at run time).
-            unsafe { rk4_pack_avx2(&p, x, u, d, s) };
-            return;
-        }
-        rk4_generic(&p, x, u, d, s);
+        rk4_on(path, &p, x, u, d, s.bufs());
     }
 
     /// Absolute link angles `theta_links = theta + Dbar phi` (rad, length N); their mean is
@@ -1192,8 +1403,17 @@ mod tests {
         let mut s = ModelScratch::new(10);
         let (mut dx, mut d0, mut d) = (vec![0.0; ix.len()], vec![0.0; 9], vec![0.0; 9]);
         m.rhs(&x, &u, &w, lin, &mut dx, &mut d0, &mut s);
-        m.rk4_step(&mut x, &u, &w, lin, 0.01, &mut d, &mut s);
+        // `rhs` is the unfused arithmetic, the `portable` path's
+        let mut xp = x.clone();
+        crate::plant::dispatch::with_path(crate::plant::dispatch::SimdPath::Portable, || {
+            m.rk4_step(&mut xp, &u, &w, lin, 0.01, &mut d, &mut s);
+        });
         assert_eq!(d, d0);
+        // the FMA paths round the products once: the same to rounding
+        m.rk4_step(&mut x, &u, &w, lin, 0.01, &mut d, &mut s);
+        for (a, b) in d.iter().zip(&d0) {
+            assert!((a - b).abs() <= 1e-15, "{a} vs {b}");
+        }
         // and it satisfies d = w + k_v v + k_x phi + k_a v_phi'
         let x0: Vec<f64> = (0..ix.len()).map(|k| 0.05 * pseudo(k, 9)).collect();
         for j in 0..9 {

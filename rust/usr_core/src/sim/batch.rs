@@ -14,7 +14,8 @@
 
 use crate::error::{Error, Result};
 use crate::guidance::path::Path;
-use crate::plant::lane::PACK;
+use crate::plant::dispatch;
+use crate::plant::simd::MAX_LANES;
 use crate::sim::config::Config;
 use crate::sim::lockstep;
 use crate::sim::robot::{ParamChange, Robot, RobotSnapshot};
@@ -22,10 +23,11 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
 
-/// Largest number of robots per rayon task (a multiple of [`PACK`]): small enough to balance
+/// Largest number of robots per rayon task (a multiple of every path's pack width,
+/// [`MAX_LANES`]): small enough to balance
 /// 2-16 threads, large enough to amortise the task overhead (a robot's step of 500 inner steps
 /// takes milliseconds).
-const CHUNK: usize = 2 * PACK;
+const CHUNK: usize = 2 * MAX_LANES;
 
 /// The saved state of a whole batch (see [`Batch::save_state`]).
 #[derive(Serialize, Deserialize)]
@@ -181,20 +183,23 @@ impl Batch {
     /// Advance every robot by `n_steps` steps of `dt` (diverged robots stay where they are).
     pub fn step(&mut self, n_steps: usize) {
         let k = self.robots.len();
-        if self.num_threads <= 1 || k <= PACK {
+        // the calling thread's SIMD path, also in the worker threads
+        let path = dispatch::active();
+        let lanes = path.lanes();
+        if self.num_threads <= 1 || k <= lanes {
             lockstep::step_robots(&mut self.robots, n_steps);
             return;
         }
         // small batches still use every thread: at most CHUNK robots per task, whole packs
         let chunk = k
             .div_ceil(self.num_threads)
-            .next_multiple_of(PACK)
+            .next_multiple_of(lanes)
             .min(CHUNK);
         let mut robots = std::mem::take(&mut self.robots);
         self.pool().install(|| {
-            robots
-                .par_chunks_mut(chunk)
-                .for_each(|chunk| lockstep::step_robots(chunk, n_steps));
+            robots.par_chunks_mut(chunk).for_each(|chunk| {
+                dispatch::with_path(path, || lockstep::step_robots(chunk, n_steps));
+            });
         });
         self.robots = robots;
     }

@@ -1,34 +1,48 @@
-//! Packs of four robots: the plant of Eq. 1 integrated in struct-of-arrays layout.
+//! Packs of robots: the plant of Eq. 1 integrated in struct-of-arrays layout.
 //!
 //! [`step_robots`] is how a batch advances a run of consecutive robots: every aligned group of
-//! [`PACK`] robots whose models [`Model::packs_with`] each other (same number of links, same
-//! `fast_math`; every other parameter, the current, the disturbance and the time step may differ)
-//! is stepped as one pack. Per step, each robot runs its own guidance, trigger, controller and
-//! disturbance (`Robot::step_begin`); the pack then gathers the four plant states into
-//! struct-of-arrays buffers (`x[i]` = component `i` of the four robots, one [`F64x4`]),
-//! integrates all four with one vectorised RK4 step ([`Model::rk4_step_pack`], AVX2 where the CPU
-//! has it) and scatters the result back before each robot's observer, divergence check and
-//! metrics (`Robot::step_end`). Robots left over (fewer than four, or of another shape) step
-//! alone. Lane `l` performs the same IEEE operations as the scalar step of robot `l`
-//! ([`crate::plant::lane`]), so a robot's trajectory is bit-identical whether it is packed or not
-//! (tested), which keeps results independent of batch size and thread count.
+//! `L` robots (`L` = the lanes of the SIMD path, 4 or 8: [`crate::plant::dispatch`]) whose models
+//! [`Model::packs_with`] each other (same number of links, same `fast_math`; every other
+//! parameter, the current, the disturbance and the time step may differ) is stepped as one
+//! pack. Per step, each robot runs its own guidance, trigger, controller and disturbance
+//! (`Robot::step_begin`); the pack then gathers the plant states into struct-of-arrays buffers
+//! (`x[i]` = component `i` of the pack's robots, one pack value), integrates them with one
+//! vectorised RK4 step ([`Model::rk4_step_pack`]) and scatters the result back before each
+//! robot's observer, divergence check and metrics (`Robot::step_end`). The fixed-time observers
+//! of each group of four robots step as one observer pack ([`ObserverPack`]) where they allow it.
+//! Robots left over (fewer than `L`, or of another shape) step alone on the same path. Lane `l`
+//! performs the same IEEE operations as the one-robot step of robot `l` on the same path
+//! ([`crate::plant::simd`]), so a robot's trajectory is bit-identical whether it is packed or
+//! not (tested for every path this CPU runs), which keeps results independent of batch size and
+//! thread count.
 
 use crate::control::observer::ObserverPack;
 use crate::control::trigger::ObserverUpdate;
-use crate::plant::lane::{F64x4, PACK};
+use crate::plant::dispatch::{self, SimdPath};
 use crate::plant::model::{Model, ModelScratch};
+use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES, PACK};
 use crate::sim::robot::Robot;
 use crate::world::faults::JointFailure;
 
 /// Advance every robot of `robots` by `n_steps` (diverged robots stay where they are), in packs
-/// of [`PACK`] where the models allow it.
+/// of the calling thread's SIMD path ([`dispatch::active`]) where the models allow it.
 pub fn step_robots(robots: &mut [Robot], n_steps: usize) {
-    let mut groups = robots.chunks_exact_mut(PACK);
+    let path = dispatch::active();
+    // robots stepped alone use the same path (`Model::rk4_step` reads it)
+    dispatch::with_path(path, || match path {
+        SimdPath::Portable => step_robots_with::<F64x4>(path, robots, n_steps),
+        SimdPath::Avx2 => step_robots_with::<F64x4Fma>(path, robots, n_steps),
+        SimdPath::Avx2x8 | SimdPath::Avx512 => step_robots_with::<F64x8Fma>(path, robots, n_steps),
+    });
+}
+
+fn step_robots_with<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
+    let mut groups = robots.chunks_exact_mut(V::LANES);
     for g in &mut groups {
         let packable = g.iter().all(|r| r.diverged().is_none())
             && g.iter().all(|r| g[0].model.packs_with(&r.model));
         if packable {
-            step_pack(g, n_steps);
+            step_pack::<V>(path, g, n_steps);
         } else {
             for r in g.iter_mut() {
                 r.step_n(n_steps);
@@ -41,43 +55,50 @@ pub fn step_robots(robots: &mut [Robot], n_steps: usize) {
 }
 
 /// The struct-of-arrays buffers of one pack, allocated once per [`step_robots`] call.
-struct PackBuffers {
-    x: Vec<F64x4>,
-    u: Vec<F64x4>,
-    w: Vec<F64x4>,
-    d: Vec<F64x4>,
-    scratch: ModelScratch<F64x4>,
-    /// The observers' pack, built at the first step that packs them.
-    obs: Option<ObserverPack>,
+struct PackBuffers<V> {
+    x: Vec<V>,
+    u: Vec<V>,
+    w: Vec<V>,
+    d: Vec<V>,
+    scratch: ModelScratch<V>,
+    /// The observer packs of each group of four lanes, built at the first step that packs them.
+    obs: [Option<ObserverPack>; MAX_LANES / PACK],
 }
 
-/// `n_steps` steps of exactly [`PACK`] robots whose models pack together.
-fn step_pack(robots: &mut [Robot], n_steps: usize) {
-    debug_assert_eq!(robots.len(), PACK);
+/// `n_steps` steps of exactly `V::LANES` robots whose models pack together.
+fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
+    let lanes = V::LANES;
+    assert_eq!(robots.len(), lanes);
     let n_links = robots[0].model.params.n_links;
     let len = robots[0].x.len();
     let nj = robots[0].u.len();
-    let z = F64x4::default();
+    let z = V::splat(0.0);
     let mut b = PackBuffers {
         x: vec![z; len],
         u: vec![z; nj],
         w: vec![z; nj],
         d: vec![z; nj],
         scratch: ModelScratch::new(n_links),
-        obs: None,
+        obs: [None, None],
     };
-    // observer parameters change only between calls (`set_param`, `reconfigure`)
-    let obs_packable = robots
-        .iter()
-        .all(|r| robots[0].observer.packs_with(&r.observer));
+    // the observers pack in groups of four lanes (`ObserverPack`); observer parameters change
+    // only between calls (`set_param`, `reconfigure`)
+    let obs_packable: [bool; MAX_LANES / PACK] = std::array::from_fn(|g| {
+        let grp = robots.get(g * PACK..(g + 1) * PACK);
+        grp.is_some_and(|grp| grp.iter().all(|r| grp[0].observer.packs_with(&r.observer)))
+    });
     // whether lane l of `b.x` holds robot l's plant state (scattered and not changed since)
-    let mut fresh = [false; PACK];
-    // whether the last step packed the observers (their pack copy is then current)
-    let mut obs_was_packed = false;
+    let mut fresh = [false; MAX_LANES];
+    // whether the last step packed each group's observers (their pack copy is then current)
+    let mut obs_was_packed = [false; MAX_LANES / PACK];
     for _ in 0..n_steps {
-        let ctx: [_; PACK] = std::array::from_fn(|l| robots[l].step_begin());
+        let mut ctx = [None; MAX_LANES];
+        for (c, r) in ctx.iter_mut().zip(robots.iter_mut()) {
+            *c = r.step_begin();
+        }
+        let ctx = &ctx[..lanes];
         if ctx.iter().all(Option::is_none) {
-            return; // all four diverged
+            return; // all diverged
         }
         // gather (a diverged robot's lane integrates its frozen, finite state and is dropped);
         // the plant state only where the pack's copy is not the robot's already
@@ -85,73 +106,80 @@ fn step_pack(robots: &mut [Robot], n_steps: usize) {
         for (l, r) in robots.iter().enumerate() {
             if !fresh[l] {
                 for (xi, &v) in b.x.iter_mut().zip(&r.x) {
-                    xi.0[l] = v;
+                    xi.set_lane(l, v);
                 }
             }
             for j in 0..nj {
-                b.u[j].0[l] = r.u[j];
-                b.w[j].0[l] = r.w[j];
+                b.u[j].set_lane(l, r.u[j]);
+                b.w[j].set_lane(l, r.w[j]);
             }
-            dt.0[l] = r.cfg.dt;
+            dt.set_lane(l, r.cfg.dt);
         }
-        let lin = std::array::from_fn(|l| robots[l].lin);
-        let models: [&Model; PACK] = std::array::from_fn(|l| &robots[l].model);
+        let lin: [_; MAX_LANES] = std::array::from_fn(|l| robots[l.min(lanes - 1)].lin);
+        let models: [&Model; MAX_LANES] = std::array::from_fn(|l| &robots[l.min(lanes - 1)].model);
         Model::rk4_step_pack(
-            models,
+            path,
+            &models[..lanes],
             &mut b.x,
             &b.u,
             &b.w,
-            lin,
+            &lin[..lanes],
             dt,
             &mut b.d,
             &mut b.scratch,
         );
         // scatter, then each robot's fault handling
-        let mut obs_due = [false; PACK];
+        let mut obs_due = [false; MAX_LANES];
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
-            let Some(c) = c else {
+            let Some(c) = *c else {
                 fresh[l] = false;
                 continue;
             };
             for (xv, xi) in r.x.iter_mut().zip(&b.x) {
-                *xv = xi.0[l];
+                *xv = xi.lane(l);
             }
             for (dv, di) in r.d.iter_mut().zip(&b.d) {
-                *dv = di.0[l];
+                *dv = di.lane(l);
             }
             // a locked joint is written into the robot's state after the plant step
             fresh[l] = c.failure != JointFailure::Lock;
             obs_due[l] = r.step_fault(c);
         }
-        // the observers: as one pack when all four take a ZOH step on the fast path, else alone
-        let pack_obs = obs_packable
-            && obs_due.iter().all(|&o| o)
-            && robots
-                .iter()
-                .all(|r| r.trigger.params().observer_update == ObserverUpdate::Zoh);
-        // the pack's estimates are the observers' own after a packed step (nothing else writes
-        // a fixed-time observer's estimates inside this loop)
-        let obs_fresh = std::mem::replace(&mut obs_was_packed, pack_obs);
-        if pack_obs {
-            let obs = b.obs.get_or_insert_with(|| ObserverPack::new(nj));
-            for (l, (r, c)) in robots.iter().zip(&ctx).enumerate() {
-                let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
-                let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
-                obs.gather(l, &r.observer, !obs_fresh, y, &r.u, v_t, dt);
-            }
-            let finite = obs.step(std::array::from_fn(|l| &robots[l].observer));
-            for (l, r) in robots.iter_mut().enumerate() {
-                obs.commit(l, &mut r.observer, finite[l]);
-            }
-        } else {
-            for (r, (c, due)) in robots.iter_mut().zip(ctx.iter().zip(obs_due)) {
-                if let (Some(c), true) = (c, due) {
-                    r.step_observer(*c);
+        // the observers: per group of four, as one pack when all four take a ZOH step on the
+        // fast path, else alone
+        for g in 0..lanes / PACK {
+            let lo = g * PACK;
+            let grp = &mut robots[lo..lo + PACK];
+            let gctx = &ctx[lo..lo + PACK];
+            let pack_obs = obs_packable[g]
+                && obs_due[lo..lo + PACK].iter().all(|&o| o)
+                && grp
+                    .iter()
+                    .all(|r| r.trigger.params().observer_update == ObserverUpdate::Zoh);
+            // the pack's estimates are the observers' own after a packed step (nothing else
+            // writes a fixed-time observer's estimates inside this loop)
+            let obs_fresh = std::mem::replace(&mut obs_was_packed[g], pack_obs);
+            if pack_obs {
+                let obs = b.obs[g].get_or_insert_with(|| ObserverPack::new(nj));
+                for (l, (r, c)) in grp.iter().zip(gctx).enumerate() {
+                    let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
+                    let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
+                    obs.gather(l, &r.observer, !obs_fresh, y, &r.u, v_t, dt);
+                }
+                let finite = obs.step(std::array::from_fn(|l| &grp[l].observer));
+                for (l, r) in grp.iter_mut().enumerate() {
+                    obs.commit(l, &mut r.observer, finite[l]);
+                }
+            } else {
+                for (r, (c, &due)) in grp.iter_mut().zip(gctx.iter().zip(&obs_due[lo..lo + PACK])) {
+                    if let (Some(c), true) = (c, due) {
+                        r.step_observer(*c);
+                    }
                 }
             }
         }
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
-            if let Some(c) = c {
+            if let Some(c) = *c {
                 r.step_finish(c);
                 // divergence restores the state of the step's start
                 fresh[l] &= r.diverged().is_none();
@@ -172,6 +200,21 @@ mod tests {
     use crate::world::disturbance::DisturbanceKind;
     use proptest::prelude::*;
     use std::sync::Arc;
+
+    /// Run `f` on every SIMD path this CPU runs (saying which it skips).
+    fn each_path(mut f: impl FnMut(SimdPath)) {
+        for p in SimdPath::ALL {
+            if p.runnable() {
+                dispatch::with_path(p, || f(p));
+            } else {
+                eprintln!(
+                    "skipped the {} path: this CPU lacks {}",
+                    p.name(),
+                    p.needs()
+                );
+            }
+        }
+    }
 
     fn robots(cfgs: &[Config], seed: u64) -> Vec<Robot> {
         cfgs.iter()
@@ -231,14 +274,16 @@ mod tests {
         fn packed_robots_match_scalar_robots(k in 1usize..11, rot in 0usize..4,
                                              seed in 0u64..1000, fast in proptest::bool::ANY) {
             let cfgs: Vec<Config> = (0..k).map(|i| variant(i + rot, fast)).collect();
-            let mut alone = robots(&cfgs, seed);
-            let mut packed = robots(&cfgs, seed);
-            for r in &mut alone {
-                r.step_n(300);
-            }
-            step_robots(&mut packed, 150);
-            step_robots(&mut packed, 150);
-            assert_same(&alone, &packed);
+            each_path(|_| {
+                let mut alone = robots(&cfgs, seed);
+                let mut packed = robots(&cfgs, seed);
+                for r in &mut alone {
+                    r.step_n(300);
+                }
+                step_robots(&mut packed, 150);
+                step_robots(&mut packed, 150);
+                assert_same(&alone, &packed);
+            });
         }
     }
 
@@ -266,30 +311,61 @@ mod tests {
     #[test]
     fn joint_faults_in_a_pack_match_alone() {
         use crate::world::faults::JointFailure;
-        for kind in [JointFailure::Lock, JointFailure::Limp] {
-            let mut cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
-            cfgs[1].faults.joint_failure = kind;
-            cfgs[1].faults.joint = 4;
-            cfgs[1].faults.time = 0.2;
-            let mut alone = robots(&cfgs, 4);
-            let mut packed = robots(&cfgs, 4);
-            for r in &mut alone {
-                r.step_n(600);
+        each_path(|_| {
+            for kind in [JointFailure::Lock, JointFailure::Limp] {
+                let mut cfgs: Vec<Config> = (0..MAX_LANES).map(observer_variant).collect();
+                cfgs[1].faults.joint_failure = kind;
+                cfgs[1].faults.joint = 4;
+                cfgs[1].faults.time = 0.2;
+                let mut alone = robots(&cfgs, 4);
+                let mut packed = robots(&cfgs, 4);
+                for r in &mut alone {
+                    r.step_n(600);
+                }
+                step_robots(&mut packed, 600);
+                assert_eq!(packed[1].failure(), (kind, 4));
+                assert_same(&alone, &packed);
             }
-            step_robots(&mut packed, 600);
-            assert_eq!(packed[1].failure(), (kind, 4));
-            assert_same(&alone, &packed);
-        }
+        });
     }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(6))]
         #[test]
-        fn packed_observers_match_scalar_observers(k in 4usize..10, rot in 0usize..4,
+        fn packed_observers_match_scalar_observers(k in 4usize..18, rot in 0usize..4,
                                                    seed in 0u64..1000) {
             let cfgs: Vec<Config> = (0..k).map(|i| observer_variant(i + rot)).collect();
-            let mut alone = robots(&cfgs, seed);
-            let mut packed = robots(&cfgs, seed);
+            each_path(|_| {
+                let mut alone = robots(&cfgs, seed);
+                let mut packed = robots(&cfgs, seed);
+                for r in &mut alone {
+                    r.step_n(400);
+                }
+                step_robots(&mut packed, 400);
+                assert_same(&alone, &packed);
+                for (a, b) in alone.iter().zip(&packed) {
+                    let (a1, a2, a3) = a.estimates();
+                    let (b1, b2, b3) = b.estimates();
+                    assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
+                }
+            });
+        }
+    }
+
+    /// Observers integrated by Heun's method pack too, with the bits of each alone.
+    #[test]
+    fn heun_observers_packed_match_alone() {
+        use crate::control::observer::ObserverIntegrator;
+        let cfgs: Vec<Config> = (0..MAX_LANES + 3)
+            .map(|i| {
+                let mut c = observer_variant(i);
+                c.observer.integrator = ObserverIntegrator::Heun;
+                c
+            })
+            .collect();
+        each_path(|_| {
+            let mut alone = robots(&cfgs, 9);
+            let mut packed = robots(&cfgs, 9);
             for r in &mut alone {
                 r.step_n(400);
             }
@@ -298,9 +374,9 @@ mod tests {
             for (a, b) in alone.iter().zip(&packed) {
                 let (a1, a2, a3) = a.estimates();
                 let (b1, b2, b3) = b.estimates();
-                prop_assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
+                assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
             }
-        }
+        });
     }
 
     /// One robot switched to the output predictor and back at run time: the four pack while
@@ -308,7 +384,7 @@ mod tests {
     /// refreshed after the steps alone.
     #[test]
     fn observers_switching_between_packed_and_alone_match() {
-        let mut cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
+        let mut cfgs: Vec<Config> = (0..MAX_LANES).map(observer_variant).collect();
         for (i, c) in cfgs.iter_mut().enumerate() {
             c.trigger.kind = if i == 2 {
                 TriggerKind::Dynamic
@@ -391,22 +467,26 @@ mod tests {
     /// of one size pack; everything matches stepping each robot alone.
     #[test]
     fn mixed_link_counts_match_alone() {
-        let cfgs: Vec<Config> = [10, 10, 10, 10, 6, 10, 10, 10, 12, 12, 12, 12]
-            .iter()
-            .enumerate()
-            .map(|(i, &n)| {
-                let mut c = observer_variant(i);
-                c.robot.n_links = n;
-                c
-            })
-            .collect();
-        let mut alone = robots(&cfgs, 3);
-        let mut packed = robots(&cfgs, 3);
-        for r in &mut alone {
-            r.step_n(300);
-        }
-        step_robots(&mut packed, 300);
-        assert_same(&alone, &packed);
+        let cfgs: Vec<Config> = [
+            10, 10, 10, 10, 6, 10, 10, 10, 12, 12, 12, 12, 12, 12, 12, 12,
+        ]
+        .iter()
+        .enumerate()
+        .map(|(i, &n)| {
+            let mut c = observer_variant(i);
+            c.robot.n_links = n;
+            c
+        })
+        .collect();
+        each_path(|_| {
+            let mut alone = robots(&cfgs, 3);
+            let mut packed = robots(&cfgs, 3);
+            for r in &mut alone {
+                r.step_n(300);
+            }
+            step_robots(&mut packed, 300);
+            assert_same(&alone, &packed);
+        });
     }
 
     #[test]
@@ -415,13 +495,36 @@ mod tests {
             .map(|i| variant(i, true))
             .chain((0..4).map(observer_variant))
             .collect();
-        let mut a = robots(&cfgs, 5);
-        let mut b = robots(&cfgs, 5);
-        step_robots(&mut a, 400);
-        crate::plant::fastmath::set_force_portable(true);
-        step_robots(&mut b, 400);
-        crate::plant::fastmath::set_force_portable(false);
-        assert_same(&a, &b);
+        dispatch::with_path(SimdPath::Portable, || {
+            let mut a = robots(&cfgs, 5);
+            let mut b = robots(&cfgs, 5);
+            step_robots(&mut a, 400);
+            crate::plant::fastmath::set_force_portable(true);
+            step_robots(&mut b, 400);
+            crate::plant::fastmath::set_force_portable(false);
+            assert_same(&a, &b);
+        });
+    }
+
+    /// The three FMA paths perform the same operations lane for lane: the same bits.
+    #[test]
+    fn fma_paths_agree_bit_for_bit() {
+        let cfgs: Vec<Config> = (0..11)
+            .map(|i| variant(i, i % 3 != 0))
+            .chain((0..9).map(observer_variant))
+            .collect();
+        let mut want: Option<Vec<Robot>> = None;
+        each_path(|p| {
+            if !p.fma() {
+                return;
+            }
+            let mut rs = robots(&cfgs, 6);
+            step_robots(&mut rs, 500);
+            match &want {
+                None => want = Some(rs),
+                Some(w) => assert_same(w, &rs),
+            }
+        });
     }
 
     #[test]
@@ -432,17 +535,20 @@ mod tests {
         bad.gait.beta = 0.0;
         bad.suppression.enabled = false;
         let cfgs = vec![Config::default(), bad, Config::default(), Config::default()];
-        let mut packed = robots(&cfgs, 1);
-        let mut alone = robots(&cfgs, 1);
-        step_robots(&mut packed, 60_000);
-        for r in &mut alone {
-            r.step_n(60_000);
-        }
-        assert!(packed[1].diverged().is_some());
-        assert!(packed[0].diverged().is_none());
-        assert!(packed
-            .iter()
-            .all(|r| r.state().iter().all(|v| v.is_finite())));
-        assert_same(&alone, &packed);
+        let cfgs: Vec<Config> = cfgs.iter().cycle().take(MAX_LANES).cloned().collect();
+        each_path(|_| {
+            let mut packed = robots(&cfgs, 1);
+            let mut alone = robots(&cfgs, 1);
+            step_robots(&mut packed, 60_000);
+            for r in &mut alone {
+                r.step_n(60_000);
+            }
+            assert!(packed[1].diverged().is_some());
+            assert!(packed[0].diverged().is_none());
+            assert!(packed
+                .iter()
+                .all(|r| r.state().iter().all(|v| v.is_finite())));
+            assert_same(&alone, &packed);
+        });
     }
 }

@@ -12,11 +12,12 @@
 //! correcting ZOH step (`trigger.observer_update = "zoh"`) for every lane; the joint model (`c_n/m`, `c_p/m`, `1/m`), `v_t`, `dt`, the
 //! measurements and torques are per lane. Anything else steps each observer alone.
 
-use super::{Observer, ObserverKind, PsiKernel};
+use super::psi::PsiKernel;
+use super::{Observer, ObserverIntegrator, ObserverKind};
 use crate::control::fixed_time::sign;
 use crate::plant::fastmath::{self, Avx2, Scalar};
-use crate::plant::lane::{F64x4, PACK};
 use crate::plant::linalg::{adt_mul, ddt_mul};
+use crate::plant::simd::{F64x4, PACK};
 
 /// Struct-of-arrays buffers of four observers (allocated once, reused every step).
 #[derive(Clone, Debug)]
@@ -47,6 +48,7 @@ impl Observer {
             && self.channels == other.channels
             && self.xi == other.xi
             && self.eta == other.eta
+            && self.integrator == other.integrator
     }
 }
 
@@ -195,6 +197,22 @@ impl ObserverPack {
         let [k1, k2, k3, k4] = k;
         let half = F64x4([0.5; PACK]) * dt;
         rhs(x, k1);
+        if obs[0].integrator == ObserverIntegrator::Heun {
+            // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
+            for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
+                *s = *x + dt * *d;
+            }
+            rhs(stage, k2);
+            let mut finite = [true; PACK];
+            for i in 0..3 * n {
+                let v = x[i] + half * (k1[i] + k2[i]);
+                for (f, vl) in finite.iter_mut().zip(v.0) {
+                    *f &= vl.is_finite();
+                }
+                stage[i] = v;
+            }
+            return finite;
+        }
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
             *s = *x + half * *d;
         }

@@ -1,0 +1,286 @@
+//! The `psi` terms (20) of the fixed-time ESO, four values at a time: the portable kernel and
+//! its AVX2 build (the same IEEE operations in the same order, identical bits; tested in the
+//! parent module). With the default exponents one `ln |e|` and two `exp` per block of four
+//! (`xi_1` and channel 1; channels 2 and 3 from channel 1's power by the homogeneous-weight
+//! chain, `|e|^lam` from `|e|^q`): docs/model.md, fast numerics.
+
+use super::Channel;
+use crate::plant::fastmath::{Avx2, Lanes4, Scalar};
+#[cfg(target_arch = "x86_64")]
+use crate::plant::fastmath;
+
+/// Constants of `psi` (20) for the 4-lane kernel.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Psi4Consts {
+    /// `c_1 == 1` (then `|e|^c_1 = |e|` exactly, no `exp`).
+    pub(super) xi_c1: bool,
+    pub(super) xa: f64,
+    pub(super) xb: f64,
+    pub(super) xc: f64,
+    pub(super) channels: [Channel; 3],
+    /// How `|e|^lam_i` follows from `t = |e|^q_i` for `|e| < 1` (the `lam_in_rule` with `k_1 = 1`).
+    pub(super) lam: LamShortcut,
+    /// The exponents follow the homogeneous-weight rule ([`homogeneous`]): `|e|^(q_i)` and
+    /// `|e|^(p_i k)` of channels 2 and 3 from channel 1's by multiplication, no `exp`.
+    pub(super) chain: bool,
+}
+
+/// Whether the channels' exponents are the homogeneous weights `q_i = i q_1 - (i - 1)` and
+/// `p_i k = i p_1 k - (i - 1)` (to 1e-12; the defaults `q = [0.95, 0.9, 0.85]`,
+/// `p = [1.1, 1.2, 1.3]` with `k_1 = 1` are). Then `|e|^(a_i) = |e|^(a_(i-1)) g` with
+/// `g = |e|^(a_1) / |e| = |e|^(a_1 - 1)`: one `exp` for the three channels instead of three.
+/// The exponents used differ from the configured ones by at most 1e-12 (for the defaults by
+/// 1.1e-16, from `2 * 0.95 - 1 != 0.9` in binary), i.e. a relative change of `1e-12 |ln |e||`.
+pub(super) fn homogeneous(ch: &[Channel; 3]) -> bool {
+    let rule = |a: [f64; 3]| {
+        (a[1] - (2.0 * a[0] - 1.0)).abs() <= 1e-12 && (a[2] - (3.0 * a[0] - 2.0)).abs() <= 1e-12
+    };
+    rule(ch.each_ref().map(|c| c.q)) && rule(ch.each_ref().map(|c| c.pk))
+}
+
+/// `|e|^lam` from `t = |e|^q` without another `exp`, where the rule allows it (`k_1 = 1`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(super) enum LamShortcut {
+    /// `lam = 5 q - 2` (rule `5q-2/k`): `|e|^lam = t^5 / e^2`; 0 below `|e| = 1e-100`, where
+    /// the term is below 1e-225 and vanishes against `l_1 t` in double precision anyway.
+    FiveQMinusTwo,
+    /// `lam = q` (rule `q`): `|e|^lam = t`.
+    Same,
+    /// Any other rule: `exp(lam ln |e|)`.
+    None,
+}
+
+/// `(psi_1, psi_2, psi_3)` of (20) for four joint errors at once (`k_1 = 1`): one `ln |e|`, one
+/// `exp` for `xi_1` (two if `c_1 != 1`) and one per channel, `|e|^a = exp(a ln |e|)` (only
+/// channel 1's for homogeneous exponents, [`homogeneous`]), with
+/// `|e|^lam` from `|e|^q` where the `lam_in_rule` allows it ([`LamShortcut`]; else one more
+/// `exp` per channel). The
+/// portable ([`Scalar`]) and the AVX2 ([`Avx2`]) implementation perform the same IEEE
+/// operations in the same order (identical bits, tested).
+pub(super) trait PsiKernel: Lanes4 {
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3];
+    /// Two independent blocks (same bits as two [`PsiKernel::psi4`] calls).
+    #[inline(always)]
+    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
+        [Self::psi4(a, k), Self::psi4(b, k)]
+    }
+}
+
+impl PsiKernel for Scalar {
+    #[inline(always)]
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+        let r = e.map(f64::abs);
+        let outer = r.map(|v| v >= 1.0);
+        let lr = Self::ln4(r);
+        let rc = if k.xi_c1 {
+            r
+        } else {
+            Self::exp4(lr.map(|v| k.xc * v))
+        };
+        let mut arg = [0.0; 4];
+        for l in 0..4 {
+            arg[l] = -k.xb * if outer[l] { rc[l] } else { r[l] };
+        }
+        let ex = Self::exp4(arg);
+        let xi = ex.map(|v| k.xa + (1.0 - k.xa) * v);
+        // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
+        let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+            r.map(|v| 1.0 / v)
+        } else {
+            [0.0; 4]
+        };
+        let rinv2 = if k.lam == LamShortcut::FiveQMinusTwo {
+            rinv.map(|ri| ri * ri)
+        } else {
+            [0.0; 4]
+        };
+        let mut p = [[0.0; 4]; 3];
+        // the chain's factor |e|^(a_1 - 1) and the previous channel's power
+        let mut g = [0.0; 4];
+        let mut prev = [0.0; 4];
+        for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
+            let t1 = if k.chain && i > 0 {
+                let mut t = [0.0; 4];
+                for l in 0..4 {
+                    t[l] = if r[l] < 1e-300 { 0.0 } else { prev[l] * g[l] };
+                }
+                t
+            } else {
+                let mut a1 = [0.0; 4];
+                for l in 0..4 {
+                    a1[l] = if outer[l] { c.pk } else { c.q } * lr[l];
+                }
+                let t = Self::exp4(a1);
+                for l in 0..4 {
+                    g[l] = t[l] * rinv[l];
+                }
+                t
+            };
+            prev = t1;
+            let t2 = match k.lam {
+                LamShortcut::FiveQMinusTwo => {
+                    let mut t2 = [0.0; 4];
+                    for l in 0..4 {
+                        let t12 = t1[l] * t1[l];
+                        let t15 = (t12 * t12) * t1[l];
+                        t2[l] = if r[l] < 1e-100 { 0.0 } else { t15 * rinv2[l] };
+                    }
+                    t2
+                }
+                LamShortcut::Same => t1,
+                LamShortcut::None => Self::exp4(lr.map(|v| c.lam * v)),
+            };
+            for l in 0..4 {
+                let mag = if outer[l] {
+                    xi[l] * c.outer_gain * t1[l]
+                } else {
+                    xi[l] * (c.l_1 * t1[l] + c.l_2 * t2[l])
+                };
+                pc[l] = if e[l] == 0.0 { 0.0 } else { mag.copysign(e[l]) };
+            }
+        }
+        p
+    }
+}
+
+#[cfg(not(target_arch = "x86_64"))]
+impl PsiKernel for Avx2 {
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+        Scalar::psi4(e, k)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl PsiKernel for Avx2 {
+    #[inline(always)]
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+        // SAFETY: `Avx2` is only used after `fastmath::avx2_available()`.
+        unsafe { psi4_avx2(e, k) }
+    }
+    #[inline(always)]
+    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
+        // SAFETY: as above.
+        unsafe { psi_avx2_streams::<2>([a, b], k) }
+    }
+}
+
+/// The AVX2 build of [`Scalar`]'s `psi4`, operation for operation.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+    psi_avx2_streams::<1>([e], k)[0]
+}
+
+/// [`psi4_avx2`] of `S` independent blocks at once, every operation issued for all `S` before
+/// the next: the kernel is a long dependency chain (`ln`, then `exp`), and `S = 2` lets the
+/// out-of-order core overlap two chains. Each block gets the bits `psi4_avx2` gives it.
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn psi_avx2_streams<const S: usize>(e: [[f64; 4]; S], k: &Psi4Consts) -> [[[f64; 4]; 3]; S] {
+    use std::arch::x86_64::{
+        __m256d, _mm256_add_pd, _mm256_and_pd, _mm256_andnot_pd, _mm256_blendv_pd, _mm256_cmp_pd,
+        _mm256_div_pd, _mm256_loadu_pd, _mm256_mul_pd, _mm256_or_pd, _mm256_set1_pd,
+        _mm256_setzero_pd, _mm256_storeu_pd, _CMP_EQ_OQ, _CMP_GE_OQ, _CMP_LT_OQ,
+    };
+    // `each!(s => expr)`: `[expr(0), .., expr(S - 1)]`
+    macro_rules! each {
+        ($s:ident => $e:expr) => {
+            std::array::from_fn::<_, S, _>(|$s| $e)
+        };
+    }
+    let ld = |v: [f64; 4]| -> __m256d { _mm256_loadu_pd(v.as_ptr()) };
+    let st = |v: __m256d| -> [f64; 4] {
+        let mut o = [0.0; 4];
+        _mm256_storeu_pd(o.as_mut_ptr(), v);
+        o
+    };
+    let ev: [__m256d; S] = each!(s => ld(e[s]));
+    let sign = _mm256_set1_pd(-0.0);
+    let r: [__m256d; S] = each!(s => _mm256_andnot_pd(sign, ev[s]));
+    let outer: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_GE_OQ>(r[s], _mm256_set1_pd(1.0)));
+    let zero_e: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_EQ_OQ>(ev[s], _mm256_setzero_pd()));
+    let lr: [__m256d; S] = each!(s => ld(fastmath::avx2_ln4(st(r[s]))));
+    let rc: [__m256d; S] = if k.xi_c1 {
+        r
+    } else {
+        each!(s => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(_mm256_set1_pd(k.xc), lr[s])))))
+    };
+    let arg: [__m256d; S] = each!(s => _mm256_mul_pd(
+        _mm256_set1_pd(-k.xb),
+        _mm256_blendv_pd(r[s], rc[s], outer[s])
+    ));
+    let ex: [__m256d; S] = each!(s => ld(fastmath::avx2_exp4(st(arg[s]))));
+    let xi: [__m256d; S] = each!(s => _mm256_add_pd(
+        _mm256_set1_pd(k.xa),
+        _mm256_mul_pd(_mm256_set1_pd(1.0 - k.xa), ex[s])
+    ));
+    let esign: [__m256d; S] = each!(s => _mm256_and_pd(sign, ev[s]));
+    // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
+    let rinv: [__m256d; S] = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+        each!(s => _mm256_div_pd(_mm256_set1_pd(1.0), r[s]))
+    } else {
+        [_mm256_setzero_pd(); S]
+    };
+    let rinv2: [__m256d; S] = if k.lam == LamShortcut::FiveQMinusTwo {
+        each!(s => _mm256_mul_pd(rinv[s], rinv[s]))
+    } else {
+        [_mm256_setzero_pd(); S]
+    };
+    let tiny: [__m256d; S] = each!(s => _mm256_cmp_pd::<_CMP_LT_OQ>(r[s], _mm256_set1_pd(1e-100)));
+    let tiny_chain: [__m256d; S] =
+        each!(s => _mm256_cmp_pd::<_CMP_LT_OQ>(r[s], _mm256_set1_pd(1e-300)));
+    let mut p = [[[0.0; 4]; 3]; S];
+    let mut g = [_mm256_setzero_pd(); S];
+    let mut prev = [_mm256_setzero_pd(); S];
+    for (i, c) in k.channels.iter().enumerate() {
+        let t1: [__m256d; S] = if k.chain && i > 0 {
+            each!(s => _mm256_blendv_pd(
+                _mm256_mul_pd(prev[s], g[s]),
+                _mm256_setzero_pd(),
+                tiny_chain[s]
+            ))
+        } else {
+            let a1: [__m256d; S] = each!(s => _mm256_mul_pd(
+                _mm256_blendv_pd(_mm256_set1_pd(c.q), _mm256_set1_pd(c.pk), outer[s]),
+                lr[s]
+            ));
+            let t: [__m256d; S] = each!(s => ld(fastmath::avx2_exp4(st(a1[s]))));
+            g = each!(s => _mm256_mul_pd(t[s], rinv[s]));
+            t
+        };
+        prev = t1;
+        let t2: [__m256d; S] = match k.lam {
+            LamShortcut::FiveQMinusTwo => each!(s => {
+                let t12 = _mm256_mul_pd(t1[s], t1[s]);
+                let t15 = _mm256_mul_pd(_mm256_mul_pd(t12, t12), t1[s]);
+                _mm256_blendv_pd(_mm256_mul_pd(t15, rinv2[s]), _mm256_setzero_pd(), tiny[s])
+            }),
+            LamShortcut::Same => t1,
+            LamShortcut::None => {
+                each!(s => ld(fastmath::avx2_exp4(st(_mm256_mul_pd(_mm256_set1_pd(c.lam), lr[s])))))
+            }
+        };
+        for (s, ps) in p.iter_mut().enumerate() {
+            let mag_out = _mm256_mul_pd(_mm256_mul_pd(xi[s], _mm256_set1_pd(c.outer_gain)), t1[s]);
+            let mag_in = _mm256_mul_pd(
+                xi[s],
+                _mm256_add_pd(
+                    _mm256_mul_pd(_mm256_set1_pd(c.l_1), t1[s]),
+                    _mm256_mul_pd(_mm256_set1_pd(c.l_2), t2[s]),
+                ),
+            );
+            let mag = _mm256_blendv_pd(mag_in, mag_out, outer[s]);
+            let signed = _mm256_or_pd(_mm256_andnot_pd(sign, mag), esign[s]);
+            ps[i] = st(_mm256_blendv_pd(signed, _mm256_setzero_pd(), zero_e[s]));
+        }
+    }
+    p
+}
