@@ -1,4 +1,4 @@
-"""Throughput benchmark of usr-gym (issue 6): ``python -m usr_gym.bench --out DIR``.
+"""Throughput benchmark of usr-gym: ``python -m usr_gym.bench --out DIR``.
 
 Measures in one run, side by side on the same machine:
 
@@ -14,7 +14,7 @@ Measures in one run, side by side on the same machine:
   wall time spent in the environment;
 - ``flops``: counted flops per robot-step of the PD workload (:mod:`usr_gym.bench.flops`), the
   assumed peak of this machine and the achieved fraction;
-- ``targets``: every target of issue 6 with the measured value and met / not met.
+- ``targets``: every target (docs/bench.md) with the measured value and met / not met.
 
 Writes ``DIR/bench.json`` and ``DIR/bench.md`` and prints the Markdown. Nothing is asserted: the
 benchmark only reports. See ``docs/bench.md``.

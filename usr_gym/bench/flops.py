@@ -3,24 +3,24 @@
 Counted by reading the Rust core as it is written (``rust/usr_core/src/plant/model.rs``
 ``rk4_generic``, ``rhs_generic`` and ``RhsCoeffs::of``, ``gait.rs`` ``Gait::reference``,
 ``controller.rs`` ``Controller::compute`` with ``controller/pd.rs``, ``linalg.rs``, and the
-phase update in ``robot.rs`` ``Robot::step_finish``; read again on 2026-12-13 22:30 UTC after the
-model became generic over one robot / a pack of four: the same count holds per lane of a
-pack). The core has two code paths, chosen by the
-top-level config key ``fast_math`` (default true): the ``(D D^T)^-1`` solve as a closed-form
-prefix/suffix sum or as a Thomas sweep, the gait's sines by angle addition from two
-``sin_cos`` or one libm ``sin_cos`` per joint, and the heading's ``sin_cos`` at the three later
-RK4 stages by angle addition of the small stage offset (Taylor series) or by libm. Both paths
-are counted.
+phase update in ``robot.rs`` ``Robot::step_finish``; the model is generic over one robot and a
+pack, and the same count holds per lane of a pack on every SIMD path). The core has two code
+paths, chosen by the top-level config key ``fast_math`` (default true): the ``(D D^T)^-1``
+solve as a closed-form prefix/suffix sum or as a Thomas sweep, the gait's sines by angle
+addition from two ``sin_cos`` or one libm ``sin_cos`` per joint, and the heading's ``sin_cos``
+at the three later RK4 stages by angle addition of the small stage offset (Taylor series) or by
+libm. Both paths are counted.
 
-Rules: every add, sub, mul and div counts 1 (the core uses no FMA: it is built without
-fast-math); a negation is free; an integer-to-float conversion is free; a scalar product that
-does not change inside a loop over joints is counted once (the compiler hoists it, e.g.
-``cp_m * vt`` in ``cp_m * vt * a[j]``), and identical subexpressions once (``nl * m``);
-operations that the code executes on zeros (the boundary terms of the tridiagonal products, the
-disturbance terms ``k_v v_phi + k_x phi`` with zero gains) are counted, because they are
-executed. ``n = N - 1`` joints, state length ``L = 2 n + 6``; ``S`` = one solve with
-``D D^T``: ``4 n - 2`` (Thomas: forward ``(r_i + d_(i-1)) / diag_i`` 2 n, back substitution
-2 (n - 1)) or ``8 n`` (closed form: prefix sum 2 n, suffix pass 6 n).
+Rules: every add, sub, mul and div counts 1, and a fused multiply-add (``Real::mul_add`` on the
+FMA SIMD paths) counts 2, so the count is the same on every path; a negation is free; an
+integer-to-float conversion is free; a scalar product that does not change inside a loop over
+joints is counted once (the compiler hoists it, e.g. ``cp_m * vt`` in ``cp_m * vt * a[j]``),
+and identical subexpressions once (``nl * m``); operations that the code executes on zeros (the
+boundary terms of the tridiagonal products, the disturbance terms ``k_v v_phi + k_x phi`` with
+zero gains) are counted, because they are executed. ``n = N - 1`` joints, state length ``L = 2
+n + 6``; ``S`` = one solve with ``D D^T``: ``4 n - 2`` (Thomas: forward ``(r_i + d_(i-1)) /
+diag_i`` 2 n, back substitution 2 (n - 1)) or ``8 n`` (closed form: prefix sum 2 n, suffix pass
+6 n).
 
 The model's coefficients (``RhsCoeffs::of``, once per RK4 step): ``c_p = (c_n - c_t)/(2 l)`` 3,
 ``c_n/m``, ``c_p/m``, ``1/m``, ``c_t/m``, ``lambda_2/(N-1)`` 5, ``2 c_p/(N m)`` 3 and
@@ -83,6 +83,7 @@ __all__ = [
     "FLOPS_PER_FMOD",
     "FLOPS_PER_SIN_COS",
     "assumed_peak",
+    "path_peak",
     "pd_flops_per_step",
 ]
 
@@ -190,4 +191,36 @@ def assumed_peak(cpu: dict[str, Any], cores: int) -> dict[str, Any]:
         + f"; clock {ghz:.3f} GHz from /proc/cpuinfo 'cpu MHz' (under a hypervisor this is the "
         "host's nominal clock: a turbo clock above it would make the true peak higher and the "
         "reported fraction of peak an over-estimate)",
+    }
+
+
+def path_peak(cpu: dict[str, Any], cores: int, path: str) -> dict[str, Any]:
+    """The peak the SIMD path ``path`` (``usr_gym.simd_info()["path"]``) can reach on ``cores``
+    cores: the smaller of the CPU's peak (:func:`assumed_peak`) and what the path's instructions
+    issue, 2 FP pipes x its register width in doubles x (2 with FMA, else 1) per cycle:
+    ``portable`` 4-wide AVX2 (2-wide SSE2 without AVX2) without FMA: 8 (4); ``avx2`` and
+    ``avx2x8`` 4-wide with FMA: 16; ``avx512`` 8-wide with FMA: 32."""
+    hw = assumed_peak(cpu, cores)
+    flags = set(cpu.get("flags", []))
+    width, fma = {
+        "portable": (4 if "avx2" in flags else 2, False),
+        "avx2": (4, True),
+        "avx2x8": (4, True),
+        "avx512": (8, True),
+    }.get(path, (2, False))
+    isa = 2 * width * (2 if fma else 1)
+    per_cycle = min(hw["flops_per_cycle_per_core"], isa)
+    per_core = per_cycle * hw["ghz"]
+    return {
+        "path": path,
+        "flops_per_cycle_per_core": per_cycle,
+        "isa_flops_per_cycle": isa,
+        "hw_flops_per_cycle": hw["flops_per_cycle_per_core"],
+        "ghz": hw["ghz"],
+        "cores": cores,
+        "gflops": per_core * cores,
+        "why": f"path {path}: 2 pipes x {width} doubles x {2 if fma else 1} flop"
+        f"{'s (FMA)' if fma else ' (no FMA)'} = {isa} DP flops/cycle for its instructions; the "
+        f"CPU issues {hw['flops_per_cycle_per_core']} ({hw['why']}); the smaller, {per_cycle}, "
+        f"x {hw['ghz']:.3f} GHz x {cores} cores",
     }

@@ -84,6 +84,7 @@ def machine_info() -> dict[str, Any]:
         "numpy": np.__version__,
         "usr_gym": usr_gym.__version__,
         "core_extension": _core_build(),
+        "simd": usr_gym.simd_info(),
         "gymnasium": _version("gymnasium"),
         "stable_baselines3": _version("stable-baselines3"),
         "torch": _version("torch"),

@@ -237,17 +237,17 @@ pub fn set_path(path: Option<SimdPath>) -> Result<()> {
 /// Run `f` with the calling thread's path set to `path` (restored afterwards, also on panic).
 /// `path` must be runnable ([`SimdPath::runnable`]; checked).
 pub fn with_path<R>(path: SimdPath, f: impl FnOnce() -> R) -> R {
-    assert!(
-        path.runnable(),
-        "simd path {} is not runnable here",
-        path.name()
-    );
     struct Restore(Option<SimdPath>);
     impl Drop for Restore {
         fn drop(&mut self) {
             SCOPED.with(|s| s.set(self.0));
         }
     }
+    assert!(
+        path.runnable(),
+        "simd path {} is not runnable here",
+        path.name()
+    );
     let _restore = Restore(SCOPED.with(|s| s.replace(Some(path))));
     f()
 }

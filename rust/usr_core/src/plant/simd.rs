@@ -58,6 +58,7 @@ pub trait Real:
     fn from_fn(f: impl FnMut(usize) -> f64) -> Self;
     /// `self * a + b`: fused (one rounding) for the `Fma` types, else the product rounded and
     /// then the sum, `b + self * a` bit for bit.
+    #[must_use]
     fn mul_add(self, a: Self, b: Self) -> Self;
 }
 

@@ -534,7 +534,7 @@ mod tests {
         bad.gait.alpha = 0.5;
         bad.gait.beta = 0.0;
         bad.suppression.enabled = false;
-        let cfgs = vec![Config::default(), bad, Config::default(), Config::default()];
+        let cfgs = [Config::default(), bad, Config::default(), Config::default()];
         let cfgs: Vec<Config> = cfgs.iter().cycle().take(MAX_LANES).cloned().collect();
         each_path(|_| {
             let mut packed = robots(&cfgs, 1);
