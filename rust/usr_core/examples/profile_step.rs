@@ -1,5 +1,6 @@
 //! Step a batch for profiling: `cargo run -p usr_core --release --example profile_step -- paper 64 5000`
-//! (`pd` instead of `paper`: the benchmark's PD workload; a fourth argument `libm`: `fast_math = false`).
+//! (`pd` instead of `paper`: the benchmark's PD workload; a fourth argument `libm`: `fast_math = false`;
+//! the SIMD path from `USR_GYM_SIMD`, e.g. `USR_GYM_SIMD=portable`).
 use usr_core::control::controller::ControllerKind;
 use usr_core::control::observer::ObserverKind;
 use usr_core::control::trigger::TriggerKind;
@@ -31,5 +32,9 @@ fn main() {
     let t0 = std::time::Instant::now();
     b.step(n);
     let dt = t0.elapsed().as_secs_f64();
-    println!("{:.3} M robot-steps/s", (k * n) as f64 / dt / 1e6);
+    println!(
+        "{:.3} M robot-steps/s ({} path)",
+        (k * n) as f64 / dt / 1e6,
+        usr_core::plant::dispatch::active().name()
+    );
 }

@@ -891,6 +891,25 @@ mod tests {
         }
     }
 
+    /// Heun's method (`observer.integrator = "heun"`) estimates a constant disturbance to the
+    /// bounds of the RK4 test and settles from errors up to 10 rad.
+    #[test]
+    fn heun_estimates_constant_disturbance_and_settles() {
+        let p = ObserverParams {
+            integrator: ObserverIntegrator::Heun,
+            ..ObserverParams::default()
+        };
+        for phi0 in [0.0, 0.5, 1.0] {
+            let r = run(&p, 3, phi0, &constant_d, 3.0, 1.5, TOL);
+            assert_below(&r, [1e-3, 3e-3, 2e-2], "FTESO (Heun) constant d");
+            assert!(r.settle < 1.0, "settled only at {}", r.settle);
+        }
+        for e0 in [0.1, 1.0, 10.0] {
+            let t = error_settle(&p, e0);
+            assert!(t < 3.9, "e0 = {e0}: settled only at {t}");
+        }
+    }
+
     #[test]
     fn ftseo_estimates_constant_disturbance() {
         let p = ObserverParams::default();

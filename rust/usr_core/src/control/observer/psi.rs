@@ -5,9 +5,9 @@
 //! chain, `|e|^lam` from `|e|^q`): docs/model.md, fast numerics.
 
 use super::Channel;
-use crate::plant::fastmath::{Avx2, Lanes4, Scalar};
 #[cfg(target_arch = "x86_64")]
 use crate::plant::fastmath;
+use crate::plant::fastmath::{Avx2, Lanes4, Scalar};
 
 /// Constants of `psi` (20) for the 4-lane kernel.
 #[derive(Clone, Copy, Debug)]
