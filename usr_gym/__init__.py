@@ -8,6 +8,7 @@ Public API:
 - :func:`default_config`, :func:`load_config`, :func:`validate_config` — the scenario format.
 - :func:`param_specs` — the parameters settable per robot at run time (units, ranges, the
   paper's values).
+- :func:`simd_info`, :func:`set_simd_path` — the SIMD dispatch path (``USR_GYM_SIMD``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,9 @@ from .batch import BatchSimulator
 from .config import default_config, load_config, validate_config
 from .params import ParamSpec, param_specs
 from .simulate import simulate
+
+simd_info = _core.simd_info
+set_simd_path = _core.set_simd_path
 
 
 def _version() -> str:
@@ -46,6 +50,8 @@ __all__ = [
     "default_config",
     "load_config",
     "param_specs",
+    "set_simd_path",
+    "simd_info",
     "simulate",
     "validate_config",
 ]
