@@ -4,6 +4,11 @@ One difference is allowed, and only where it is: the recording's implementation 
 ``speed_along_path`` and ``event_rate`` as 0.0 in the step info (and ``final_info``) of the envs
 reset in that step, because the reset zeroed arrays that the info shared. The env reports the
 interval's values there; every other recorded byte must be equal.
+
+The recording was made with the arithmetic of the ``portable`` SIMD path (4 lanes, no fused
+multiply-add), so the bit-for-bit replay pins that path. The CPU's default path (FMA where the
+CPU has it) differs from it by rounding only; the second test replays under the default path
+and checks that the flags are equal and every float within a tolerance.
 """
 
 from __future__ import annotations
@@ -13,6 +18,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+
+import usr_gym
 
 GOLDEN = Path(__file__).resolve().parent / "golden"
 _spec = importlib.util.spec_from_file_location("golden_record", GOLDEN / "record.py")
@@ -34,8 +41,15 @@ def _zeroed_by_reset(key, have, want, expected):
     return not (diff & ~reset).any() and bool((want[diff] == 0.0).all())
 
 
+@pytest.fixture
+def portable_path():
+    usr_gym.set_simd_path("portable")
+    yield
+    usr_gym.set_simd_path(None)
+
+
 @pytest.mark.parametrize("name", sorted(record.CASES))
-def test_env_replays_golden_trajectory_bit_for_bit(name):
+def test_env_replays_golden_trajectory_bit_for_bit(name, portable_path):
     expected = record.load(GOLDEN / f"{name}.npz")
     got = record.run_case(name)
     assert sorted(got) == sorted(expected)
@@ -45,5 +59,26 @@ def test_env_replays_golden_trajectory_bit_for_bit(name):
         assert have.shape == want.shape, key
         if want.dtype.kind in "US":
             assert have.tolist() == want.tolist(), key
+        elif have.tobytes() != want.tobytes():
+            assert _zeroed_by_reset(key, have, want, expected), key
+
+
+@pytest.mark.parametrize("name", sorted(record.CASES))
+def test_default_simd_path_replays_golden_trajectory_within_rounding(name):
+    """Under the CPU's default path: same keys, dtypes, shapes, strings and flags; floats within
+    a relative 1e-6 of the recording (observations are float32)."""
+    expected = record.load(GOLDEN / f"{name}.npz")
+    got = record.run_case(name)
+    assert sorted(got) == sorted(expected)
+    for key, want in expected.items():
+        have = np.asarray(got[key])
+        assert have.dtype == want.dtype, key
+        assert have.shape == want.shape, key
+        if want.dtype.kind in "US":
+            assert have.tolist() == want.tolist(), key
+        elif want.dtype.kind == "f":
+            ok = np.isclose(have, want, rtol=1e-6, atol=1e-9, equal_nan=True)
+            if not ok.all():
+                assert _zeroed_by_reset(key, have, want, expected), key
         elif have.tobytes() != want.tobytes():
             assert _zeroed_by_reset(key, have, want, expected), key
