@@ -101,6 +101,7 @@ SECTION_NUMBERS = {
     "numpy_anchor": ("rows", ("robot_steps_per_s", "us_per_step")),
     "flops": ("achieved", ("gflops", "fraction_of_peak", "flops_per_step", "peak_gflops")),
     "vector_env": ("rows", ("decision_steps_per_s", "robot_steps_per_s")),
+    "env_step": ("rows", ("env_step_s", "physics_step_s")),
     "python_loop": ("rows", ("decision_steps_per_s", "robot_steps_per_s")),
 }
 
@@ -145,9 +146,16 @@ def test_quick_bench_writes_every_section(tmp_path):
         assert _positive(ppo[f]), (f, ppo[f])
     assert ppo["env_share"] <= 1.0
     assert ppo["timesteps"] >= ppo["total_timesteps"]
-    assert len(res["targets"]) == 7
+    assert len(res["targets"]) == 11
+    for r in res["env_step"]["rows"]:
+        assert 0.0 <= r["share_outside_physics"] < 1.0
+    keys = {t["key"] for t in res["targets"]}
+    assert {"env_share_10ms", "env_share_1ms"} <= keys
     for t in res["targets"]:
-        assert _positive(t["measured"]), t
+        if t["key"].startswith("env_share"):  # a share may measure 0 (the env within noise)
+            assert 0.0 <= t["measured"] < 1.0, t
+        else:
+            assert _positive(t["measured"]), t
         assert t["status"] in ("met", "not met"), t
         assert t["status"] in md
     for heading in (
@@ -157,6 +165,7 @@ def test_quick_bench_writes_every_section(tmp_path):
         "## numpy anchor",
         "## FLOP rate",
         "## Gymnasium VectorEnv",
+        "## Vector env step vs the physics",
         "## Per-env Python loop",
         "## SB3 PPO",
     ):

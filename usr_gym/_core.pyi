@@ -8,6 +8,7 @@ import numpy.typing as npt
 
 __all__ = [
     "BatchSimulator",
+    "VecEnvCore",
     "__version__",
     "channels",
     "default_config_json",
@@ -16,6 +17,8 @@ __all__ = [
     "metric_names",
     "observer_analysis",
     "param_specs",
+    "set_simd_path",
+    "simd_info",
     "simulate",
     "validate_config_json",
 ]
@@ -98,11 +101,12 @@ class BatchSimulator:
         self, index: int = 0
     ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
 
+@final
 class VecEnvCore:
     """The vector env's step in Rust; ``arrays`` are its buffers, overwritten by every call."""
 
-    def __init__(
-        self,
+    def __new__(
+        cls,
         sim: BatchSimulator,
         columns: list[int],
         ranges: list[tuple[float, float, bool]],
@@ -117,7 +121,7 @@ class VecEnvCore:
         curvature_horizon: float,
         n_max: int,
         autoreset: str,
-    ) -> None: ...
+    ) -> VecEnvCore: ...
     @property
     def arrays(self) -> dict[str, np.ndarray]: ...
     @staticmethod

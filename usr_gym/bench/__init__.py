@@ -9,6 +9,9 @@ Measures in one run, side by side on the same machine:
 - ``numpy_anchor``: the PD workload as a plain numpy batch program
   (:mod:`usr_gym.bench.numpy_pd`), the anchor a user would otherwise write;
 - ``vector_env``: decision steps/s of the native Gymnasium vector env;
+- ``env_step``: the share of a vector-env step spent outside the physics (the env's step vs
+  ``BatchSimulator.step`` of the same robots and steps) at 1, 10, 100 and 500 ms decisions, and
+  SB3 PPO steps/s with asynchronous vs synchronous stepping (:mod:`usr_gym.bench.env_step`);
 - ``python_loop``: decision steps/s of K single envs stepped in a Python loop;
 - ``ppo``: SB3 PPO steps/s at the defaults of ``training/train_ppo.py`` and the share of its
   wall time spent in the environment;
@@ -42,6 +45,7 @@ SECTIONS: tuple[str, ...] = (
     "numpy_anchor",
     "flops",
     "vector_env",
+    "env_step",
     "python_loop",
     "ppo",
 )

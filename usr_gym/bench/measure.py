@@ -58,6 +58,13 @@ class Settings:
     loop_k: int = 16
     ppo_timesteps: int = 8192
     ppo_overrides: dict[str, Any] = field(default_factory=dict)
+    env_ks: tuple[int, ...] = (16, 64)
+    """K of the env-step overhead section (``env_step``); the targets read K = 64."""
+    env_intervals_ms: tuple[float, ...] = (1.0, 10.0, 100.0, 500.0)
+    env_robot_steps: int = 40_000
+    """Robot-steps per timed block of the env-step section."""
+    env_ppo_timesteps: int = 8192
+    """PPO timesteps per run of the asynchronous-vs-synchronous comparison (0: skip)."""
 
     @classmethod
     def full(cls, seconds: float | None = None) -> Settings:
@@ -79,6 +86,10 @@ class Settings:
             loop_k=2,
             ppo_timesteps=64,
             ppo_overrides={"n_envs": 4, "n_steps": 16, "batch_size": 32, "n_epochs": 2},
+            env_ks=(4,),
+            env_intervals_ms=(1.0, 10.0),
+            env_robot_steps=400,
+            env_ppo_timesteps=0,
         )
 
 
@@ -615,3 +626,21 @@ def section_ppo(s: Settings) -> dict[str, Any]:
         "note": "env time = SB3VecEnv reset/step_async/step_wait, timed inside VecNormalize as "
         "training/train_ppo.py does; no checkpoint or evaluation callbacks, no tensorboard",
     }
+
+
+def section_env_step(s: Settings) -> dict[str, Any]:
+    """The share of a vector-env step outside the physics (:mod:`usr_gym.bench.env_step`): the
+    env's step and ``BatchSimulator.step`` of the same robots and steps, in one run, 1 thread;
+    and SB3 PPO steps/s with ``step_async`` on the core's worker thread vs synchronous."""
+    from .env_step import env_step_rows, ppo_rows
+
+    rows = env_step_rows(
+        ks=s.env_ks,
+        intervals_ms=s.env_intervals_ms,
+        robot_steps=s.env_robot_steps,
+        rounds=max(s.repeats, 1),
+    )
+    out: dict[str, Any] = {"rows": rows, "ppo": []}
+    if s.env_ppo_timesteps:
+        out["ppo"] = ppo_rows(s.env_ppo_timesteps, rounds=max(s.repeats - 1, 1))
+    return out

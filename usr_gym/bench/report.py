@@ -254,6 +254,46 @@ def to_markdown(res: Mapping[str, Any]) -> str:
             "",
         ]
 
+    es = res.get("env_step")
+    if es:
+        out += [
+            "## Vector env step vs the physics",
+            "",
+            "`PathFollowingVectorEnv.step` against `BatchSimulator.step` of the same robots and "
+            "integration steps, alternating blocks, fastest block of each, 1 thread.",
+            "",
+            _table(
+                ["K", "decision", "env step us", "physics us", "share outside physics"],
+                [
+                    [
+                        str(r["num_envs"]),
+                        f"{r['decision_ms']:g} ms",
+                        f"{r['env_step_s'] * 1e6:.0f}",
+                        f"{r['physics_step_s'] * 1e6:.0f}",
+                        f"{100 * r['share_outside_physics']:.0f} %",
+                    ]
+                    for r in es["rows"]
+                ],
+            ),
+            "",
+        ]
+        if es["ppo"]:
+            out += [
+                _table(
+                    ["SB3 PPO stepping", "K", "timesteps", "steps/s"],
+                    [
+                        [
+                            "step_async (worker thread)" if r["asynchronous"] else "synchronous",
+                            str(r["num_envs"]),
+                            str(r["timesteps"]),
+                            f"{r['steps_per_s']:.0f}",
+                        ]
+                        for r in es["ppo"]
+                    ],
+                ),
+                "",
+            ]
+
     pl = res.get("python_loop")
     if pl:
         out += ["## Per-env Python loop", "", pl["env"] + ".", ""]

@@ -19,6 +19,7 @@ from .measure import (
     Settings,
     _log,
     _merge,
+    section_env_step,
     section_flops,
     section_n_scaling,
     section_numpy_anchor,
@@ -71,6 +72,7 @@ def run(
         "numpy_anchor": lambda: section_numpy_anchor(s),
         "flops": lambda: section_flops(s, res),
         "vector_env": lambda: section_vector_env(s),
+        "env_step": lambda: section_env_step(s),
         "python_loop": lambda: section_python_loop(s),
         "ppo": lambda: section_ppo(s),
     }

@@ -153,6 +153,19 @@ def compute_targets(res: Mapping[str, Any], s: Settings) -> list[dict[str, Any]]
         "x",
         f"K in {[k for k in s.ks if k >= mk]}",
     )
+    es = res.get("env_step")
+    ek = max(s.env_ks)
+    for ms, limit in ((10.0, 0.10), (1.0, 0.35)):
+        r = _find(es["rows"], num_envs=ek, decision_ms=ms) if es else None
+        add(
+            f"env_share_{ms:g}ms",
+            f"vector env step: share outside the physics, {ms:g} ms decisions, K = {ek}, 1 thread",
+            r["share_outside_physics"] if r else None,
+            "<=",
+            limit,
+            "fraction",
+            f"K={ek}, 1 thread, {r['inner_steps'] if r else '?'} integration steps per decision",
+        )
     ppo = res.get("ppo")
     add(
         "ppo_env_share",
