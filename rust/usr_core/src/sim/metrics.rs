@@ -24,8 +24,18 @@
 //!   the proposed law's C^1 patch `|e| < upsilon`, reference 1's `|e| < e_floor` in `g'(e)`;
 //!   0 for reference 2 and PD, which have none). Equal to the share of evaluations under
 //!   time triggering.
+//! - `head_osc_rms`: the head's oscillation about its own slow motion (the swing that head
+//!   suppression, Eq. 27, exists to remove), rad: the RMS over the window of
+//!   `h(t_c) - mean(h over [t_c - T/2, t_c + T/2])`, with `h` the head angle relative to the path
+//!   tangent (unwrapped), `T = metrics.head_osc_window` (default one gait period at Table 4's
+//!   `omega = pi/2`, 4 s: the boxcar mean over one period removes the gait's fundamental and
+//!   harmonics, and any linear drift such as a steady turn) and `t_c` the window centre,
+//!   `T/2` behind the newest sample ([`HeadOscillation`]). Only centres at least
+//!   `metrics.head_osc_skip` after the robot's reset count (the approach phase, the initial turn
+//!   from the Table 3 headings, is excluded); 0 when no centre qualifies.
 
-use crate::error::{check_positive, Result};
+use crate::error::{check_positive, check_range, Result};
+use crate::guidance::path::wrap_angle;
 use serde::{Deserialize, Serialize};
 
 /// Metric definitions (config section `metrics`).
@@ -34,20 +44,139 @@ use serde::{Deserialize, Serialize};
 pub struct MetricsParams {
     /// m, `|e_s|` threshold that defines the settling time. Default 0.05 m.
     pub settle_threshold: f64,
+    /// s, length `T` of the centred moving mean that `head_osc_rms` removes. Default 4 s (one
+    /// gait period at Table 4's `omega = pi/2`). Allowed [0.05, 60].
+    pub head_osc_window: f64,
+    /// s, time after the robot's reset before which no sample counts in `head_osc_rms` (the
+    /// approach phase). Default 20 s. Allowed [0, 1e6].
+    pub head_osc_skip: f64,
 }
 
 impl Default for MetricsParams {
     fn default() -> Self {
         Self {
             settle_threshold: 0.05,
+            head_osc_window: 4.0,
+            head_osc_skip: 20.0,
         }
     }
 }
 
 impl MetricsParams {
-    /// `settle_threshold > 0`.
+    /// `settle_threshold > 0`, `head_osc_window` in [0.05, 60] s, `head_osc_skip` in [0, 1e6] s.
     pub fn validate(&self, prefix: &str) -> Result<()> {
-        check_positive(&format!("{prefix}.settle_threshold"), self.settle_threshold)
+        check_positive(&format!("{prefix}.settle_threshold"), self.settle_threshold)?;
+        check_range(
+            &format!("{prefix}.head_osc_window"),
+            self.head_osc_window,
+            0.05,
+            60.0,
+        )?;
+        check_range(
+            &format!("{prefix}.head_osc_skip"),
+            self.head_osc_skip,
+            0.0,
+            1e6,
+        )
+    }
+}
+
+/// Most samples [`HeadOscillation`] keeps per robot: longer windows are sampled every
+/// `stride` steps.
+const HEAD_OSC_MAX_SAMPLES: usize = 1025;
+
+/// The centred moving mean of the head angle behind `head_osc_rms` (module docs): a ring of the
+/// last `m` (odd) unwrapped head angles, sampled every `stride` steps, with their running sum.
+/// One per robot, restarted at the robot's reset and kept across metric windows, so windows
+/// shorter than `T` (the RL decision intervals) still see a full period.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct HeadOscillation {
+    stride: u64,
+    skip_steps: u64,
+    buf: Vec<f64>,
+    next: usize,
+    filled: usize,
+    sum: f64,
+    steps: u64,
+    prev: f64,
+    unwrapped: f64,
+}
+
+impl HeadOscillation {
+    /// The filter for window `params.head_osc_window` and skip `params.head_osc_skip` at step
+    /// `dt` (s). `m = round(T / (dt stride))` rounded up to odd, at least 3, with the smallest
+    /// `stride` that keeps `m <= 1025`.
+    pub fn new(params: &MetricsParams, dt: f64) -> Self {
+        let steps = (params.head_osc_window / dt).round().max(1.0);
+        let stride = (steps / (HEAD_OSC_MAX_SAMPLES - 1) as f64).ceil().max(1.0);
+        let mut m = ((steps / stride).round() as usize).max(3);
+        if m % 2 == 0 {
+            m += 1;
+        }
+        let m = m.min(HEAD_OSC_MAX_SAMPLES);
+        Self {
+            stride: stride as u64,
+            skip_steps: (params.head_osc_skip / dt).round() as u64,
+            buf: vec![0.0; m],
+            ..Self::default()
+        }
+    }
+
+    /// Ring length `m` (samples) and sampling stride (steps).
+    pub fn shape(&self) -> (usize, u64) {
+        (self.buf.len(), self.stride)
+    }
+
+    /// Restart (at a robot reset).
+    pub fn reset(&mut self) {
+        self.buf.iter_mut().for_each(|v| *v = 0.0);
+        self.next = 0;
+        self.filled = 0;
+        self.sum = 0.0;
+        self.steps = 0;
+        self.prev = 0.0;
+        self.unwrapped = 0.0;
+    }
+
+    /// Add the head angle relative to the path tangent of one step (rad, wrapped); returns the
+    /// deviation of the window centre from the window mean once the ring is full, the centre is
+    /// at least the skip after the reset and this step is a sampled one; else `None`.
+    pub fn push(&mut self, head_rel: f64) -> Option<f64> {
+        if self.steps == 0 {
+            self.unwrapped = head_rel;
+        } else {
+            self.unwrapped += wrap_angle(head_rel - self.prev);
+        }
+        self.prev = head_rel;
+        let k = self.steps;
+        self.steps += 1;
+        let m = self.buf.len();
+        if m == 0 || k % self.stride != 0 {
+            return None;
+        }
+        if self.filled == m {
+            self.sum -= self.buf[self.next];
+        } else {
+            self.filled += 1;
+        }
+        self.buf[self.next] = self.unwrapped;
+        self.sum += self.unwrapped;
+        self.next += 1;
+        if self.next == m {
+            self.next = 0;
+            // once per lap the exact sum, so rounding errors of the running sum do not build up
+            self.sum = self.buf.iter().sum();
+        }
+        if self.filled < m {
+            return None;
+        }
+        let half = (m - 1) / 2;
+        let centre_step = k.checked_sub(half as u64 * self.stride)?;
+        if centre_step < self.skip_steps {
+            return None;
+        }
+        let centre = (self.next + half) % m;
+        Some(self.buf[centre] - self.sum / m as f64)
     }
 }
 
@@ -82,6 +211,8 @@ pub struct Sample<'a> {
     /// Share of joints inside the joint law's singularity patch or guard at the evaluation
     /// whose torque is held over the step, in [0, 1].
     pub guard: f64,
+    /// The head oscillation sample of this step ([`HeadOscillation::push`]), rad, if any.
+    pub head_osc: Option<f64>,
 }
 
 /// Running sums for one robot.
@@ -111,10 +242,12 @@ pub struct Metrics {
     sum_obs_d: f64,
     invalid_steps: u64,
     sum_guard: f64,
+    sum_osc2: f64,
+    n_osc: u64,
 }
 
 /// The names of [`Metrics::values`], in order.
-pub const METRIC_NAMES: [&str; 18] = [
+pub const METRIC_NAMES: [&str; 19] = [
     "duration",
     "rmse_e_s",
     "max_e_s",
@@ -133,6 +266,7 @@ pub const METRIC_NAMES: [&str; 18] = [
     "obs_err_d",
     "invalid_fraction",
     "patch_share",
+    "head_osc_rms",
 ];
 
 impl Metrics {
@@ -215,14 +349,18 @@ impl Metrics {
             self.invalid_steps += 1;
         }
         self.sum_guard += s.guard;
+        if let Some(h) = s.head_osc {
+            self.sum_osc2 += h * h;
+            self.n_osc += 1;
+        }
     }
 
     /// The metrics in the order of [`METRIC_NAMES`]. All finite (zeros for an empty window): a
     /// value that overflowed (a diverged robot's astronomically large but finite estimates,
     /// squared) saturates at `f64::MAX`.
-    pub fn values(&self) -> [f64; 18] {
+    pub fn values(&self) -> [f64; 19] {
         if self.n == 0 {
-            return [0.0; 18];
+            return [0.0; 19];
         }
         let n = self.n as f64;
         let rms = |s: f64| (s / n).max(0.0).sqrt();
@@ -266,6 +404,11 @@ impl Metrics {
             rms(self.sum_obs_d),
             self.invalid_steps as f64 / n,
             (self.sum_guard / n).clamp(0.0, 1.0),
+            if self.n_osc > 0 {
+                (self.sum_osc2 / self.n_osc as f64).max(0.0).sqrt()
+            } else {
+                0.0
+            },
         ]
         .map(|v| {
             if v.is_finite() {
@@ -355,6 +498,7 @@ mod tests {
             obs_vphi: &z,
             invalid: false,
             guard: if e_s > 0.1 { 1.0 } else { 0.5 },
+            head_osc: None,
         });
     }
 
@@ -397,6 +541,126 @@ mod tests {
         assert!((v[12] - 4.0).abs() < 1e-12); // two joints, each |(-1) - 1| = 2
         assert_eq!(v[17], 0.5); // guard share 0.5 in both samples
         m.clear();
-        assert_eq!(m.values(), [0.0; 18]);
+        assert_eq!(m.values(), [0.0; 19]);
+    }
+
+    fn osc_params(window: f64, skip: f64) -> MetricsParams {
+        MetricsParams {
+            head_osc_window: window,
+            head_osc_skip: skip,
+            ..MetricsParams::default()
+        }
+    }
+
+    /// RMS of the deviations `push` returns for `h(t)` sampled at `dt` over `duration`, and
+    /// their count.
+    fn osc_rms(p: &MetricsParams, dt: f64, duration: f64, h: impl Fn(f64) -> f64) -> (f64, u64) {
+        let mut f = HeadOscillation::new(p, dt);
+        let (mut s2, mut n) = (0.0, 0u64);
+        let steps = (duration / dt).round() as u64;
+        for k in 0..steps {
+            if let Some(d) = f.push(wrap_angle(h(k as f64 * dt))) {
+                s2 += d * d;
+                n += 1;
+            }
+        }
+        ((s2 / n.max(1) as f64).sqrt(), n)
+    }
+
+    #[test]
+    fn head_osc_of_a_sinusoid_on_a_turn_is_its_rms() {
+        // a 4 s sinusoid of amplitude 0.1 rad riding on a linear drift and an offset: the
+        // centred one-period mean removes drift and offset, leaving 0.1 / sqrt(2)
+        let p = osc_params(4.0, 0.0);
+        let w = std::f64::consts::TAU / 4.0;
+        let (rms, n) = osc_rms(&p, 1e-3, 40.0, |t| 0.3 + 0.02 * t + 0.1 * (w * t).sin());
+        assert!(n > 1000, "{n}");
+        assert!((rms - 0.1 / 2f64.sqrt()).abs() < 1e-3, "{rms}");
+        // the same drift alone: no oscillation
+        let (rms, _) = osc_rms(&p, 1e-3, 40.0, |t| 0.3 + 0.02 * t);
+        assert!(rms < 1e-9, "{rms}");
+    }
+
+    #[test]
+    fn head_osc_unwraps_across_pi() {
+        // an oscillation about pi (the wrapped angle jumps between +-pi) is measured as about 0
+        let p = osc_params(2.0, 0.0);
+        let w = std::f64::consts::TAU / 2.0;
+        let pi = std::f64::consts::PI;
+        let (a, _) = osc_rms(&p, 1e-2, 30.0, |t| pi + 0.05 * (w * t).sin());
+        let (b, _) = osc_rms(&p, 1e-2, 30.0, |t| 0.05 * (w * t).sin());
+        assert!((a - b).abs() < 1e-9, "{a} {b}");
+    }
+
+    #[test]
+    fn head_osc_skips_the_approach_phase() {
+        // a large initial turn (1 rad exponential decay, time constant 1 s) before 10 s, a
+        // small oscillation after: with a 10 s skip only the oscillation counts
+        let w = std::f64::consts::TAU / 4.0;
+        let h = |t: f64| (-t).exp() + 0.01 * (w * t).sin();
+        let (skipped, n_skip) = osc_rms(&osc_params(4.0, 10.0), 1e-3, 60.0, h);
+        let (all, n_all) = osc_rms(&osc_params(4.0, 0.0), 1e-3, 60.0, h);
+        assert!(n_skip < n_all);
+        assert!((skipped - 0.01 / 2f64.sqrt()).abs() < 1e-4, "{skipped}");
+        assert!(all > skipped, "{all} {skipped}");
+        // nothing before the ring is full and the centre past the skip
+        let mut f = HeadOscillation::new(&osc_params(4.0, 10.0), 1e-3);
+        for _ in 0..12_000 {
+            assert!(f.push(0.0).is_none());
+        }
+        assert!(f.push(0.0).is_some());
+    }
+
+    #[test]
+    fn head_osc_ring_is_bounded_and_resets() {
+        let mut f = HeadOscillation::new(&osc_params(60.0, 0.0), 1e-5);
+        let (m, stride) = f.shape();
+        assert!(m <= HEAD_OSC_MAX_SAMPLES && m % 2 == 1, "{m}");
+        assert!(
+            (m as f64 * stride as f64 * 1e-5 - 60.0).abs() < 0.1,
+            "{m} {stride}"
+        );
+        let first: Vec<_> = (0..5000).map(|k| f.push((k as f64 * 1e-3).sin())).collect();
+        f.reset();
+        let again: Vec<_> = (0..5000).map(|k| f.push((k as f64 * 1e-3).sin())).collect();
+        assert_eq!(first, again);
+    }
+
+    #[test]
+    fn head_osc_params_are_validated() {
+        assert!(osc_params(4.0, 20.0).validate("metrics").is_ok());
+        let e = osc_params(0.01, 0.0).validate("metrics").unwrap_err();
+        assert!(e.to_string().contains("metrics.head_osc_window"), "{e}");
+        let e = osc_params(4.0, -1.0).validate("metrics").unwrap_err();
+        assert!(e.to_string().contains("metrics.head_osc_skip"), "{e}");
+    }
+
+    #[test]
+    fn head_osc_rms_accumulates_only_present_samples() {
+        let mut m = Metrics::new(2, &MetricsParams::default());
+        let z = [0.0; 2];
+        for (k, h) in [None, Some(0.3), None, Some(-0.4)].into_iter().enumerate() {
+            m.record(&Sample {
+                t: k as f64,
+                e_s: 0.0,
+                ds: 0.0,
+                v_t: 0.0,
+                head_rel: 0.0,
+                phi: &z,
+                phi_d: &z,
+                u: &z,
+                v_phi: &z,
+                d: &z,
+                zhat_1: &z,
+                zhat_2: &z,
+                zhat_3: &z,
+                obs_phi: &z,
+                obs_vphi: &z,
+                invalid: false,
+                guard: 0.0,
+                head_osc: h,
+            });
+        }
+        assert!((m.values()[18] - (0.125f64).sqrt()).abs() < 1e-12);
     }
 }

@@ -25,7 +25,7 @@ use crate::guidance::los::{Guidance, GuidanceOutput, HeadingParams};
 use crate::guidance::path::{rem_euclid_fast, wrap_angle, Path};
 use crate::plant::model::{CurrentParams, Model, ModelScratch, StateIndex};
 use crate::sim::config::Config;
-use crate::sim::metrics::{Metrics, Sample};
+use crate::sim::metrics::{HeadOscillation, Metrics, Sample};
 use crate::world::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
 use crate::world::faults::{Fault, JointFailure};
 use std::f64::consts::TAU;
@@ -155,6 +155,8 @@ pub struct Robot {
     metrics_t0: f64,
     /// A second window, cleared by [`Robot::clear_interval_metrics`] (RL decision intervals).
     pub(crate) interval_metrics: Metrics,
+    /// The head-oscillation filter behind `head_osc_rms` (restarted at resets only).
+    pub(crate) head_osc: HeadOscillation,
     interval_t0: f64,
     interval_events0: u64,
     prev_s: f64,
@@ -231,6 +233,7 @@ impl Robot {
             metrics: Metrics::new(n, &c.metrics),
             metrics_t0: 0.0,
             interval_metrics: Metrics::new(n, &c.metrics),
+            head_osc: HeadOscillation::new(&c.metrics, c.dt),
             interval_t0: 0.0,
             interval_events0: 0,
             prev_s: 0.0,
@@ -292,6 +295,7 @@ impl Robot {
         self.metrics.clear();
         self.metrics_t0 = 0.0;
         self.interval_metrics.clear();
+        self.head_osc.reset();
         self.interval_t0 = 0.0;
         self.interval_events0 = 0;
         self.progress = 0.0;
@@ -531,6 +535,7 @@ impl Robot {
         let head = self.model.head_angle(&self.x_prev, &mut self.scratch);
         let head_rel = wrap_angle(head - self.guid.gamma);
         let invalid = self.model.validity_ratio(&self.x_prev) > 1.0;
+        let head_osc = self.head_osc.push(head_rel);
         let xp = &self.x_prev;
         let sample = Sample {
             t: self.t - self.metrics_t0,
@@ -550,6 +555,7 @@ impl Robot {
             obs_vphi: &self.x[i.v_phi()],
             invalid,
             guard: self.controller.guard_share(),
+            head_osc,
         };
         let interval = Sample {
             t: self.t - self.interval_t0,

@@ -14,7 +14,7 @@ use crate::guidance::los::{GuidanceOutput, HeadingParams};
 use crate::guidance::path::Path;
 use crate::plant::model::CurrentParams;
 use crate::sim::config::Config;
-use crate::sim::metrics::Metrics;
+use crate::sim::metrics::{HeadOscillation, Metrics};
 use crate::world::disturbance::{DisturbanceParams, LinearDisturbance};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
@@ -60,6 +60,9 @@ pub struct RobotSnapshot {
     metrics: Metrics,
     metrics_t0: f64,
     interval_metrics: Metrics,
+    /// `None` in a snapshot written before the filter existed: restored as freshly reset.
+    #[serde(default)]
+    head_osc: Option<HeadOscillation>,
     interval_t0: f64,
     interval_events0: u64,
     prev_s: f64,
@@ -131,6 +134,7 @@ impl Robot {
             metrics: self.metrics.clone(),
             metrics_t0: self.metrics_t0,
             interval_metrics: self.interval_metrics.clone(),
+            head_osc: Some(self.head_osc.clone()),
             interval_t0: self.interval_t0,
             interval_events0: self.interval_events0,
             prev_s: self.prev_s,
@@ -239,6 +243,12 @@ impl Robot {
         r.metrics = snap.metrics.clone();
         r.metrics_t0 = snap.metrics_t0;
         r.interval_metrics = snap.interval_metrics.clone();
+        if let Some(h) = &snap.head_osc {
+            if h.shape() != r.head_osc.shape() {
+                return Err(bad("the head-oscillation ring"));
+            }
+            r.head_osc = h.clone();
+        }
         r.interval_t0 = snap.interval_t0;
         r.interval_events0 = snap.interval_events0;
         r.prev_s = snap.prev_s;
