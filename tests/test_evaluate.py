@@ -25,46 +25,21 @@ SHORT = {"max_episode_time": 2.0}  # 4 decisions per episode: each evaluation ta
 # ------------------------------------------------------------------ statistics
 
 
-def test_student_t_quantiles_match_tables():
-    # two-sided 95% critical values (checked with mpmath.betainc), and a few other levels
-    for df, want in [
-        (1, 12.706204736),
-        (2, 4.302652730),
-        (3, 3.182446305),
-        (5, 2.570581836),
-        (10, 2.228138852),
-        (15, 2.131449546),
-        (30, 2.042272456),
-        (63, 1.998340543),
-        (1000, 1.962339081),
-    ]:
-        assert ev.student_t_ppf(0.975, df) == pytest.approx(want, rel=1e-9), df
-    assert ev.student_t_ppf(0.995, 3) == pytest.approx(5.840909310, rel=1e-9)
-    assert ev.student_t_ppf(0.9, 7) == pytest.approx(1.414923928, rel=1e-9)
-    assert ev.student_t_ppf(0.025, 7) == pytest.approx(-2.364624252, rel=1e-9)
-    assert ev.student_t_ppf(0.5, 4) == 0.0
-    assert ev.student_t_ppf(0.975, 1e7) == pytest.approx(1.959964, rel=1e-6)  # the normal's
-    for bad in [(0.0, 3), (1.0, 3), (0.5, 0), (0.9, math.inf)]:
-        with pytest.raises(ValueError):
-            ev.student_t_ppf(*bad)
-
-
-def test_mean_ci_on_known_data():
-    # 1..5: mean 3, s = sqrt(2.5), t_{0.975,4} = 2.776445105 -> half-width 1.963243161
-    mean, half = ev.mean_ci([1, 2, 3, 4, 5])
+def test_mean_ci_is_a_bootstrap_interval_around_the_mean():
+    mean, lo, hi = ev.mean_ci([1, 2, 3, 4, 5])
     assert mean == 3.0
-    assert half == pytest.approx(2.776445105 * math.sqrt(2.5) / math.sqrt(5), rel=1e-9)
-    assert half == pytest.approx(1.963243161, rel=1e-9)
-    # 90% on the same data uses t_{0.95,4} = 2.131846786
-    assert ev.mean_ci([1, 2, 3, 4, 5], 0.9)[1] == pytest.approx(
-        2.131846786 * math.sqrt(0.5), rel=1e-9
-    )
-    assert ev.mean_ci([2.0, 2.0, 2.0]) == (2.0, 0.0)
-    m, h = ev.mean_ci([7.0])
-    assert m == 7.0 and math.isnan(h)
-    m, h = ev.mean_ci([])
-    assert math.isnan(m) and math.isnan(h)
+    assert 1.0 <= lo < mean < hi <= 5.0
+    # deterministic (seeded bootstrap) and narrower at 90 %
+    assert ev.mean_ci([1, 2, 3, 4, 5]) == (mean, lo, hi)
+    _, lo90, hi90 = ev.mean_ci([1, 2, 3, 4, 5], 0.9)
+    assert lo <= lo90 and hi90 <= hi
+    assert ev.mean_ci([2.0, 2.0, 2.0]) == (2.0, 2.0, 2.0)
+    m, lo1, hi1 = ev.mean_ci([7.0])
+    assert m == 7.0 and math.isnan(lo1) and math.isnan(hi1)
+    assert all(math.isnan(v) for v in ev.mean_ci([]))
     assert ev.mean_ci([1, 2, 3, 4, 5, np.nan, np.inf]) == ev.mean_ci([1, 2, 3, 4, 5])
+    with pytest.raises(ValueError, match="confidence"):
+        ev.mean_ci([1, 2], 1.5)
 
 
 # ------------------------------------------------------------------ baselines
@@ -272,7 +247,7 @@ def test_cli_prints_the_table_and_writes_outputs(tmp_path, capsys):
     for name in ("summary.csv", "episodes.csv", "summary.md", "trajectories.png"):
         assert (out / name).stat().st_size > 0, name
     rows = (out / "summary.csv").read_text().splitlines()
-    assert rows[0] == "controller,metric,unit,mean,ci95,std,n"
+    assert rows[0] == "controller,metric,unit,mean,ci_lo,ci_hi,std,n"
     assert len(rows) == 1 + 2 * len(ev.METRICS)
     assert len((out / "episodes.csv").read_text().splitlines()) == 1 + 2 * 2
     assert (out / "trajectories.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

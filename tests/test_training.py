@@ -133,25 +133,23 @@ def _evaluate_module():
     return mod
 
 
-def test_paired_return_gap_is_a_ci_over_training_seeds():
+def test_paired_return_gap_pairs_episodes_and_aggregates_seeds():
     import numpy as np
-    from scipy import stats
 
     mod = _evaluate_module()
     rng = np.random.default_rng(0)
     base = rng.normal(-400.0, 300.0, size=64)  # scenario spread, shared by every row
     gains = [100.0, 120.0, 80.0]
     seeds = [base + g + rng.normal(0.0, 5.0, size=64) for g in gains]
-    diffs, m, h = mod.paired_return_gap(seeds, base)
-    want = [float(np.mean(s - base)) for s in seeds]
-    assert np.allclose(diffs, want)
-    assert abs(m - np.mean(want)) < 1e-9
-    t = stats.t.ppf(0.975, 2)
-    assert abs(h - t * np.std(want, ddof=1) / np.sqrt(3)) < 1e-9
-    assert m - h > 0  # the scenario spread cancels: the gap is clearly positive
-    # one seed: a mean but no CI
-    d1, m1, h1 = mod.paired_return_gap(seeds[:1], base)
-    assert d1 == [m1] and np.isnan(h1)
+    per_seed, (im, lo, hi) = mod.paired_return_gap(seeds, base)
+    for (m, slo, shi), s, g in zip(per_seed, seeds, gains, strict=True):
+        assert abs(m - np.mean(s - base)) < 1e-9
+        assert 0 < slo < g < shi  # the scenario spread cancels: a tight interval around g
+        assert shi - slo < 10.0
+    assert 80.0 < lo < im < hi < 120.0
+    # one seed: an IQM but no interval across seeds
+    one, (m1, lo1, hi1) = mod.paired_return_gap(seeds[:1], base)
+    assert len(one) == 1 and np.isfinite(m1) and np.isnan(lo1) and np.isnan(hi1)
 
 
 @pytest.mark.filterwarnings("ignore:Evaluation environment is not wrapped")

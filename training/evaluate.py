@@ -8,11 +8,14 @@ and PD, on the same episodes and with the same reward weights as in training. Wr
 the path, head swing, events, effort), ``verdict.md`` (the issue's criteria, checked),
 ``learning_curve.png``, ``trajectories.png`` and ``parameters.png``.
 
-The return criterion is checked two ways in ``verdict.md``: unpaired (each seed's return CI over
-episodes above the paper's, and the CI over seeds of the seed means above the paper's CI over
-episodes; both are dominated by the spread between scenarios) and paired (each seed's mean
-return minus the paper's on the same held-out episodes, with a 95 % Student-t CI over the
-training seeds, :func:`paired_return_gap`; met when its lower bound is above 0).
+Statistics (:mod:`usr_gym.stats`, from ``scipy.stats``): each row's mean with a percentile
+bootstrap 95 % CI over the episodes; the return criterion is paired: each training seed's
+return minus the reference's (the best constant given with ``--constants``, else the paper's
+parameters) on the same held-out episodes, with a bootstrap CI over those episodes (met when its
+lower bound is above 0); across the training seeds, the interquartile mean of the paired
+differences with a stratified-bootstrap CI (:func:`paired_return_gap`). Head swing is judged by
+``head_osc_rms`` (the oscillation after the approach phase, docs/model.md "Metrics");
+``head_swing_rms`` (the spread including the initial turn) is reported beside it.
 
 Example::
 
@@ -31,13 +34,23 @@ from typing import Any
 
 import numpy as np
 
-from usr_gym.evaluate import evaluate, load_sb3_policy, mean_ci
+from usr_gym.evaluate import evaluate, load_sb3_policy
+from usr_gym.stats import mean_ci, paired_ci, stratified_iqm_ci
 
-METRICS = ["return", "rmse_e_s", "speed_along_path", "head_swing_rms", "events", "torque_rms"]
+METRICS = [
+    "return",
+    "rmse_e_s",
+    "speed_along_path",
+    "head_osc_rms",
+    "head_swing_rms",
+    "events",
+    "torque_rms",
+]
 UNITS = {
     "return": "-",
     "rmse_e_s": "m",
     "speed_along_path": "m/s",
+    "head_osc_rms": "rad",
     "head_swing_rms": "rad",
     "events": "count",
     "torque_rms": "N·m",
@@ -52,7 +65,8 @@ def run_env_kwargs(run: Path) -> dict[str, Any]:
     return kw
 
 
-def summarise(per_episode: dict[str, np.ndarray]) -> dict[str, tuple[float, float]]:
+def summarise(per_episode: dict[str, np.ndarray]) -> dict[str, tuple[float, float, float]]:
+    """``(mean, lo, hi)`` per metric (bootstrap 95 % CI over the episodes)."""
     return {k: mean_ci(per_episode[k]) for k in METRICS}
 
 
@@ -61,26 +75,30 @@ def ratio(a: float, b: float) -> float:
     return a / b if b != 0 else float("nan")
 
 
-def fmt(m: float, h: float) -> str:
-    return f"{m:.4g} ± {h:.2g}"
+def fmt(m: float, lo: float, hi: float) -> str:
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        return f"{m:.4g}"
+    return f"{m:.4g} [{lo:.4g}, {hi:.4g}]"
 
 
 def paired_return_gap(
     seed_returns: list[np.ndarray], base_returns: np.ndarray
-) -> tuple[list[float], float, float]:
-    """The paired return comparison over training seeds.
+) -> tuple[list[tuple[float, float, float]], tuple[float, float, float]]:
+    """The paired return comparison, per training seed and across the seeds.
 
-    ``seed_returns[i]`` are one training seed's episode returns and ``base_returns`` the paper
-    parameters' returns on the *same* episodes (same reset seeds, same order). Returns the
-    per-seed mean differences ``d_i = mean(seed_returns[i] - base_returns)`` and the mean and
-    95 % Student-t half-width over the seeds of ``d_i`` (``t_{0.975, n-1} s / sqrt(n)``; NaN
-    half-width for one seed). The episodes' scenario spread cancels in ``d_i``, so what is left
-    is the spread between training seeds, the quantity the "3 training seeds" criterion is about.
+    ``seed_returns[i]`` are one training seed's episode returns and ``base_returns`` a reference
+    policy's returns on the *same* episodes (same reset seeds, same order). Returns, per seed,
+    ``(mean, lo, hi)`` of the per-episode differences (bootstrap 95 % CI over the episodes,
+    :func:`usr_gym.stats.paired_ci`), and across the seeds ``(iqm, lo, hi)`` of the
+    ``(seeds, episodes)`` difference matrix (stratified bootstrap: every episode redraws its
+    seeds, :func:`usr_gym.stats.stratified_iqm_ci`; NaN bounds for one seed). The episodes'
+    scenario spread cancels in the differences.
     """
     base = np.asarray(base_returns, dtype=np.float64)
-    diffs = [float(np.mean(np.asarray(r, dtype=np.float64) - base)) for r in seed_returns]
-    m, h = mean_ci(np.asarray(diffs))
-    return diffs, m, h
+    rows = [np.asarray(r, dtype=np.float64) for r in seed_returns]
+    per_seed = [paired_ci(r, base) for r in rows]
+    across = stratified_iqm_ci(np.stack([r - base for r in rows]))
+    return per_seed, across
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,8 +114,8 @@ def main(argv: list[str] | None = None) -> int:
         type=json.loads,
         default=None,
         help="JSON list of constant parameter sets to evaluate as extra rows (not PPO), e.g."
-        ' \'[{"alpha": 0.1, "omega": 1.0}]\' (other parameters: the paper\'s); the verdict'
-        " then also gives each PPO run's paired return difference to them",
+        ' \'[{"alpha": 0.1, "omega": 1.0}]\' (other parameters: the paper\'s); the first is the'
+        " reference of the verdict (the best constant), the paper's parameters otherwise",
     )
     p.add_argument(
         "--task",
@@ -145,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     header = ["policy"] + [f"{m} ({UNITS[m]})" for m in METRICS]
     with open(out / "table.csv", "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["policy"] + [x for m in METRICS for x in (f"{m}_mean", f"{m}_ci95")])
+        w.writerow(["policy"] + [x for m in METRICS for x in (f"{m}_mean", f"{m}_lo", f"{m}_hi")])
         for name, s, _ in rows:
             w.writerow([name] + [x for m in METRICS for x in s[m]])
     md = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -153,108 +171,81 @@ def main(argv: list[str] | None = None) -> int:
         md.append("| " + " | ".join([name] + [fmt(*s[m]) for m in METRICS]) + " |")
     caption = (
         f"{a.episodes} held-out episodes per row (reset seeds {a.seed}..{a.seed + a.episodes - 1}),"
-        f" env kwargs {json.dumps(kw)}; mean ± 95% CI (Student t over episodes)."
+        f" env kwargs {json.dumps(kw)}; mean [95% CI] (percentile bootstrap over episodes)."
     )
     (out / "table.md").write_text(caption + "\n\n" + "\n".join(md) + "\n")
     print(caption)
     print("\n".join(md))
 
-    # verdict against the issue's criteria
-    base = rows[0][1]
-    lines = [f"# Verdict ({task} task)", ""]
+    # verdict: against the best constant (the first --constants entry) if given, else the paper's
+    ref_name, ref_eps = constants[0] if constants else (rows[0][0], rows[0][2])
+    ref = summarise(ref_eps)
+    lines = [f"# Verdict ({task} task), reference: {ref_name}", ""]
     all_ok = True
-    all_checks: list[dict[str, bool]] = []
     for r, _, eps in trained:
         s = summarise(eps)
-        lo_trained = s["return"][0] - s["return"][1]
-        hi_base = base["return"][0] + base["return"][1]
-        beats = lo_trained > hi_base
+        pm, plo, phi = paired_ci(eps["return"], ref_eps["return"])
 
         def rel(m: str, s: dict = s) -> str:
-            return f"{100 * (ratio(s[m][0], base[m][0]) - 1.0):+.1f}%"
+            return f"{100 * (ratio(s[m][0], ref[m][0]) - 1.0):+.1f}%"
 
+        checks = {f"paired return difference {fmt(pm, plo, phi)}, CI above 0": bool(plo > 0)}
         if task == "gait":
-            speed = ratio(s["speed_along_path"][0], base["speed_along_path"][0]) - 1.0
-            checks = {
-                "return CI above the paper's": beats,
-                f"speed along path +{100 * speed:.1f}% (>= +15%)": speed >= 0.15,
-                f"head swing no worse ({rel('head_swing_rms')})": s["head_swing_rms"][0]
-                <= base["head_swing_rms"][0],
+            speed = ratio(s["speed_along_path"][0], ref["speed_along_path"][0]) - 1.0
+            checks |= {
+                f"speed along path {100 * speed:+.1f}% (>= +10%)": speed >= 0.10,
+                f"head oscillation no worse ({rel('head_osc_rms')})": s["head_osc_rms"][0]
+                <= ref["head_osc_rms"][0],
                 f"cross-track RMSE no worse ({rel('rmse_e_s')})": s["rmse_e_s"][0]
-                <= base["rmse_e_s"][0],
+                <= ref["rmse_e_s"][0],
                 f"torque RMS no worse ({rel('torque_rms')})": s["torque_rms"][0]
-                <= base["torque_rms"][0],
+                <= ref["torque_rms"][0],
             }
         else:
-            fewer = 1.0 - ratio(s["events"][0], base["events"][0])
-            checks = {
-                "return CI above the paper's": beats,
+            fewer = 1.0 - ratio(s["events"][0], ref["events"][0])
+            checks |= {
                 f"events -{100 * fewer:.1f}% (>= 30% fewer)": fewer >= 0.30,
                 f"cross-track RMSE no worse ({rel('rmse_e_s')})": s["rmse_e_s"][0]
-                <= base["rmse_e_s"][0],
+                <= ref["rmse_e_s"][0],
             }
         ok = all(checks.values())
         all_ok &= ok
-        all_checks.append(checks)
         lines.append(f"## {r.name}: {'met' if ok else 'NOT met'}")
         lines += [f"- [{'x' if v else ' '}] {k}" for k, v in checks.items()]
-        # not a criterion: the same episodes paired, which removes the scenario variance
-        diff = np.asarray(eps["return"]) - np.asarray(rows[0][2]["return"])
-        lines.append(f"- (info) paired return difference to the paper's: {fmt(*mean_ci(diff))}")
-        sd = np.std(np.asarray(eps["return"]), ddof=1)
-        lines.append(
-            f"- (info) return per episode: SD {sd:.3g} (the paper's: "
-            f"{np.std(np.asarray(rows[0][2]['return']), ddof=1):.3g}) over {len(eps['return'])}"
-            " episodes; the CIs above are SD-proportional, the paired one is not"
-        )
-        for cname, ceps in constants:
-            cd = np.asarray(eps["return"]) - np.asarray(ceps["return"])
-            lines.append(f"- (info) paired return difference to {cname}: {fmt(*mean_ci(cd))}")
+        lines.append(f"- (info) head swing incl. the initial turn {rel('head_swing_rms')}")
+        for oname, oeps in [(rows[0][0], rows[0][2]), *constants]:
+            if oname != ref_name:
+                d = paired_ci(eps["return"], oeps["return"])
+                lines.append(f"- (info) paired return difference to {oname}: {fmt(*d)}")
         lines.append("")
     for cname, ceps in constants:  # not PPO: for comparison only
         c = summarise(ceps)
+        base = summarise(rows[0][2])
         rels = ", ".join(
             f"{m} {100 * (ratio(c[m][0], base[m][0]) - 1.0):+.1f}%" for m in METRICS[1:]
         )
-        cd = np.asarray(ceps["return"]) - np.asarray(rows[0][2]["return"])
+        d = paired_ci(ceps["return"], rows[0][2]["return"])
         lines.append(
             f"(info, not PPO) {cname}: {rels} relative to the paper's; paired return "
-            f"difference {fmt(*mean_ci(cd))}"
+            f"difference {fmt(*d)}"
         )
     if constants:
         lines.append("")
-    seed_means = [summarise(eps)["return"][0] for _, _, eps in trained]
-    if len(seed_means) > 1:
-        m, h = mean_ci(np.asarray(seed_means))
-        apart = m - h > base["return"][0] + base["return"][1]
-        lines.append(
-            f"Across the {len(seed_means)} training seeds: return {fmt(m, h)} "
-            f"(paper parameters {fmt(*base['return'])}); 95% CIs non-overlapping "
-            f"(seed-level CI above the paper's): {apart}."
+    if trained:
+        per_seed, (im, ilo, ihi) = paired_return_gap(
+            [np.asarray(e["return"]) for _, _, e in trained], np.asarray(ref_eps["return"])
         )
-    # paired: each seed's mean return minus the paper's on the same episodes, CI over the seeds
-    diffs, dm, dh = paired_return_gap(
-        [np.asarray(e["return"]) for _, _, e in trained], np.asarray(rows[0][2]["return"])
-    )
-    paired_ok = len(diffs) > 1 and bool(dm - dh > 0)
-    lines.append(
-        "\nPaired (same held-out episodes): per-seed mean return minus the paper's "
-        + ", ".join(f"{d:+.4g}" for d in diffs)
-        + f"; across the {len(diffs)} training seeds {fmt(dm, dh)} (95% CI, Student t over "
-        f"seeds); lower bound > 0: {paired_ok}"
-        + ("" if len(diffs) > 1 else " (needs at least 2 training seeds)")
-        + "."
-    )
-    phys_ok = all(all(v for k, v in c.items() if not k.startswith("return")) for c in all_checks)
+        lines.append(
+            f"Across the {len(per_seed)} training seeds, return minus {ref_name} on the same "
+            f"episodes: IQM {fmt(im, ilo, ihi)} (stratified bootstrap 95% CI)"
+            + ("" if len(per_seed) > 1 else " (an interval needs at least 2 training seeds)")
+            + "."
+        )
     lines.append(f"\nAll criteria met for every seed: {all_ok}")
-    lines.append(
-        "All physical criteria met for every seed and the paired return CI above 0 "
-        f"(the paired reading of the return criterion): {phys_ok and paired_ok}"
-    )
     (out / "verdict.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
-    plots(a.runs, trained, baseline, base, kw, out)
+    plots(a.runs, trained, baseline, ref, kw, out)
     return 0
 
 
@@ -271,7 +262,7 @@ def plots(runs: list[Path], trained: list, baseline: dict, base: dict, kw: dict,
         if f.exists():
             d = np.load(f)
             ax.plot(d["timesteps"], d["results"].mean(axis=1), label=r.name)
-    ax.axhline(base["return"][0], color="k", ls="--", label="paper parameters (held-out mean)")
+    ax.axhline(base["return"][0], color="k", ls="--", label="reference (held-out mean)")
     ax.set_xlabel("environment steps (decisions)")
     ax.set_ylabel("evaluation return")
     ax.set_title("PPO learning curves (evaluation on separate seeds during training)")

@@ -6,8 +6,9 @@ paper's fixed-time controller with its fixed-time ESO (``fixed_time``) and the c
 controllers ``ref1``, ``ref2`` and ``pd`` (with the linear ESO) -- on the same episodes: episode
 ``i`` is the first episode after ``reset(seed=seed + i)`` (episodes are run ``num_envs`` at a
 time, the batch starting at episode ``b`` reset with ``seed=seed + b``, so env ``j`` gets
-``seed + b + j``). The table gives the mean and the 95% confidence interval (Student t over the
-episodes) of the return and of the core's episode metrics.
+``seed + b + j``). The table gives the mean and the 95% confidence interval (percentile bootstrap
+over the episodes, :func:`usr_gym.stats.mean_ci`) of the return and of the core's episode
+metrics.
 
 Command line::
 
@@ -37,13 +38,13 @@ import pickle
 import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .baselines import ConstantPolicy, PaperPolicy
+from .stats import mean_ci
 
 __all__ = [
     "CONTROLLERS",
@@ -54,7 +55,6 @@ __all__ = [
     "format_table",
     "main",
     "mean_ci",
-    "student_t_ppf",
     "write_outputs",
 ]
 
@@ -73,6 +73,7 @@ METRICS: dict[str, str] = {
     "rmse_e_s": "m",
     "speed_along_path": "m/s",
     "head_swing_rms": "rad",
+    "head_osc_rms": "rad",
     "events": "count",
     "torque_rms": "N m",
     "length": "steps",
@@ -87,107 +88,17 @@ are 0/1 per episode (the episode's end reason, from the env's info; an episode e
 was truncated at the time limit). The others are the core's episode-window metrics from
 ``info["episode_metrics"]``."""
 
-_CORE_METRICS = ("rmse_e_s", "speed_along_path", "head_swing_rms", "events", "torque_rms")
+_CORE_METRICS = (
+    "rmse_e_s",
+    "speed_along_path",
+    "head_swing_rms",
+    "head_osc_rms",
+    "events",
+    "torque_rms",
+)
 _END_FLAGS = ("success", "off_track", "diverged")
 
 PolicyLike = str | Callable[[Any], Any] | Any
-
-
-# --------------------------------------------------------------------------------------------
-# statistics
-
-
-def _betacf(a: float, b: float, x: float) -> float:
-    """Continued fraction of the incomplete beta function (modified Lentz)."""
-    tiny = 1e-300
-    qab, qap, qam = a + b, a + 1.0, a - 1.0
-    c, d = 1.0, 1.0 - qab * x / qap
-    d = 1.0 / (d if abs(d) > tiny else tiny)
-    h = d
-    for m in range(1, 1000):
-        m2 = 2 * m
-        aa = m * (b - m) * x / ((qam + m2) * (a + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        h *= d * c
-        aa = -(a + m) * (qab + m) * x / ((a + m2) * (qap + m2))
-        d = 1.0 + aa * d
-        d = 1.0 / (d if abs(d) > tiny else tiny)
-        c = 1.0 + aa / c
-        c = c if abs(c) > tiny else tiny
-        delta = d * c
-        h *= delta
-        if abs(delta - 1.0) < 1e-15:
-            break
-    return h
-
-
-def _betainc(a: float, b: float, x: float) -> float:
-    """Regularized incomplete beta function I_x(a, b)."""
-    if x <= 0.0:
-        return 0.0
-    if x >= 1.0:
-        return 1.0
-    ln_front = (
-        math.lgamma(a + b) - math.lgamma(a) - math.lgamma(b) + a * math.log(x) + b * math.log1p(-x)
-    )
-    front = math.exp(ln_front)
-    if x < (a + 1.0) / (a + b + 2.0):
-        return front * _betacf(a, b, x) / a
-    return 1.0 - front * _betacf(b, a, 1.0 - x) / b
-
-
-def _t_cdf(t: float, df: float) -> float:
-    tail = 0.5 * _betainc(0.5 * df, 0.5, df / (df + t * t))
-    return 1.0 - tail if t >= 0 else tail
-
-
-@lru_cache(maxsize=256)
-def student_t_ppf(p: float, df: float) -> float:
-    """Quantile of Student's t distribution with ``df`` degrees of freedom (``0 < p < 1``)."""
-    if not 0.0 < p < 1.0:
-        raise ValueError(f"p must be in (0, 1), got {p}")
-    if not df > 0 or not math.isfinite(df):
-        raise ValueError(f"df must be a finite number > 0, got {df}")
-    if p < 0.5:
-        return -student_t_ppf(1.0 - p, df)
-    if p == 0.5:
-        return 0.0
-    lo, hi = 0.0, 1.0
-    while _t_cdf(hi, df) < p:
-        lo, hi = hi, hi * 2.0
-        if hi > 1e300:  # pragma: no cover
-            return math.inf
-    for _ in range(200):
-        mid = 0.5 * (lo + hi)
-        if _t_cdf(mid, df) < p:
-            lo = mid
-        else:
-            hi = mid
-        if hi - lo <= 1e-13 * max(1.0, hi):
-            break
-    return 0.5 * (lo + hi)
-
-
-def mean_ci(values: Sequence[float] | np.ndarray, confidence: float = 0.95) -> tuple[float, float]:
-    """Mean and half-width of its two-sided Student-t confidence interval.
-
-    ``half = t_{(1 + confidence)/2, n-1} * s / sqrt(n)`` with ``s`` the sample standard deviation
-    (``ddof=1``). Non-finite values are dropped. The half-width is NaN for fewer than two values
-    (and the mean NaN for none).
-    """
-    a = np.asarray(values, dtype=np.float64).ravel()
-    a = a[np.isfinite(a)]
-    n = len(a)
-    if n == 0:
-        return math.nan, math.nan
-    mean = float(a.mean())
-    if n < 2:
-        return mean, math.nan
-    s = float(a.std(ddof=1))
-    return mean, student_t_ppf(0.5 * (1.0 + confidence), n - 1) * s / math.sqrt(n)
 
 
 # --------------------------------------------------------------------------------------------
@@ -402,7 +313,8 @@ def evaluate(
 
     Returns:
         ``{"controllers": {kind: {"episodes": {metric: (episodes,) array},
-        "summary": {metric: {"mean", "ci95", "std", "n"}}, "trajectory": dict | None,
+        "summary": {metric: {"mean", "ci_lo", "ci_hi", "ci95", "std", "n"}}, "trajectory":
+        dict | None,
         "wall_time": s}}, "episodes", "seed", "num_envs", "env_kwargs", "metrics", "policy"}``.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -449,11 +361,14 @@ def evaluate(
         eps = {k: np.concatenate(v) for k, v in per.items()}
         summary = {}
         for k, v in eps.items():
-            mean, half = mean_ci(v)
+            mean, lo, hi = mean_ci(v)
             finite = v[np.isfinite(v)]
             summary[k] = {
                 "mean": mean,
-                "ci95": half,
+                "ci_lo": lo,
+                "ci_hi": hi,
+                # half the interval's width (the bootstrap interval need not be symmetric)
+                "ci95": 0.5 * (hi - lo),
                 "std": float(finite.std(ddof=1)) if len(finite) > 1 else math.nan,
                 "n": len(finite),
             }
@@ -488,12 +403,12 @@ def _policy_name(policy: PolicyLike) -> str:
 # output
 
 
-def _fmt(mean: float, half: float) -> str:
+def _fmt(mean: float, lo: float, hi: float) -> str:
+    """``mean [lo, hi]`` (4 significant digits), or the mean alone without an interval."""
     if not math.isfinite(mean):
         return "nan"
-    digits = 4
-    m = f"{mean:.{digits}g}"
-    return m if not math.isfinite(half) else f"{m} ± {half:.2g}"
+    m = f"{mean:.4g}"
+    return m if not (math.isfinite(lo) and math.isfinite(hi)) else f"{m} [{lo:.4g}, {hi:.4g}]"
 
 
 def _rows(result: Mapping[str, Any]) -> tuple[list[str], list[list[str]]]:
@@ -504,13 +419,13 @@ def _rows(result: Mapping[str, Any]) -> tuple[list[str], list[list[str]]]:
         row = [metric, unit]
         for k in kinds:
             s = result["controllers"][k]["summary"][metric]
-            row.append(_fmt(s["mean"], s["ci95"]))
+            row.append(_fmt(s["mean"], s["ci_lo"], s["ci_hi"]))
         rows.append(row)
     return header, rows
 
 
 def format_table(result: Mapping[str, Any], markdown: bool = False) -> str:
-    """The summary as a table: one row per metric, one column per controller, ``mean ± 95% CI``."""
+    """The summary as a table: one row per metric, one column per controller, ``mean [95% CI]``."""
     header, rows = _rows(result)
     if markdown:
         lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
@@ -528,7 +443,7 @@ def _caption(result: Mapping[str, Any]) -> str:
     return (
         f"policy {result['policy']}, {result['episodes']} episodes per controller (reset seeds "
         f"{result['seed']}..{result['seed'] + result['episodes'] - 1}), env kwargs {kw}; "
-        "mean ± 95% CI (Student t over episodes)"
+        "mean [95% CI] (percentile bootstrap over episodes)"
     )
 
 
@@ -540,11 +455,12 @@ def write_outputs(result: Mapping[str, Any], out: str | Path) -> list[Path]:
     p = out / "summary.csv"
     with p.open("w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["controller", "metric", "unit", "mean", "ci95", "std", "n"])
+        w.writerow(["controller", "metric", "unit", "mean", "ci_lo", "ci_hi", "std", "n"])
         for kind, r in result["controllers"].items():
             for metric, s in r["summary"].items():
                 unit = result["metrics"][metric]
-                w.writerow([kind, metric, unit, s["mean"], s["ci95"], s["std"], s["n"]])
+                row = [s["mean"], s["ci_lo"], s["ci_hi"], s["std"], s["n"]]
+                w.writerow([kind, metric, unit, *row])
     written.append(p)
     p = out / "episodes.csv"
     with p.open("w", newline="") as f:
