@@ -79,11 +79,11 @@ def test_train_save_reload_evaluate(tmp_path):
     assert 'constant {"alpha":0.07}, fixed_time' in table
     verdict = (out / "verdict.md").read_text()
     assert "Verdict" in verdict
-    # the paired return comparison is reported next to the unpaired one (one seed: no CI)
-    assert "Paired (same held-out episodes)" in verdict
-    assert "needs at least 2 training seeds" in verdict
-    assert "paired reading of the return criterion" in verdict
-    assert 'paired return difference to constant {"alpha":0.07}' in verdict
+    # the first constant is the reference; the paper's is compared paired (one seed: no CI)
+    assert 'reference: constant {"alpha":0.07}, fixed_time' in verdict
+    assert "paired return difference to paper parameters, fixed_time" in verdict
+    assert "an interval needs at least 2 training seeds" in verdict
+    assert "head oscillation no worse" in verdict
     for f in ["learning_curve.png", "trajectories.png", "parameters.png"]:
         assert (out / f).stat().st_size > 1000, f
     assert "All criteria met for every seed" in r.stdout
@@ -153,7 +153,7 @@ def test_paired_return_gap_pairs_episodes_and_aggregates_seeds():
 
 
 @pytest.mark.filterwarnings("ignore:Evaluation environment is not wrapped")
-def test_seed_schemes_and_the_fixed_evaluation_set():
+def test_run_seeds_and_the_fixed_evaluation_set():
     """Run seeds give disjoint env seeds; a fixed set gives every evaluation the same episodes."""
     import numpy as np
     from stable_baselines3 import PPO
@@ -163,14 +163,13 @@ def test_seed_schemes_and_the_fixed_evaluation_set():
     sys.path.insert(0, str(ROOT / "training"))
     import train_ppo
 
-    assert train_ppo.env_seeds(3, "offset") == (3, 10_003)  # issue 5's rounds 1-4
-    seeds = [train_ppo.env_seeds(s, "independent") for s in range(50)]
-    assert seeds == [train_ppo.env_seeds(s, "independent") for s in range(50)]  # deterministic
+    seeds = [train_ppo.env_seeds(s) for s in range(50)]
+    assert seeds == [train_ppo.env_seeds(s) for s in range(50)]  # deterministic
     flat = sorted(x for pair in seeds for x in pair)
     assert all(0 <= x < 2**31 for x in flat)
     assert min(b - a for a, b in itertools.pairwise(flat)) > 1024  # no shared env seeds
-    with pytest.raises(ValueError, match="seed scheme"):
-        train_ppo.env_seeds(0, "nope")
+    with pytest.raises(SystemExit):
+        train_ppo.parse_args(["--seed-scheme", "offset"])
 
     fast = {"config": {"dt": 0.002}, "decision_interval": 0.2, "max_episode_time": 0.4}
     for fixed in (True, False):
@@ -200,3 +199,90 @@ def test_seed_schemes_and_the_fixed_evaluation_set():
         assert len(firsts) >= 3  # evaluations at 4, 8 and 12 vector steps
         same = [np.array_equal(firsts[0], f) for f in firsts[1:]]
         assert all(same) if fixed else not any(same)
+
+
+_SHORT_RUN = [
+    "--timesteps",
+    "2048",
+    "--n-envs",
+    "4",
+    "--n-steps",
+    "32",
+    "--batch-size",
+    "64",
+    "--n-epochs",
+    "2",
+    "--max-episode-time",
+    "6",
+    "--eval-every",
+    "256",
+    "--eval-episodes",
+    "2",
+    "--checkpoint-every",
+    "256",
+    "--no-progress-bar",
+    "--num-threads",
+    "1",
+]
+
+
+def _train(*extra: str) -> list[str]:
+    return [sys.executable, str(ROOT / "training" / "train_ppo.py"), *extra]
+
+
+@pytest.mark.parametrize("sde", [False, True], ids=["gaussian", "gsde"])
+def test_a_killed_run_resumes_bit_identically(tmp_path, sde):
+    """Kill a run after its first resume checkpoint, resume it, and compare with a run that was
+    never interrupted: the same learning curve and the same final policy, bit for bit."""
+    import signal
+    import time
+
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+
+    flags = [*_SHORT_RUN, *(["--use-sde", "--sde-sample-freq", "8"] if sde else [])]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    subprocess.run(_train(*flags, "--out", str(whole)), check=True, cwd=ROOT, capture_output=True)
+
+    proc = subprocess.Popen(
+        _train(*flags, "--out", str(cut)),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    state = cut / "resume" / "state.pkl"
+    deadline = time.monotonic() + 600
+    while not state.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert state.exists()
+    assert not (cut / "model.zip").exists(), "the run finished before it was killed"
+
+    # the other flags are ignored: the run's own args.json decides
+    subprocess.run(
+        _train("--resume", str(cut), "--timesteps", "7"), check=True, cwd=ROOT, capture_output=True
+    )
+    a = np.load(whole / "eval" / "evaluations.npz")
+    b = np.load(cut / "eval" / "evaluations.npz")
+    assert len(a["timesteps"]) == 2048 // 256
+    for k in ("timesteps", "results", "ep_lengths"):
+        assert np.array_equal(a[k], b[k]), k
+    pa = PPO.load(whole / "model.zip", device="cpu").policy.state_dict()
+    pb = PPO.load(cut / "model.zip", device="cpu").policy.state_dict()
+    assert pa.keys() == pb.keys()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+    import pickle
+
+    na, nb = (pickle.loads((r / "vecnormalize.pkl").read_bytes()) for r in (whole, cut))
+    for rms in ("obs_rms", "ret_rms"):
+        ra, rb = getattr(na, rms), getattr(nb, rms)
+        assert np.array_equal(ra.mean, rb.mean) and np.array_equal(ra.var, rb.var), rms
+        assert ra.count == rb.count, rms
+
+
+def test_resume_needs_a_checkpoint(tmp_path):
+    (tmp_path / "args.json").write_text("{}")
+    r = subprocess.run(_train("--resume", str(tmp_path)), cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode != 0 and "has no checkpoint" in r.stderr

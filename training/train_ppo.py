@@ -12,6 +12,17 @@ reward normalisation statistics: load both to evaluate), ``args.json`` (every se
 ``timing.json`` (env steps per second and the share of wall time spent in the environment),
 periodic checkpoints in ``checkpoints/``, evaluation results in ``eval/`` (``evaluations.npz``)
 and tensorboard logs in ``tb/``.
+
+Resuming: every ``--checkpoint-every`` env steps (at the next rollout boundary) the run writes
+``resume/`` (``model.zip`` with the optimiser state, ``vecnormalize.pkl``, and ``state.pkl``:
+the step and update counters, the evaluation history, the torch / numpy / Python random states,
+the reward normaliser's running returns, the elapsed wall time, and the training and evaluation
+envs themselves, pickled mid-episode). ``--resume RUN_DIR`` continues from it with the run's
+own ``args.json`` (the other flags are ignored, except ``--max-wall-minutes``, which then bounds
+the total wall time of all parts), so an interrupted run continues exactly where its last
+checkpoint left it: the resumed learning curve and final policy are bit-identical to an
+uninterrupted run's (``tests/test_training.py``). ``state.pkl`` is a pickle: resume only
+runs you trust.
 """
 
 from __future__ import annotations
@@ -48,16 +59,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     a("--n-envs", type=int, default=16, help="robots stepped together")
     a("--num-threads", type=int, default=None, help="Rust worker threads (default: all cores)")
     a("--torch-threads", type=int, default=1, help="torch intra-op threads")
-    a("--seed", type=int, default=0)
     a(
-        "--seed-scheme",
-        choices=["independent", "offset"],
-        default="independent",
-        help="how the run seed seeds the environments (see env_seeds): independent (default): "
-        "training and evaluation env seeds spawned from the run seed by numpy's SeedSequence, "
-        "and the same evaluation episodes at every periodic evaluation; offset: training env i "
-        "gets seed + i and evaluation env i 10000 + seed + i, each evaluation continuing the "
-        "scenario streams (the scheme of issue 5's rounds 1-4, kept to reproduce them)",
+        "--seed",
+        type=int,
+        default=0,
+        help="run seed: seeds torch and, through numpy's SeedSequence, the training and "
+        "evaluation envs (env_seeds); every periodic evaluation runs the same episodes",
     )
     a("--n-steps", type=int, default=128, help="rollout length per env")
     a("--batch-size", type=int, default=256)
@@ -95,6 +102,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     a("--eval-every", type=int, default=20_000, help="env steps between evaluations")
     a("--eval-episodes", type=int, default=16)
     a("--no-progress-bar", action="store_true")
+    a(
+        "--resume",
+        type=Path,
+        default=None,
+        metavar="RUN_DIR",
+        help="continue RUN_DIR from its last checkpoint (RUN_DIR/resume) with its args.json",
+    )
     return p.parse_args(argv)
 
 
@@ -118,24 +132,74 @@ def env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     return kw
 
 
-def env_seeds(seed: int, scheme: str) -> tuple[int, int]:
+def env_seeds(seed: int) -> tuple[int, int]:
     """``(training, evaluation)`` reset seeds of a run; env ``i`` of a vector env seeded ``s`` gets
     ``s + i``.
 
-    ``offset``: ``(seed, 10000 + seed)``, as issue 5's rounds 1-4 ran. Runs whose seeds differ by
-    1 then share all but one env's scenario stream, in training and in evaluation, so such
-    "seeds" differ only in the policy's initialisation and action noise.
-    ``independent``: two 31-bit integers from ``numpy.random.SeedSequence(seed)``. Two runs
-    overlap (share an env's seed) with probability about ``2 n / 2^31`` for ``n`` envs (1.5e-8
-    for 16), and so does a run with the held-out evaluation seeds 50000..51023 of
-    ``training/evaluate.py`` (about 5e-7).
+    Two 31-bit integers from ``numpy.random.SeedSequence(seed)``. Two runs overlap (share an
+    env's seed) with probability about ``2 n / 2^31`` for ``n`` envs (1.5e-8 for 16), and so does
+    a run with the held-out evaluation seeds 50000..51023 of ``training/evaluate.py`` (about
+    5e-7).
     """
-    if scheme == "offset":
-        return seed, 10_000 + seed
-    if scheme == "independent":
-        train, ev = np.random.SeedSequence(seed).generate_state(2) % np.uint32(2**31)
-        return int(train), int(ev)
-    raise ValueError(f"seed scheme must be 'independent' or 'offset', got {scheme!r}")
+    train, ev = np.random.SeedSequence(seed).generate_state(2) % np.uint32(2**31)
+    return int(train), int(ev)
+
+
+RESUME_DIR = "resume"
+
+
+def save_resume(out: Path, model: Any, venv: Any, raw: Any, eval_raw: Any, extra: dict) -> None:
+    """Write ``out/resume`` atomically (a new directory renamed over the old one): the model
+    with its optimiser, the VecNormalize statistics, and ``state.pkl`` (module docs)."""
+    import pickle
+    import random
+    import shutil
+
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    tmp = out / (RESUME_DIR + ".tmp")
+    shutil.rmtree(tmp, ignore_errors=True)
+    tmp.mkdir(parents=True)
+    model.save(tmp / "model.zip")
+    state = {
+        "num_timesteps": int(model.num_timesteps),
+        "n_updates": int(model._n_updates),
+        "episode_num": int(model._episode_num),
+        "last_obs": model._last_obs,
+        "last_episode_starts": model._last_episode_starts,
+        "ep_info_buffer": list(model.ep_info_buffer or []),
+        "ep_success_buffer": list(model.ep_success_buffer or []),
+        # SB3 draws its minibatch permutations from the legacy global numpy generator
+        "rng": (torch.get_rng_state(), np.random.get_state(), random.getstate()),  # noqa: NPY002
+        "env": raw,
+        "eval_env": eval_raw,
+        **extra,
+    }
+    if isinstance(venv, VecNormalize):
+        venv.save(str(tmp / "vecnormalize.pkl"))
+        state["vecnormalize_returns"] = venv.returns.copy()
+        state["vecnormalize_old"] = (venv.old_obs, venv.old_reward)
+    with open(tmp / "state.pkl", "wb") as f:
+        pickle.dump(state, f)
+    final = out / RESUME_DIR
+    old = out / (RESUME_DIR + ".old")
+    shutil.rmtree(old, ignore_errors=True)
+    if final.exists():
+        final.rename(old)
+    tmp.rename(final)
+    shutil.rmtree(old, ignore_errors=True)
+
+
+def load_resume_state(run: Path) -> dict:
+    """``state.pkl`` of ``run/resume`` (a pickle: only for runs you trust)."""
+    import pickle
+
+    path = run / RESUME_DIR / "state.pkl"
+    if not path.exists():
+        raise SystemExit(f"--resume: {run} has no checkpoint ({path} is missing)")
+    with open(path, "rb") as f:
+        return pickle.load(f)
 
 
 def make_eval_callback(
@@ -176,7 +240,19 @@ def init_policy_mean(model: Any, mode: str, ranges: Any, spec: str) -> None:
 
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
+    resume: dict | None = None
+    if args.resume is not None:
+        run = args.resume
+        saved = json.loads((run / "args.json").read_text())
+        saved.pop("env_kwargs_resolved", None)
+        args = parse_args([])
+        for k, v in saved.items():
+            setattr(args, k, v)
+        args.out, args.resume = run, run
+        resume = load_resume_state(run)
+    import random
     import warnings
+    from collections import deque
 
     import torch
     from stable_baselines3 import PPO
@@ -195,15 +271,13 @@ def main(argv: list[str] | None = None) -> int:
     out: Path = args.out
     out.mkdir(parents=True, exist_ok=True)
     kw = env_kwargs(args)
-    (out / "args.json").write_text(
-        json.dumps(
-            {
-                **{k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
-                "env_kwargs_resolved": kw,
-            },
-            indent=2,
+    if resume is None:
+        saved_args = {
+            k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items() if k != "resume"
+        }
+        (out / "args.json").write_text(
+            json.dumps({**saved_args, "env_kwargs_resolved": kw}, indent=2)
         )
-    )
 
     class Timed(VecEnvWrapper):
         """Accumulates the wall time spent inside the environment."""
@@ -231,12 +305,25 @@ def main(argv: list[str] | None = None) -> int:
             self.venv.step_async(actions)
             self.env_seconds += time.perf_counter() - t0
 
-    train_seed, eval_seed = env_seeds(args.seed, args.seed_scheme)
-    raw = SB3VecEnv(num_envs=args.n_envs, num_threads=args.num_threads, **kw)
-    raw.seed(train_seed)
+    train_seed, eval_seed = env_seeds(args.seed)
+    if resume is None:
+        raw = SB3VecEnv(num_envs=args.n_envs, num_threads=args.num_threads, **kw)
+        raw.seed(train_seed)
+        eval_raw = SB3VecEnv(
+            num_envs=min(args.eval_episodes, 16), num_threads=args.num_threads, **kw
+        )
+    else:  # the envs as they were at the checkpoint, mid-episode
+        raw, eval_raw = resume["env"], resume["eval_env"]
     timed = Timed(raw)
-    venv: Any = timed if args.no_normalize else VecNormalize(timed, gamma=args.gamma)
-    eval_raw = SB3VecEnv(num_envs=min(args.eval_episodes, 16), num_threads=args.num_threads, **kw)
+    venv: Any
+    if args.no_normalize:
+        venv = timed
+    elif resume is None:
+        venv = VecNormalize(timed, gamma=args.gamma)
+    else:
+        venv = VecNormalize.load(str(out / RESUME_DIR / "vecnormalize.pkl"), timed)
+        venv.returns = resume["vecnormalize_returns"].copy()
+        venv.old_obs, venv.old_reward = resume["vecnormalize_old"]
     # the same wrapper chain as training, so SB3 can sync the normalisation statistics
     eval_timed = Timed(eval_raw)
     eval_env: Any = (
@@ -245,8 +332,10 @@ def main(argv: list[str] | None = None) -> int:
         else VecNormalize(eval_timed, training=False, norm_reward=False, gamma=args.gamma)
     )
 
+    elapsed_before = resume["wall_seconds"] if resume is not None else 0.0
+
     class WallClock(BaseCallback):
-        """Stops training once ``--max-wall-minutes`` have passed."""
+        """Stops training once ``--max-wall-minutes`` have passed (over all resumed parts)."""
 
         def __init__(self, limit_s: float) -> None:
             super().__init__()
@@ -254,7 +343,46 @@ def main(argv: list[str] | None = None) -> int:
             self.t0 = time.perf_counter()
 
         def _on_step(self) -> bool:
-            return time.perf_counter() - self.t0 < self.limit_s
+            return elapsed_before + time.perf_counter() - self.t0 < self.limit_s
+
+    class ResumeCheckpoint(BaseCallback):
+        """Writes ``resume/`` at the first rollout start after every ``every`` env steps (a
+        rollout boundary: the policy has trained on every collected step)."""
+
+        def __init__(self, every: int, last: int) -> None:
+            super().__init__()
+            self.every = every
+            self.last = last
+            self.t0 = time.perf_counter()
+
+        def _on_rollout_start(self) -> None:
+            m = self.model
+            if m.num_timesteps - self.last < self.every or m.num_timesteps == 0:
+                return
+            self.last = m.num_timesteps
+            extra = {
+                "wall_seconds": elapsed_before + time.perf_counter() - self.t0,
+                "env_time": (timed.env_seconds, timed.env_steps),
+                "eval": {
+                    k: getattr(eval_cb, k)
+                    for k in (
+                        "evaluations_results",
+                        "evaluations_timesteps",
+                        "evaluations_length",
+                        "evaluations_successes",
+                        "best_mean_reward",
+                        "last_mean_reward",
+                    )
+                },
+                "last_checkpoint": self.last,
+            }
+            if args.use_sde:
+                dist = m.policy.action_dist
+                extra["sde"] = (dist.exploration_mat.clone(), dist.exploration_matrices.clone())
+            save_resume(out, m, venv, raw, eval_raw, extra)
+
+        def _on_step(self) -> bool:
+            return True
 
     arch = [int(x) for x in args.net_arch.split(",") if x]
     model = PPO(
@@ -279,39 +407,76 @@ def main(argv: list[str] | None = None) -> int:
         device="cpu",
         verbose=0,
     )
-    if args.init_params:
+    if args.init_params and resume is None:
         init_policy_mean(model, args.action_mode, kw.get("action_ranges"), args.init_params)
     per_call = args.n_envs
-    callbacks = CallbackList(
-        [
-            CheckpointCallback(
-                save_freq=max(args.checkpoint_every // per_call, 1),
-                save_path=str(out / "checkpoints"),
-                name_prefix="ppo",
-                save_vecnormalize=not args.no_normalize,
-            ),
-            make_eval_callback(
-                eval_env,
-                eval_raw,
-                eval_seed,
-                args.seed_scheme == "independent",
-                n_eval_episodes=args.eval_episodes,
-                eval_freq=max(args.eval_every // per_call, 1),
-                log_path=str(out / "eval"),
-                best_model_save_path=str(out / "best"),
-                deterministic=True,
-                verbose=0,
-            ),
-            WallClock(args.max_wall_minutes * 60.0),
-        ]
+    eval_cb = make_eval_callback(
+        eval_env,
+        eval_raw,
+        eval_seed,
+        True,
+        n_eval_episodes=args.eval_episodes,
+        eval_freq=max(args.eval_every // per_call, 1),
+        log_path=str(out / "eval"),
+        best_model_save_path=str(out / "best"),
+        deterministic=True,
+        verbose=0,
     )
+    children = [
+        CheckpointCallback(
+            save_freq=max(args.checkpoint_every // per_call, 1),
+            save_path=str(out / "checkpoints"),
+            name_prefix="ppo",
+            save_vecnormalize=not args.no_normalize,
+        ),
+        eval_cb,
+        WallClock(args.max_wall_minutes * 60.0),
+        ResumeCheckpoint(
+            args.checkpoint_every, resume["last_checkpoint"] if resume is not None else 0
+        ),
+    ]
+    remaining = args.timesteps
+    if resume is not None:
+        model.set_parameters(str(out / RESUME_DIR / "model.zip"), exact_match=True, device="cpu")
+        model.num_timesteps = resume["num_timesteps"]
+        model._n_updates = resume["n_updates"]
+        model._episode_num = resume["episode_num"]
+        model._last_obs = resume["last_obs"]
+        model._last_episode_starts = resume["last_episode_starts"]
+        model.ep_info_buffer = deque(resume["ep_info_buffer"], maxlen=model._stats_window_size)
+        model.ep_success_buffer = deque(
+            resume["ep_success_buffer"], maxlen=model._stats_window_size
+        )
+        timed.env_seconds, timed.env_steps = resume["env_time"]
+        for k, v in resume["eval"].items():
+            setattr(eval_cb, k, v)
+        for cb in children:  # the callbacks' step counters (their schedules) continue
+            cb.n_calls = model.num_timesteps // per_call
+        if args.use_sde:
+            # the first rollout's noise matrices were drawn before the checkpoint: reuse them
+            policy = model.policy
+            reset_noise = policy.reset_noise
+
+            def reuse_once(n_envs: int = 1) -> None:
+                policy.reset_noise = reset_noise
+                dist = policy.action_dist
+                dist.exploration_mat, dist.exploration_matrices = resume["sde"]
+
+            policy.reset_noise = reuse_once
+        torch_rng, np_rng, py_rng = resume["rng"]
+        torch.set_rng_state(torch_rng)
+        np.random.set_state(np_rng)  # noqa: NPY002
+        random.setstate(py_rng)
+        remaining = args.timesteps - model.num_timesteps
     t0 = time.perf_counter()
-    model.learn(
-        total_timesteps=args.timesteps,
-        callback=callbacks,
-        progress_bar=not args.no_progress_bar and sys.stderr.isatty(),
-    )
-    wall = time.perf_counter() - t0
+    if remaining > 0:
+        model.learn(
+            total_timesteps=remaining,
+            callback=CallbackList(children),
+            reset_num_timesteps=resume is None,
+            progress_bar=not args.no_progress_bar and sys.stderr.isatty(),
+        )
+    wall = elapsed_before + time.perf_counter() - t0
     model.save(out / "model.zip")
     if not args.no_normalize:
         venv.save(str(out / "vecnormalize.pkl"))
