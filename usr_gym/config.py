@@ -1,11 +1,11 @@
 """The scenario format: a nested dict (or a TOML file with the same sections).
 
-Sections: ``robot``, ``current``, ``gait``, ``suppression``, ``path``, ``guidance``, ``heading``,
-``observer``, ``controller``, ``trigger``, ``disturbance``, ``initial``, ``divergence``,
-``metrics``, ``faults`` and the top-level ``dt`` and ``fast_math``. Missing keys take their
-defaults (the paper's values where it gives them); unknown keys, wrong types and out-of-range
-values raise ``ValueError`` / ``TypeError`` naming the dotted key. ``docs/config.md`` lists
-every key with its unit.
+Sections: ``robot``, ``current``, ``current_schedule``, ``gait``, ``suppression``, ``path``,
+``guidance``, ``heading``, ``observer``, ``controller``, ``trigger``, ``disturbance``,
+``initial``, ``divergence``, ``metrics``, ``faults`` and the top-level ``dt`` and
+``fast_math``. Missing keys take their defaults (the paper's values where it gives them);
+unknown keys, wrong types and out-of-range values raise ``ValueError`` / ``TypeError`` naming
+the dotted key. ``docs/config.md`` lists every key with its unit.
 """
 
 from __future__ import annotations

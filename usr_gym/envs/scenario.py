@@ -28,6 +28,20 @@ Every option is either fixed or drawn at each reset from the env's own generator
   likely) or ``"config"``; or a sequence. A failing joint and its failure time are drawn by the
   core from the robot's fault stream (``faults.joint = -1``, ``faults.time = -1``: uniform in
   ``[faults.time_min, faults.time_max]``, default [5, 60] s).
+- ``current_changes``: switches of the ocean current within the episode, 0..16 (needs
+  ``current > 0``): ``n`` switch times U[5, 55] s (sorted, at least ``current_ramp`` apart), each
+  to a new speed U[0, current] and direction U[0, 2 pi), reached by a linear ramp of
+  ``current_ramp`` s (default 2 s, range [0, 10]); the core's ``current_schedule``. Drawn after
+  every other option, so the scenarios of ``current_changes = 0`` are unchanged.
+
+Named presets (``scenario=``) set several options at once; an option passed with a value other
+than its default overrides the preset's:
+
+- ``"changing"``: conditions that change within an episode, where a constant parameter set has
+  to compromise: the path is the waypoint course (straights joined by 45-degree turns) or a
+  random curve; the ocean current (up to 0.1 m/s) switches 3 times (``current_changes = 3``);
+  and a third of the episodes each run with no failure, a joint that locks and a joint that
+  goes limp at a random time (``joint_failure = ("none", "lock", "limp")``).
 """
 
 from __future__ import annotations
@@ -42,10 +56,12 @@ import numpy as np
 
 __all__ = [
     "CONTROLLERS",
+    "CURRENT_SWITCH_WINDOW",
     "DISTURBANCES",
     "INITIAL_STATES",
     "JOINT_FAILURES",
     "PATH_KINDS",
+    "PRESETS",
     "ScenarioOptions",
     "sample_scenario",
 ]
@@ -56,6 +72,18 @@ INITIAL_STATES = ("cases", "case1", "case2", "case3", "random", "config")
 CONTROLLERS = ("fixed_time", "ref1", "ref2", "pd", "config")
 JOINT_FAILURES = ("none", "lock", "limp", "random", "config")
 PERTURBED = ("m", "c_t", "c_n", "lambda_1", "lambda_2")
+CURRENT_SWITCH_WINDOW = (5.0, 55.0)
+"""s, the interval the current's switch times are drawn from."""
+
+PRESETS: dict[str, dict[str, Any]] = {
+    "changing": {
+        "path": ("waypoints", "random"),
+        "current": 0.1,
+        "current_changes": 3,
+        "joint_failure": ("none", "lock", "limp"),
+    },
+}
+"""Named scenario presets (module docs): the options each one sets."""
 
 
 def _choices(name: str, value: Any, allowed: Sequence[str]) -> tuple[str, ...]:
@@ -96,6 +124,8 @@ class ScenarioOptions:
     controller: tuple[str, ...] = ("fixed_time",)
     torque_limit: tuple[float, float] = (0.0, 0.0)
     joint_failure: tuple[str, ...] = ("none",)
+    current_changes: int = 0
+    current_ramp: float = 2.0
 
     @classmethod
     def create(
@@ -110,8 +140,41 @@ class ScenarioOptions:
         controller: str | Sequence[str] = "fixed_time",
         torque_limit: float | Sequence[float] = 0.0,
         joint_failure: str | Sequence[str] = "none",
+        current_changes: int = 0,
+        current_ramp: float = 2.0,
+        scenario: str | None = None,
     ) -> ScenarioOptions:
-        """Validate the constructor keywords."""
+        """Validate the constructor keywords (``scenario``: a preset of :data:`PRESETS`)."""
+        if scenario is not None:
+            if not isinstance(scenario, str) or scenario not in PRESETS:
+                raise ValueError(
+                    f"scenario must be None or one of {list(PRESETS)}, got {scenario!r}"
+                )
+            given = dict(
+                path=path,
+                disturbance=disturbance,
+                current=current,
+                initial=initial,
+                perturbation=perturbation,
+                n_links=n_links,
+                controller=controller,
+                torque_limit=torque_limit,
+                joint_failure=joint_failure,
+                current_changes=current_changes,
+                current_ramp=current_ramp,
+            )
+            defaults = cls.create.__kwdefaults__
+            for k, v in PRESETS[scenario].items():
+                if given[k] == defaults[k]:
+                    given[k] = v
+            return cls.create(**given)
+        if (
+            isinstance(current_changes, bool)
+            or not isinstance(current_changes, int | np.integer)
+            or not 0 <= current_changes <= 16
+        ):
+            raise ValueError(f"current_changes must be an int in [0, 16], got {current_changes!r}")
+        ramp = _number("current_ramp", current_ramp, 0.0, 10.0)
         if isinstance(n_links, bool):
             raise TypeError(f"n_links must be an int in [2, 64] or a sequence, got {n_links!r}")
         nl = (n_links,) if isinstance(n_links, int | np.integer) else n_links
@@ -154,7 +217,17 @@ class ScenarioOptions:
             controller=_choices("controller", controller, CONTROLLERS),
             torque_limit=tlr,
             joint_failure=_choices("joint_failure", joint_failure, JOINT_FAILURES),
-        )
+            current_changes=int(current_changes),
+            current_ramp=ramp,
+        )._checked()
+
+    def _checked(self) -> ScenarioOptions:
+        if self.current_changes > 0 and self.current <= 0.0:
+            raise ValueError(
+                "current_changes needs current > 0 (the largest current speed, m/s), got "
+                f"current = {self.current}"
+            )
+        return self
 
     @property
     def max_links(self) -> int:
@@ -252,6 +325,21 @@ def sample_scenario(
             f"faults.joint = {cfg['faults']['joint']} does not exist on a robot with "
             f"{cfg['robot']['n_links']} links"
         )
+
+    # a current that changes within the episode (last: the other draws stay as they were)
+    if opts.current_changes > 0:
+        lo, hi = CURRENT_SWITCH_WINDOW
+        times = np.sort(rng.uniform(lo, hi, opts.current_changes))
+        for k in range(1, len(times)):
+            times[k] = max(times[k], times[k - 1] + opts.current_ramp + 1e-9)
+        speeds = rng.uniform(0.0, opts.current, opts.current_changes)
+        directions = rng.uniform(0.0, 2.0 * math.pi, opts.current_changes)
+        cfg["current_schedule"] = {
+            "times": [float(t) for t in times],
+            "u_x": [float(v * math.cos(a)) for v, a in zip(speeds, directions, strict=True)],
+            "u_y": [float(v * math.sin(a)) for v, a in zip(speeds, directions, strict=True)],
+            "ramp": float(opts.current_ramp),
+        }
 
     summary = {
         "path": str(path_kind),

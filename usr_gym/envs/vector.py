@@ -343,6 +343,7 @@ class PathFollowingVectorEnv(VectorEnv):
     | `controller`        | `"fixed_time"`       | fixed_time, ref1, ref2, pd, config           |
     | `torque_limit`      | 0.0                  | N·m per joint, or (lo, hi); 0: keep config   |
     | `joint_failure`     | `"none"`             | none, lock, limp, random, config             |
+    | `scenario`          | None                 | a named preset of scenario options: changing |
     | `render_mode`       | None                 | rgb_array, rgb_array_list, human             |
     | `width`, `height`   | 480, 480             | frame size, pixels, in [16, 8192]            |
     | `render_fps`        | 20.0                 | frames per simulated s (list and human)      |
@@ -385,6 +386,7 @@ class PathFollowingVectorEnv(VectorEnv):
         controller: str | Sequence[str] = "fixed_time",
         torque_limit: float | Sequence[float] = 0.0,
         joint_failure: str | Sequence[str] = "none",
+        scenario: str | None = None,
         render_mode: str | None = None,
         num_threads: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
@@ -440,6 +442,7 @@ class PathFollowingVectorEnv(VectorEnv):
             controller=controller,
             torque_limit=torque_limit,
             joint_failure=joint_failure,
+            scenario=scenario,
         )
         if reward not in REWARD_KINDS:
             raise ValueError(f"reward must be one of {list(REWARD_KINDS)}, got {reward!r}")

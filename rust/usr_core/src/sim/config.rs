@@ -16,6 +16,7 @@ use crate::guidance::los::{GuidanceParams, HeadingParams};
 use crate::guidance::path::PathParams;
 use crate::plant::model::{CurrentParams, DivergenceParams, RobotParams};
 use crate::sim::metrics::MetricsParams;
+use crate::world::current::CurrentSchedule;
 use crate::world::disturbance::DisturbanceParams;
 use crate::world::faults::FaultParams;
 use serde::{Deserialize, Serialize};
@@ -101,8 +102,11 @@ pub struct Config {
     pub fast_math: bool,
     /// Robot geometry and hydrodynamics (Table 4).
     pub robot: RobotParams,
-    /// Constant ocean current (m/s).
+    /// Constant ocean current (m/s); with a `current_schedule`, the current before its first
+    /// switch.
     pub current: CurrentParams,
+    /// Time-varying ocean current: switches with linear ramps (default none).
+    pub current_schedule: CurrentSchedule,
     /// Lateral undulation gait (Eq. 2, Table 4).
     pub gait: GaitParams,
     /// Head suppression (Eq. 27-28).
@@ -138,6 +142,7 @@ impl Default for Config {
             fast_math: true,
             robot: RobotParams::default(),
             current: CurrentParams::default(),
+            current_schedule: CurrentSchedule::default(),
             gait: GaitParams::default(),
             suppression: SuppressionParams::default(),
             path: PathParams::default(),
@@ -229,6 +234,7 @@ impl Config {
         check_range("dt", self.dt, 1e-5, 0.01)?;
         self.robot.validate("robot")?;
         self.current.validate("current")?;
+        self.current_schedule.validate("current_schedule")?;
         self.gait.validate("gait")?;
         self.suppression.validate("suppression")?;
         self.path.validate("path")?;

@@ -267,6 +267,9 @@ impl Robot {
 
     fn reset_state(&mut self) {
         let (px, py, vx, vy, theta) = self.cfg.initial.values();
+        if !self.cfg.current_schedule.is_empty() {
+            self.model.current = self.cfg.current_schedule.at(0.0, &self.cfg.current);
+        }
         // Table 3's velocities are world-frame; v_t, v_n are relative to the water
         self.model.initial_state(&mut self.x, px, py, vx, vy, theta);
         self.x_prev.copy_from_slice(&self.x);
@@ -389,6 +392,10 @@ impl Robot {
         let i = self.idx;
         let (px, py, theta) = (self.x[i.px()], self.x[i.py()], self.x[i.theta()]);
         let v_t = self.x[i.v_t()];
+        if !self.cfg.current_schedule.is_empty() {
+            // the current of this step (world::current); it overrides `current.*` set_param
+            self.model.current = self.cfg.current_schedule.at(self.t, &self.cfg.current);
+        }
 
         // 1-2: guidance and reference
         self.guid = self.guidance.update(&self.path, px, py, theta, dt);
@@ -894,6 +901,50 @@ mod tests {
         crate::plant::fastmath::set_force_portable(false);
         let bits = |r: &Robot| r.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&fast), bits(&portable));
+    }
+
+    #[test]
+    fn current_schedule_switches_the_current_of_the_kinematics() {
+        use crate::world::current::CurrentSchedule;
+        let mut constant = Config::default();
+        constant.current.u_x = 0.05;
+        // a switch at t = 0 to (0.05, 0): the same bits as that constant current
+        let mut at_zero = Config::default();
+        at_zero.current_schedule = CurrentSchedule {
+            times: vec![0.0],
+            u_x: vec![0.05],
+            u_y: vec![0.0],
+            ramp: 0.0,
+        };
+        // no current until a step to (0, 0.1) m/s at 1 s
+        let mut later = Config::default();
+        later.current_schedule = CurrentSchedule {
+            times: vec![1.0],
+            u_x: vec![0.0],
+            u_y: vec![0.1],
+            ramp: 0.0,
+        };
+        let (mut a, mut b) = (robot(constant), robot(at_zero));
+        let (mut c, mut d) = (robot(later), robot(Config::default()));
+        for _ in 0..2000 {
+            for r in [&mut a, &mut b, &mut c, &mut d] {
+                r.step();
+            }
+            assert_eq!(a.x, b.x);
+            if c.t <= 1.0 + 1e-3 {
+                assert_eq!(c.x, d.x, "before the switch at t = {}", c.t);
+            }
+        }
+        let py = c.idx.py();
+        // after 1 s in a 0.1 m/s current along +y, the robot has drifted about 0.1 m more in y
+        let drift = c.x[py] - d.x[py];
+        assert!((drift - 0.1).abs() < 0.05, "drift {drift}");
+        // and a reset starts again from the schedule's value at t = 0
+        c.reset(None, 0);
+        assert_eq!(
+            c.model.current,
+            crate::plant::model::CurrentParams::default()
+        );
     }
 
     #[test]
