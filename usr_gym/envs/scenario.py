@@ -40,8 +40,10 @@ than its default overrides the preset's:
 - ``"changing"``: conditions that change within an episode, where a constant parameter set has
   to compromise: the path is the waypoint course (straights joined by 45-degree turns) or a
   random curve; the ocean current (up to 0.1 m/s) switches 3 times (``current_changes = 3``);
-  and a third of the episodes each run with no failure, a joint that locks and a joint that
-  goes limp at a random time (``joint_failure = ("none", "lock", "limp")``).
+  a third of the episodes each run with no failure, a joint that locks and a joint that goes
+  limp at a random time (``joint_failure = ("none", "lock", "limp")``); the joint torques
+  saturate at 5 N·m (``torque_limit = 5``; without a limit the controller's torque on a locked
+  joint grows without bound).
 """
 
 from __future__ import annotations
@@ -81,6 +83,7 @@ PRESETS: dict[str, dict[str, Any]] = {
         "current": 0.1,
         "current_changes": 3,
         "joint_failure": ("none", "lock", "limp"),
+        "torque_limit": 5.0,
     },
 }
 """Named scenario presets (module docs): the options each one sets."""
