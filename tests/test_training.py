@@ -66,6 +66,10 @@ def test_train_save_reload_evaluate(tmp_path):
             str(out),
             "--constants",
             '[{"alpha": 0.07}]',
+            "--fault-episodes",
+            "2",
+            "--fault-time",
+            "2",
         ],
         check=True,
         capture_output=True,
@@ -87,6 +91,9 @@ def test_train_save_reload_evaluate(tmp_path):
     for f in ["learning_curve.png", "trajectories.png", "parameters.png"]:
         assert (out / f).stat().st_size > 1000, f
     assert "All criteria met for every seed" in r.stdout
+    faults = (out / "faults.md").read_text()
+    for row in ("| paper parameters | lock |", "| PPO run | limp |"):
+        assert row in faults, row
 
 
 def test_init_params_sets_the_initial_policy_mean():
@@ -286,3 +293,39 @@ def test_resume_needs_a_checkpoint(tmp_path):
     (tmp_path / "args.json").write_text("{}")
     r = subprocess.run(_train("--resume", str(tmp_path)), cwd=ROOT, capture_output=True, text=True)
     assert r.returncode != 0 and "has no checkpoint" in r.stderr
+
+
+def test_best_constant_searches_within_the_action_ranges(tmp_path):
+    pytest.importorskip("cma")
+    from usr_gym.envs import ACTION_PARAMS
+
+    out = tmp_path / "bc"
+    subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "training" / "best_constant.py"),
+            "--env-kwargs",
+            '{"scenario": "changing"}',
+            "--max-episode-time",
+            "3",
+            "--budget-steps",
+            "40",
+            "--episodes",
+            "2",
+            "--num-envs",
+            "2",
+            "--popsize",
+            "3",
+            "--out",
+            str(out),
+        ],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+    )
+    best = json.loads((out / "best.json").read_text())
+    assert best["env_steps"] >= 40 and best["generations"] >= 1
+    assert set(best["params"]) == {"alpha", "omega", "beta", "varsigma", "kappa"}
+    for k, v in best["params"].items():
+        assert ACTION_PARAMS[k][1] <= v <= ACTION_PARAMS[k][2], k
+    assert (out / "history.csv").read_text().startswith("generation,env_steps")

@@ -34,7 +34,7 @@ from typing import Any
 
 import numpy as np
 
-from usr_gym.evaluate import evaluate, load_sb3_policy
+from usr_gym.evaluate import evaluate, fault_response, load_sb3_policy
 from usr_gym.stats import mean_ci, paired_ci, stratified_iqm_ci
 
 METRICS = [
@@ -118,6 +118,21 @@ def main(argv: list[str] | None = None) -> int:
         " reference of the verdict (the best constant), the paper's parameters otherwise",
     )
     p.add_argument(
+        "--best-constant",
+        type=Path,
+        default=None,
+        help="best.json of training/best_constant.py: its parameters become the first constant "
+        "(the verdict's reference), labelled 'best constant'",
+    )
+    p.add_argument(
+        "--fault-episodes",
+        type=int,
+        default=0,
+        help="also run this many held-out episodes per policy with a joint that locks and one "
+        "that goes limp at --fault-time s (faults.md: speed retained, cross-track RMSE after)",
+    )
+    p.add_argument("--fault-time", type=float, default=30.0, help="s, failure time")
+    p.add_argument(
         "--task",
         choices=["gait", "trigger"],
         default=None,
@@ -137,7 +152,11 @@ def main(argv: list[str] | None = None) -> int:
     for kind, res in baseline["controllers"].items():
         rows.append((f"paper parameters, {kind}", summarise(res["episodes"]), res["episodes"]))
     constants = []
-    for params in a.constants or []:
+    named = [("constant " + json.dumps(c, separators=(",", ":")), c) for c in a.constants or []]
+    if a.best_constant is not None:
+        best = json.loads(a.best_constant.read_text())["params"]
+        named.insert(0, ("best constant " + json.dumps(best, separators=(",", ":")), best))
+    for label, params in named:
         res = evaluate(
             dict(params),
             ["fixed_time"],
@@ -148,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
             record_trajectory=False,
         )
         eps = res["controllers"]["fixed_time"]["episodes"]
-        name = "constant " + json.dumps(params, separators=(",", ":")) + ", fixed_time"
+        name = label + ", fixed_time"
         rows.append((name, summarise(eps), eps))
         constants.append((name, eps))
     trained = []
@@ -244,6 +263,39 @@ def main(argv: list[str] | None = None) -> int:
     lines.append(f"\nAll criteria met for every seed: {all_ok}")
     (out / "verdict.md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
+
+    if a.fault_episodes > 0:
+        policies = [("paper parameters", "paper"), *((n, dict(p)) for n, p in named)]
+        policies += [
+            (f"PPO {r.name}", load_sb3_policy(r / "model.zip", r / "vecnormalize.pkl"))
+            for r in a.runs
+        ]
+        fl = [
+            f"{a.fault_episodes} held-out episodes per row (reset seeds {a.seed}..), a joint "
+            f"(drawn per episode) fails at {a.fault_time:g} s; speed before: decisions ending "
+            f"in (10, {a.fault_time:g}] s; after: from the failure to the episode's end; "
+            "mean [95% CI] over episodes (percentile bootstrap).",
+            "",
+            "| policy | failure | speed before (m/s) | speed after (m/s) | speed retained | "
+            "cross-track RMSE after (m) | diverged |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for pname, pol in policies:
+            for kind in ("lock", "limp"):
+                fr = fault_response(
+                    pol, kind, a.fault_episodes, a.seed, a.num_envs, kw, fail_time=a.fault_time
+                )
+                cells = [
+                    fmt(*mean_ci(fr[k]))
+                    for k in ("speed_before", "speed_after", "speed_retained", "rmse_after")
+                ]
+                fl.append(
+                    f"| {pname} | {kind} | "
+                    + " | ".join(cells)
+                    + f" | {np.mean(fr['diverged']):.2f} |"
+                )
+        (out / "faults.md").write_text("\n".join(fl) + "\n")
+        print("\n".join(fl))
 
     plots(a.runs, trained, baseline, ref, kw, out)
     return 0

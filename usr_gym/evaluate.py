@@ -15,6 +15,7 @@ Command line::
     python -m usr_gym.evaluate --policy paper --episodes 64 --num-envs 16 --seed 1000 \\
         --controllers fixed_time,ref1,ref2,pd --out results/eval_paper
     python -m usr_gym.evaluate --model ppo.zip --vecnormalize vecnormalize.pkl --out results/ppo
+    python -m usr_gym.evaluate --policy NAME --controllers fixed_time   # a shipped policy
 
 ``--out DIR`` writes ``summary.csv`` (one row per controller and metric), ``episodes.csv`` (one row
 per episode), ``summary.md`` and ``trajectories.png`` (the path and env 0's trajectory under each
@@ -52,6 +53,7 @@ __all__ = [
     "METRICS",
     "SB3Policy",
     "evaluate",
+    "fault_response",
     "format_table",
     "main",
     "mean_ci",
@@ -389,6 +391,86 @@ def evaluate(
     }
 
 
+def fault_response(
+    policy: PolicyLike,
+    kind: str,
+    episodes: int = 16,
+    seed: int = 60_000,
+    num_envs: int = 16,
+    env_kwargs: Mapping[str, Any] | None = None,
+    fail_time: float = 30.0,
+    settle: float = 10.0,
+) -> dict[str, np.ndarray]:
+    """How ``policy`` copes when a joint fails mid-episode (``kind``: ``"lock"`` or ``"limp"``).
+
+    Every episode (episode ``i`` reset with ``seed + i``, the env of ``env_kwargs`` with the
+    paper's fixed-time controller) has a joint (drawn by the core) fail at ``fail_time`` s.
+    Per episode, from the per-decision ``info`` values: ``speed_before`` (m/s, mean
+    ``speed_along_path`` of the decisions ending in ``(settle, fail_time]``), ``speed_after``
+    (the same after ``fail_time``, until the episode ends), ``speed_retained`` (their ratio),
+    ``rmse_after`` (m, RMS of ``e_s`` at the decision ends after ``fail_time``), ``diverged``
+    and ``off_track`` (0/1: how the episode ended). ``env_kwargs["config"]``, if given, must be
+    a dict.
+    """
+    if kind not in ("lock", "limp"):
+        raise ValueError(f"kind must be 'lock' or 'limp', got {kind!r}")
+    kw = dict(env_kwargs or {})
+    base = kw.get("config") or {}
+    if not isinstance(base, Mapping):
+        raise TypeError("fault_response: env_kwargs['config'] must be a dict")
+    kw["config"] = {
+        **base,
+        "faults": {**base.get("faults", {}), "joint_failure": kind, "joint": -1, "time": fail_time},
+    }
+    kw["joint_failure"] = "config"
+    factory = _policy_factory(policy)
+    cols = ("speed_before", "speed_after", "speed_retained", "rmse_after", "diverged", "off_track")
+    out: dict[str, list[float]] = {k: [] for k in cols}
+    for start in range(0, episodes, num_envs):
+        m = min(num_envs, episodes - start)
+        env = _make_env(m, "fixed_time", kw)
+        try:
+            pol = factory(env)
+            _check_action_shape(pol, env)
+            obs, _ = env.reset(seed=seed + start)
+            done = np.zeros(m, dtype=bool)
+            before: list[list[float]] = [[] for _ in range(m)]
+            after: list[list[float]] = [[] for _ in range(m)]
+            e_after: list[list[float]] = [[] for _ in range(m)]
+            flags = np.zeros((m, 2))
+            state, starts = None, np.ones(m, dtype=bool)
+            while not done.all():
+                act, state = pol.predict(obs, state=state, episode_start=starts, deterministic=True)
+                obs, _, term, trunc, info = env.step(act)
+                term, trunc = np.asarray(term, bool), np.asarray(trunc, bool)
+                for i in np.flatnonzero(~done):
+                    t = float(_info_value(info, "t", int(i)))
+                    v = float(_info_value(info, "speed_along_path", int(i)))
+                    if settle < t <= fail_time + 1e-9:
+                        before[i].append(v)
+                    elif t > fail_time + 1e-9:
+                        after[i].append(v)
+                        e_after[i].append(float(_info_value(info, "e_s", int(i))))
+                    if term[i] or trunc[i]:
+                        for j, k in enumerate(("diverged", "off_track")):
+                            flags[i, j] = float(bool(_info_value(info, k, int(i))))
+                done |= term | trunc
+                starts = term | trunc
+        finally:
+            env.close()
+        for i in range(m):
+            b = float(np.mean(before[i])) if before[i] else math.nan
+            a = float(np.mean(after[i])) if after[i] else math.nan
+            out["speed_before"].append(b)
+            out["speed_after"].append(a)
+            out["speed_retained"].append(a / b if b and math.isfinite(b) else math.nan)
+            ea = np.asarray(e_after[i])
+            out["rmse_after"].append(float(np.sqrt(np.mean(ea**2))) if len(ea) else math.nan)
+            out["diverged"].append(flags[i, 0])
+            out["off_track"].append(flags[i, 1])
+    return {k: np.asarray(v) for k, v in out.items()}
+
+
 def _policy_name(policy: PolicyLike) -> str:
     if isinstance(policy, str):
         return policy
@@ -554,10 +636,11 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument(
         "--policy",
-        choices=["paper", "constant", "model"],
         default="paper",
-        help="paper: the paper's fixed parameters; constant: --params; model: --model "
-        "(default: paper, or model when --model is given)",
+        help="paper: the paper's fixed parameters; constant: --params; model: --model; or the "
+        "name of a shipped policy (usr_gym.policies.available()), evaluated on its own env "
+        "(its env kwargs, updated by --env-kwargs) (default: paper, or model when --model is "
+        "given)",
     )
     p.add_argument(
         "--params",
@@ -586,6 +669,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, help="write CSV, Markdown and a trajectory plot here")
     a = p.parse_args(argv)
 
+    shipped = a.policy not in ("paper", "constant", "model")
+    if shipped:
+        from . import policies
+
+        if a.policy not in policies.available():
+            p.error(
+                f"--policy {a.policy!r}: not paper, constant, model or a shipped policy "
+                f"({', '.join(policies.available()) or 'none shipped'})"
+            )
+        if a.model is not None or a.params is not None:
+            p.error("a shipped --policy takes neither --model nor --params")
     if a.vecnormalize is not None and a.model is None:
         p.error("--vecnormalize needs --model")
     if a.model is not None and a.policy == "paper":
@@ -599,7 +693,14 @@ def main(argv: list[str] | None = None) -> int:
     controllers = [c.strip() for c in a.controllers.split(",") if c.strip()]
 
     policy: PolicyLike
-    if a.policy == "model":
+    if shipped:
+        try:
+            policy = policies.load(a.policy)
+        except (ValueError, ImportError) as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        a.env_kwargs = {**policies.env_kwargs(a.policy), **a.env_kwargs}
+    elif a.policy == "model":
         policy = load_sb3_policy(a.model, a.vecnormalize)
     elif a.policy == "constant":
         if not isinstance(a.params, dict):
@@ -616,6 +717,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     if a.policy == "model":
         result["policy"] = f"PPO {a.model}"
+    elif shipped:
+        result["policy"] = f"shipped policy {a.policy}"
     wall = time.perf_counter() - t0
     print(format_table(result))
     print()
