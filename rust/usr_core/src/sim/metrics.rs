@@ -620,9 +620,13 @@ mod tests {
             (m as f64 * stride as f64 * 1e-5 - 60.0).abs() < 0.1,
             "{m} {stride}"
         );
-        let first: Vec<_> = (0..5000).map(|k| f.push((k as f64 * 1e-3).sin())).collect();
+        let first: Vec<_> = (0..5000)
+            .map(|k| f.push((f64::from(k) * 1e-3).sin()))
+            .collect();
         f.reset();
-        let again: Vec<_> = (0..5000).map(|k| f.push((k as f64 * 1e-3).sin())).collect();
+        let again: Vec<_> = (0..5000)
+            .map(|k| f.push((f64::from(k) * 1e-3).sin()))
+            .collect();
         assert_eq!(first, again);
     }
 

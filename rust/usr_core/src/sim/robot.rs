@@ -909,20 +909,24 @@ mod tests {
         let mut constant = Config::default();
         constant.current.u_x = 0.05;
         // a switch at t = 0 to (0.05, 0): the same bits as that constant current
-        let mut at_zero = Config::default();
-        at_zero.current_schedule = CurrentSchedule {
-            times: vec![0.0],
-            u_x: vec![0.05],
-            u_y: vec![0.0],
-            ramp: 0.0,
+        let at_zero = Config {
+            current_schedule: CurrentSchedule {
+                times: vec![0.0],
+                u_x: vec![0.05],
+                u_y: vec![0.0],
+                ramp: 0.0,
+            },
+            ..Config::default()
         };
         // no current until a step to (0, 0.1) m/s at 1 s
-        let mut later = Config::default();
-        later.current_schedule = CurrentSchedule {
-            times: vec![1.0],
-            u_x: vec![0.0],
-            u_y: vec![0.1],
-            ramp: 0.0,
+        let later = Config {
+            current_schedule: CurrentSchedule {
+                times: vec![1.0],
+                u_x: vec![0.0],
+                u_y: vec![0.1],
+                ramp: 0.0,
+            },
+            ..Config::default()
         };
         let (mut a, mut b) = (robot(constant), robot(at_zero));
         let (mut c, mut d) = (robot(later), robot(Config::default()));
