@@ -273,8 +273,9 @@ def main(argv: list[str] | None = None) -> int:
         fl = [
             f"{a.fault_episodes} held-out episodes per row (reset seeds {a.seed}..), a joint "
             f"(drawn per episode) fails at {a.fault_time:g} s; speed before: decisions ending "
-            f"in (10, {a.fault_time:g}] s; after: from the failure to the episode's end; "
-            "mean [95% CI] over episodes (percentile bootstrap).",
+            f"in (10, {a.fault_time:g}] s; after: from the failure to the episode's end "
+            "(its time limit or an earlier termination, see diverged); mean [95% CI] over "
+            "episodes (percentile bootstrap); speed retained: mean after / mean before.",
             "",
             "| policy | failure | speed before (m/s) | speed after (m/s) | speed retained | "
             "cross-track RMSE after (m) | diverged |",
@@ -285,9 +286,12 @@ def main(argv: list[str] | None = None) -> int:
                 fr = fault_response(
                     pol, kind, a.fault_episodes, a.seed, a.num_envs, kw, fail_time=a.fault_time
                 )
+                before, after = np.nanmean(fr["speed_before"]), np.nanmean(fr["speed_after"])
                 cells = [
-                    fmt(*mean_ci(fr[k]))
-                    for k in ("speed_before", "speed_after", "speed_retained", "rmse_after")
+                    fmt(*mean_ci(fr["speed_before"])),
+                    fmt(*mean_ci(fr["speed_after"])),
+                    f"{ratio(after, before):.3f}",
+                    fmt(*mean_ci(fr["rmse_after"])),
                 ]
                 fl.append(
                     f"| {pname} | {kind} | "
