@@ -10,9 +10,8 @@ from usr_gym.envs.scenario import PRESETS, ScenarioOptions, sample_scenario
 
 def test_preset_sets_its_options_and_explicit_values_win():
     o = ScenarioOptions.create(scenario="changing")
-    for k, v in PRESETS["changing"].items():
-        got = getattr(o, k)
-        assert got == (tuple(v) if isinstance(v, tuple | list) else v), k
+    assert o == ScenarioOptions.create(**PRESETS["changing"])
+    assert o.current_changes == 3 and o.torque_limit == (5.0, 5.0)
     assert ScenarioOptions.create(scenario="changing", current=0.05).current == 0.05
     assert ScenarioOptions.create(scenario="changing", path="line").path == ("line",)
     with pytest.raises(ValueError, match="scenario must be None or one of"):
@@ -38,7 +37,10 @@ def test_changing_episodes_draw_a_valid_schedule_and_leave_other_draws_alone():
         BatchSimulator(cfg)  # the core accepts it
         # the same draws without the changes: every other option as before
         plain = ScenarioOptions.create(
-            path=opts.path, current=opts.current, joint_failure=opts.joint_failure
+            path=opts.path,
+            current=opts.current,
+            joint_failure=opts.joint_failure,
+            torque_limit=opts.torque_limit,
         )
         cfg0, sum0 = sample_scenario(base, plain, np.random.default_rng(seed))
         _, sum1 = sample_scenario(base, opts, np.random.default_rng(seed))
