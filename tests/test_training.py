@@ -66,6 +66,10 @@ def test_train_save_reload_evaluate(tmp_path):
             str(out),
             "--constants",
             '[{"alpha": 0.07}]',
+            "--fault-episodes",
+            "2",
+            "--fault-time",
+            "2",
         ],
         check=True,
         capture_output=True,
@@ -79,14 +83,17 @@ def test_train_save_reload_evaluate(tmp_path):
     assert 'constant {"alpha":0.07}, fixed_time' in table
     verdict = (out / "verdict.md").read_text()
     assert "Verdict" in verdict
-    # the paired return comparison is reported next to the unpaired one (one seed: no CI)
-    assert "Paired (same held-out episodes)" in verdict
-    assert "needs at least 2 training seeds" in verdict
-    assert "paired reading of the return criterion" in verdict
-    assert 'paired return difference to constant {"alpha":0.07}' in verdict
+    # the first constant is the reference; the paper's is compared paired (one seed: no CI)
+    assert 'reference: constant {"alpha":0.07}, fixed_time' in verdict
+    assert "paired return difference to paper parameters, fixed_time" in verdict
+    assert "an interval needs at least 2 training seeds" in verdict
+    assert "head oscillation no worse" in verdict
     for f in ["learning_curve.png", "trajectories.png", "parameters.png"]:
         assert (out / f).stat().st_size > 1000, f
     assert "All criteria met for every seed" in r.stdout
+    faults = (out / "faults.md").read_text()
+    for row in ("| paper parameters | lock |", "| PPO run | limp |"):
+        assert row in faults, row
 
 
 def test_init_params_sets_the_initial_policy_mean():
@@ -133,29 +140,27 @@ def _evaluate_module():
     return mod
 
 
-def test_paired_return_gap_is_a_ci_over_training_seeds():
+def test_paired_return_gap_pairs_episodes_and_aggregates_seeds():
     import numpy as np
-    from scipy import stats
 
     mod = _evaluate_module()
     rng = np.random.default_rng(0)
     base = rng.normal(-400.0, 300.0, size=64)  # scenario spread, shared by every row
     gains = [100.0, 120.0, 80.0]
     seeds = [base + g + rng.normal(0.0, 5.0, size=64) for g in gains]
-    diffs, m, h = mod.paired_return_gap(seeds, base)
-    want = [float(np.mean(s - base)) for s in seeds]
-    assert np.allclose(diffs, want)
-    assert abs(m - np.mean(want)) < 1e-9
-    t = stats.t.ppf(0.975, 2)
-    assert abs(h - t * np.std(want, ddof=1) / np.sqrt(3)) < 1e-9
-    assert m - h > 0  # the scenario spread cancels: the gap is clearly positive
-    # one seed: a mean but no CI
-    d1, m1, h1 = mod.paired_return_gap(seeds[:1], base)
-    assert d1 == [m1] and np.isnan(h1)
+    per_seed, (im, lo, hi) = mod.paired_return_gap(seeds, base)
+    for (m, slo, shi), s, g in zip(per_seed, seeds, gains, strict=True):
+        assert abs(m - np.mean(s - base)) < 1e-9
+        assert 0 < slo < g < shi  # the scenario spread cancels: a tight interval around g
+        assert shi - slo < 10.0
+    assert 80.0 < lo < im < hi < 120.0
+    # one seed: an IQM but no interval across seeds
+    one, (m1, lo1, hi1) = mod.paired_return_gap(seeds[:1], base)
+    assert len(one) == 1 and np.isfinite(m1) and np.isnan(lo1) and np.isnan(hi1)
 
 
 @pytest.mark.filterwarnings("ignore:Evaluation environment is not wrapped")
-def test_seed_schemes_and_the_fixed_evaluation_set():
+def test_run_seeds_and_the_fixed_evaluation_set():
     """Run seeds give disjoint env seeds; a fixed set gives every evaluation the same episodes."""
     import numpy as np
     from stable_baselines3 import PPO
@@ -165,14 +170,13 @@ def test_seed_schemes_and_the_fixed_evaluation_set():
     sys.path.insert(0, str(ROOT / "training"))
     import train_ppo
 
-    assert train_ppo.env_seeds(3, "offset") == (3, 10_003)  # issue 5's rounds 1-4
-    seeds = [train_ppo.env_seeds(s, "independent") for s in range(50)]
-    assert seeds == [train_ppo.env_seeds(s, "independent") for s in range(50)]  # deterministic
+    seeds = [train_ppo.env_seeds(s) for s in range(50)]
+    assert seeds == [train_ppo.env_seeds(s) for s in range(50)]  # deterministic
     flat = sorted(x for pair in seeds for x in pair)
     assert all(0 <= x < 2**31 for x in flat)
     assert min(b - a for a, b in itertools.pairwise(flat)) > 1024  # no shared env seeds
-    with pytest.raises(ValueError, match="seed scheme"):
-        train_ppo.env_seeds(0, "nope")
+    with pytest.raises(SystemExit):
+        train_ppo.parse_args(["--seed-scheme", "offset"])
 
     fast = {"config": {"dt": 0.002}, "decision_interval": 0.2, "max_episode_time": 0.4}
     for fixed in (True, False):
@@ -202,3 +206,126 @@ def test_seed_schemes_and_the_fixed_evaluation_set():
         assert len(firsts) >= 3  # evaluations at 4, 8 and 12 vector steps
         same = [np.array_equal(firsts[0], f) for f in firsts[1:]]
         assert all(same) if fixed else not any(same)
+
+
+_SHORT_RUN = [
+    "--timesteps",
+    "2048",
+    "--n-envs",
+    "4",
+    "--n-steps",
+    "32",
+    "--batch-size",
+    "64",
+    "--n-epochs",
+    "2",
+    "--max-episode-time",
+    "6",
+    "--eval-every",
+    "256",
+    "--eval-episodes",
+    "2",
+    "--checkpoint-every",
+    "256",
+    "--no-progress-bar",
+    "--num-threads",
+    "1",
+]
+
+
+def _train(*extra: str) -> list[str]:
+    return [sys.executable, str(ROOT / "training" / "train_ppo.py"), *extra]
+
+
+@pytest.mark.parametrize("sde", [False, True], ids=["gaussian", "gsde"])
+def test_a_killed_run_resumes_bit_identically(tmp_path, sde):
+    """Kill a run after its first resume checkpoint, resume it, and compare with a run that was
+    never interrupted: the same learning curve and the same final policy, bit for bit."""
+    import signal
+    import time
+
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+
+    flags = [*_SHORT_RUN, *(["--use-sde", "--sde-sample-freq", "8"] if sde else [])]
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    subprocess.run(_train(*flags, "--out", str(whole)), check=True, cwd=ROOT, capture_output=True)
+
+    proc = subprocess.Popen(
+        _train(*flags, "--out", str(cut)),
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    state = cut / "resume" / "state.pkl"
+    deadline = time.monotonic() + 600
+    while not state.exists() and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert state.exists()
+    assert not (cut / "model.zip").exists(), "the run finished before it was killed"
+
+    # the other flags are ignored: the run's own args.json decides
+    subprocess.run(
+        _train("--resume", str(cut), "--timesteps", "7"), check=True, cwd=ROOT, capture_output=True
+    )
+    a = np.load(whole / "eval" / "evaluations.npz")
+    b = np.load(cut / "eval" / "evaluations.npz")
+    assert len(a["timesteps"]) == 2048 // 256
+    for k in ("timesteps", "results", "ep_lengths"):
+        assert np.array_equal(a[k], b[k]), k
+    pa = PPO.load(whole / "model.zip", device="cpu").policy.state_dict()
+    pb = PPO.load(cut / "model.zip", device="cpu").policy.state_dict()
+    assert pa.keys() == pb.keys()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)
+    import pickle
+
+    na, nb = (pickle.loads((r / "vecnormalize.pkl").read_bytes()) for r in (whole, cut))
+    for rms in ("obs_rms", "ret_rms"):
+        ra, rb = getattr(na, rms), getattr(nb, rms)
+        assert np.array_equal(ra.mean, rb.mean) and np.array_equal(ra.var, rb.var), rms
+        assert ra.count == rb.count, rms
+
+
+def test_resume_needs_a_checkpoint(tmp_path):
+    (tmp_path / "args.json").write_text("{}")
+    r = subprocess.run(_train("--resume", str(tmp_path)), cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode != 0 and "has no checkpoint" in r.stderr
+
+
+def test_best_constant_searches_within_the_action_ranges(tmp_path):
+    pytest.importorskip("cma")
+    from usr_gym.envs import ACTION_PARAMS
+
+    out = tmp_path / "bc"
+    subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "training" / "best_constant.py"),
+            "--env-kwargs",
+            '{"scenario": "changing"}',
+            "--max-episode-time",
+            "3",
+            "--budget-steps",
+            "40",
+            "--episodes",
+            "2",
+            "--num-envs",
+            "2",
+            "--popsize",
+            "3",
+            "--out",
+            str(out),
+        ],
+        check=True,
+        capture_output=True,
+        cwd=ROOT,
+    )
+    best = json.loads((out / "best.json").read_text())
+    assert best["env_steps"] >= 40 and best["generations"] >= 1
+    assert set(best["params"]) == {"alpha", "omega", "beta", "varsigma", "kappa"}
+    for k, v in best["params"].items():
+        assert ACTION_PARAMS[k][1] <= v <= ACTION_PARAMS[k][2], k
+    assert (out / "history.csv").read_text().startswith("generation,env_steps")

@@ -25,7 +25,7 @@ use crate::guidance::los::{Guidance, GuidanceOutput, HeadingParams};
 use crate::guidance::path::{rem_euclid_fast, wrap_angle, Path};
 use crate::plant::model::{CurrentParams, Model, ModelScratch, StateIndex};
 use crate::sim::config::{Config, InitialState};
-use crate::sim::metrics::{Metrics, Sample};
+use crate::sim::metrics::{HeadOscillation, Metrics, Sample};
 use crate::sim::params::{HeadingField, Param, TriggerField};
 use crate::world::disturbance::{Disturbance, DisturbanceParams, LinearDisturbance};
 use crate::world::faults::{Fault, JointFailure};
@@ -131,6 +131,8 @@ pub struct Robot {
     metrics_t0: f64,
     /// A second window, cleared by [`Robot::clear_interval_metrics`] (RL decision intervals).
     pub(crate) interval_metrics: Metrics,
+    /// The head-oscillation filter behind `head_osc_rms` (restarted at resets only).
+    pub(crate) head_osc: HeadOscillation,
     interval_t0: f64,
     interval_events0: u64,
     prev_s: f64,
@@ -207,6 +209,7 @@ impl Robot {
             metrics: Metrics::new(n, &c.metrics),
             metrics_t0: 0.0,
             interval_metrics: Metrics::new(n, &c.metrics),
+            head_osc: HeadOscillation::new(&c.metrics, c.dt),
             interval_t0: 0.0,
             interval_events0: 0,
             prev_s: 0.0,
@@ -246,6 +249,9 @@ impl Robot {
             vy,
             theta,
         } = self.cfg.initial.values();
+        if !self.cfg.current_schedule.is_empty() {
+            self.model.current = self.cfg.current_schedule.at(0.0, &self.cfg.current);
+        }
         // Table 3's velocities are world-frame; v_t, v_n are relative to the water
         self.model.initial_state(&mut self.x, px, py, vx, vy, theta);
         self.x_prev.copy_from_slice(&self.x);
@@ -274,6 +280,7 @@ impl Robot {
         self.metrics.clear();
         self.metrics_t0 = 0.0;
         self.interval_metrics.clear();
+        self.head_osc.reset();
         self.interval_t0 = 0.0;
         self.interval_events0 = 0;
         self.progress = 0.0;
@@ -367,6 +374,10 @@ impl Robot {
         let i = self.idx;
         let (px, py, theta) = (self.x[i.px()], self.x[i.py()], self.x[i.theta()]);
         let v_t = self.x[i.v_t()];
+        if !self.cfg.current_schedule.is_empty() {
+            // the current of this step (world::current); it overrides `current.*` set_param
+            self.model.current = self.cfg.current_schedule.at(self.t, &self.cfg.current);
+        }
 
         // 1-2: guidance and reference
         self.guid = self.guidance.update(&self.path, px, py, theta, dt);
@@ -513,6 +524,7 @@ impl Robot {
         let head = self.model.head_angle(&self.x_prev, &mut self.scratch);
         let head_rel = wrap_angle(head - self.guid.gamma);
         let invalid = self.model.validity_ratio(&self.x_prev) > 1.0;
+        let head_osc = self.head_osc.push(head_rel);
         let xp = &self.x_prev;
         let sample = Sample {
             t: self.t - self.metrics_t0,
@@ -532,6 +544,7 @@ impl Robot {
             obs_vphi: &self.x[i.v_phi()],
             invalid,
             guard: self.controller.guard_share(),
+            head_osc,
         };
         let interval = Sample {
             t: self.t - self.interval_t0,
@@ -893,6 +906,54 @@ mod tests {
         crate::plant::fastmath::set_force_portable(false);
         let bits = |r: &Robot| r.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
         assert_eq!(bits(&fast), bits(&portable));
+    }
+
+    #[test]
+    fn current_schedule_switches_the_current_of_the_kinematics() {
+        use crate::world::current::CurrentSchedule;
+        let mut constant = Config::default();
+        constant.current.u_x = 0.05;
+        // a switch at t = 0 to (0.05, 0): the same bits as that constant current
+        let at_zero = Config {
+            current_schedule: CurrentSchedule {
+                times: vec![0.0],
+                u_x: vec![0.05],
+                u_y: vec![0.0],
+                ramp: 0.0,
+            },
+            ..Config::default()
+        };
+        // no current until a step to (0, 0.1) m/s at 1 s
+        let later = Config {
+            current_schedule: CurrentSchedule {
+                times: vec![1.0],
+                u_x: vec![0.0],
+                u_y: vec![0.1],
+                ramp: 0.0,
+            },
+            ..Config::default()
+        };
+        let (mut a, mut b) = (robot(constant), robot(at_zero));
+        let (mut c, mut d) = (robot(later), robot(Config::default()));
+        for _ in 0..2000 {
+            for r in [&mut a, &mut b, &mut c, &mut d] {
+                r.step();
+            }
+            assert_eq!(a.x, b.x);
+            if c.t <= 1.0 + 1e-3 {
+                assert_eq!(c.x, d.x, "before the switch at t = {}", c.t);
+            }
+        }
+        let py = c.idx.py();
+        // after 1 s in a 0.1 m/s current along +y, the robot has drifted about 0.1 m more in y
+        let drift = c.x[py] - d.x[py];
+        assert!((drift - 0.1).abs() < 0.05, "drift {drift}");
+        // and a reset starts again from the schedule's value at t = 0
+        c.reset(None, 0);
+        assert_eq!(
+            c.model.current,
+            crate::plant::model::CurrentParams::default()
+        );
     }
 
     #[test]
