@@ -28,6 +28,17 @@ record = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(record)
 
 _ZEROED = ("/info/speed_along_path", "/info/event_rate")
+_ADDED_METRICS = ("head_osc_rms",)
+"""Metrics the core reports beyond the recording's (``episode_metrics`` keys and their masks)."""
+
+
+def _same_keys(got, expected):
+    """Every recorded key is there; the only extra keys are the added metrics and their masks."""
+    missing = sorted(set(expected) - set(got))
+    extra = sorted(set(got) - set(expected))
+    assert not missing, missing[:5]
+    bad = [k for k in extra if k.rsplit("/", 1)[-1].lstrip("_") not in _ADDED_METRICS]
+    assert not bad, bad[:5]
 
 
 def _zeroed_by_reset(key, have, want, expected):
@@ -52,7 +63,7 @@ def portable_path():
 def test_env_replays_golden_trajectory_bit_for_bit(name, portable_path):
     expected = record.load(GOLDEN / f"{name}.npz")
     got = record.run_case(name)
-    assert sorted(got) == sorted(expected)
+    _same_keys(got, expected)
     for key, want in expected.items():
         have = np.asarray(got[key])
         assert have.dtype == want.dtype, key
@@ -69,7 +80,7 @@ def test_default_simd_path_replays_golden_trajectory_within_rounding(name):
     a relative 1e-6 of the recording (observations are float32)."""
     expected = record.load(GOLDEN / f"{name}.npz")
     got = record.run_case(name)
-    assert sorted(got) == sorted(expected)
+    _same_keys(got, expected)
     for key, want in expected.items():
         have = np.asarray(got[key])
         assert have.dtype == want.dtype, key
