@@ -30,8 +30,8 @@ fn main() {
         let (mut e1, mut e3, mut dz3, mut dz1, mut dx) = (0.0f64, 0.0f64, 0.0f64, 0.0f64, 0.0f64);
         for (r, r0) in b.robots().iter().zip(base.robots()) {
             let ix = r.index();
-            let (z1, _, z3) = r.estimates();
-            let (y1, _, y3) = r0.estimates();
+            let (z, y) = (r.estimates(), r0.estimates());
+            let (z1, z3, y1, y3) = (z.zhat_1, z.zhat_3, y.zhat_1, y.zhat_3);
             let x = r.state();
             for j in 0..r.n_joints() {
                 e1 = e1.max((z1[j] - x[ix.phi().start + j]).abs());

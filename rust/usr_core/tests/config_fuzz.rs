@@ -142,7 +142,8 @@ proptest! {
                 let mut b = Batch::new(cfg, 1, 0, Some(1)).unwrap();
                 b.step(20);
                 let r = &b.robots()[0];
-                let (z1, z2, z3) = r.estimates();
+                let z = r.estimates();
+                let (z1, z2, z3) = (z.zhat_1, z.zhat_2, z.zhat_3);
                 for x in r.state().iter().chain(r.torques()).chain(z1).chain(z2).chain(z3) {
                     prop_assert!(x.is_finite(), "non-finite state after 20 steps of {}", text);
                 }
@@ -198,7 +199,8 @@ fn overflowing_gains_freeze_the_robot_at_a_finite_state() {
         b.step(200);
         for r in b.robots() {
             assert!(r.diverged().is_some(), "{doc}: not flagged");
-            let (z1, z2, z3) = r.estimates();
+            let z = r.estimates();
+            let (z1, z2, z3) = (z.zhat_1, z.zhat_2, z.zhat_3);
             for x in r
                 .state()
                 .iter()

@@ -48,8 +48,8 @@ fn hash(b: &Batch) -> u64 {
         for &v in r.torques() {
             fnv(&mut h, v);
         }
-        let (a, e, d) = r.estimates();
-        for &v in a.iter().chain(e).chain(d) {
+        let z = r.estimates();
+        for &v in z.zhat_1.iter().chain(z.zhat_2).chain(z.zhat_3) {
             fnv(&mut h, v);
         }
         for v in r.metrics().values() {

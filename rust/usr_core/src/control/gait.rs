@@ -113,6 +113,20 @@ pub fn suppression(i_from_head: f64, varsigma: f64, kappa: f64) -> f64 {
     1.0 - (-(varsigma * (i_from_head - kappa)).exp()).exp()
 }
 
+/// The smoothing state of a [`Gait`] ([`Gait::smoothing_state`]): where the effective gait
+/// parameters are on their way to the targets ([`GaitParams::smoothing_tau`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct GaitSmoothing {
+    /// Effective amplitude `alpha`, rad.
+    pub alpha_eff: f64,
+    /// Effective phase shift `beta`, rad.
+    pub beta_eff: f64,
+    /// Effective suppression weights `Omega` (Eq. 27), one per joint, dimensionless.
+    pub weights_eff: Vec<f64>,
+    /// Whether the effective values equal the targets.
+    pub settled: bool,
+}
+
 /// The desired joint angles of Eq. 28 for one robot: gait parameters plus precomputed
 /// per-joint suppression weights.
 #[derive(Clone, Debug)]
@@ -219,22 +233,23 @@ impl Gait {
         self.cache_beta();
     }
 
-    /// The smoothing state `(alpha_eff, beta_eff, weights_eff, settled)` (save/restore).
-    pub fn smoothing_state(&self) -> (f64, f64, &[f64], bool) {
-        (
-            self.alpha_eff,
-            self.beta_eff,
-            &self.weights_eff,
-            self.settled,
-        )
+    /// The smoothing state (save/restore).
+    pub fn smoothing_state(&self) -> GaitSmoothing {
+        GaitSmoothing {
+            alpha_eff: self.alpha_eff,
+            beta_eff: self.beta_eff,
+            weights_eff: self.weights_eff.clone(),
+            settled: self.settled,
+        }
     }
 
-    /// Restore a smoothing state from [`Gait::smoothing_state`] (same length).
-    pub fn set_smoothing_state(&mut self, alpha: f64, beta: f64, weights: &[f64], settled: bool) {
-        self.alpha_eff = alpha;
-        self.beta_eff = beta;
-        self.weights_eff.copy_from_slice(weights);
-        self.settled = settled;
+    /// Restore a smoothing state from [`Gait::smoothing_state`] (`weights_eff` of the same
+    /// length).
+    pub fn set_smoothing_state(&mut self, s: &GaitSmoothing) {
+        self.alpha_eff = s.alpha_eff;
+        self.beta_eff = s.beta_eff;
+        self.weights_eff.copy_from_slice(&s.weights_eff);
+        self.settled = s.settled;
         self.cache_beta();
     }
 
@@ -506,9 +521,13 @@ mod tests {
                 .collect::<Vec<_>>()
         };
         let state = |g: &Gait| {
-            let (a, b, w, settled) = g.smoothing_state();
-            let mut v = vec![a.to_bits(), b.to_bits(), u64::from(settled)];
-            v.extend(w.iter().map(|x| x.to_bits()));
+            let s = g.smoothing_state();
+            let mut v = vec![
+                s.alpha_eff.to_bits(),
+                s.beta_eff.to_bits(),
+                u64::from(s.settled),
+            ];
+            v.extend(s.weights_eff.iter().map(|x| x.to_bits()));
             v
         };
         g.set_params(
@@ -533,9 +552,9 @@ mod tests {
             h.advance(dt);
             assert_eq!(state(&g), state(&h));
         }
-        let (a, b, w, settled) = g.smoothing_state();
-        let w = w.to_vec();
-        g.set_smoothing_state(a, b + 0.1, &w, settled);
+        let mut s = g.smoothing_state();
+        s.beta_eff += 0.1;
+        g.set_smoothing_state(&s);
         assert_eq!(
             bits(refs(&g, 1.0, 0.0)),
             bits(refs(&uncached(&g), 1.0, 0.0))

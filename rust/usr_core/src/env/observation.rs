@@ -1,8 +1,8 @@
 //! The observation vector of one robot (`21 + 3 n` elements for `n` joint slots), float32.
 //!
 //! Order: e_s (Eq. 22), e_theta (Eq. 23), speed along the path over the last interval, v_t,
-//! v_n, v_theta, path curvature, largest absolute curvature ahead, head angle relative to the
-//! path, phi_0 (Eq. 26), sin psi, cos psi, the joint angles, the observer's rate and disturbance
+//! v_n, v_theta, path curvature (`path_curvature`), largest absolute curvature ahead
+//! (`path_curvature_ahead`), head angle relative to the path, phi_0 (Eq. 26), sin psi, cos psi, the joint angles, the observer's rate and disturbance
 //! estimates (Eq. 17-21; zero-padded to `n`), the eight commanded parameters normalised like
 //! the actions, and the event rate. Every element is made finite (NaN -> 0, +-inf -> +-1e3) and
 //! clipped to its bounds in f64, then cast to f32 (the bounds are f32 values, so this equals
@@ -51,7 +51,7 @@ pub struct ObsInputs<'a> {
     pub event_rate: f64,
     /// The commanded parameters ([`crate::env::actions::PARAMS`] order).
     pub params: &'a [f64; 8],
-    /// Look-ahead of the curvature element, m.
+    /// Look-ahead of `path_curvature_ahead`, m.
     pub curvature_horizon: f64,
 }
 
@@ -62,7 +62,7 @@ pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out
     let idx = r.index();
     let x = r.state();
     let g = r.guidance_output();
-    let kappa_ahead = r.path().curvature_ahead(g.s, inp.curvature_horizon);
+    let path_curvature_ahead = r.path().curvature_ahead(g.s, inp.curvature_horizon);
     let psi = r.gait_phase();
     let scalars = [
         g.e_s,
@@ -71,8 +71,8 @@ pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out
         x[idx.v_t()],
         x[idx.v_n()],
         x[idx.v_theta()],
-        g.kappa,
-        kappa_ahead,
+        g.kappa, // path_curvature
+        path_curvature_ahead,
         head_rel,
         g.phi_0,
         psi.sin(),
@@ -86,9 +86,9 @@ pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out
     for (e, v) in scalars.into_iter().enumerate() {
         put(e, v);
     }
-    let (_, z2, z3) = r.estimates();
+    let z = r.estimates();
     let phi = &x[idx.phi()];
-    for (b, v) in [phi, z2, z3].into_iter().enumerate() {
+    for (b, v) in [phi, z.zhat_2, z.zhat_3].into_iter().enumerate() {
         let base = 12 + b * n;
         for j in 0..n {
             put(base + j, v.get(j).copied().unwrap_or(0.0));

@@ -70,8 +70,8 @@ fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let lanes = V::LANES;
     assert_eq!(robots.len(), lanes);
     let n_links = robots[0].model.params.n_links;
-    let len = robots[0].x.len();
-    let nj = robots[0].u.len();
+    let len = robots[0].plant.x.len();
+    let nj = robots[0].plant.u.len();
     let z = V::splat(0.0);
     let mut b = PackBuffers {
         x: vec![z; len],
@@ -105,17 +105,17 @@ fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
         let mut dt = z;
         for (l, r) in robots.iter().enumerate() {
             if !fresh[l] {
-                for (xi, &v) in b.x.iter_mut().zip(&r.x) {
+                for (xi, &v) in b.x.iter_mut().zip(&r.plant.x) {
                     xi.set_lane(l, v);
                 }
             }
             for j in 0..nj {
-                b.u[j].set_lane(l, r.u[j]);
-                b.w[j].set_lane(l, r.w[j]);
+                b.u[j].set_lane(l, r.plant.u[j]);
+                b.w[j].set_lane(l, r.plant.w[j]);
             }
             dt.set_lane(l, r.cfg.dt);
         }
-        let lin: [_; MAX_LANES] = std::array::from_fn(|l| robots[l.min(lanes - 1)].lin);
+        let lin: [_; MAX_LANES] = std::array::from_fn(|l| robots[l.min(lanes - 1)].plant.lin);
         let models: [&Model; MAX_LANES] = std::array::from_fn(|l| &robots[l.min(lanes - 1)].model);
         Model::rk4_step_pack(
             path,
@@ -135,10 +135,10 @@ fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
                 fresh[l] = false;
                 continue;
             };
-            for (xv, xi) in r.x.iter_mut().zip(&b.x) {
+            for (xv, xi) in r.plant.x.iter_mut().zip(&b.x) {
                 *xv = xi.lane(l);
             }
-            for (dv, di) in r.d.iter_mut().zip(&b.d) {
+            for (dv, di) in r.plant.d.iter_mut().zip(&b.d) {
                 *dv = di.lane(l);
             }
             // a locked joint is written into the robot's state after the plant step
@@ -164,7 +164,7 @@ fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
                 for (l, (r, c)) in grp.iter().zip(gctx).enumerate() {
                     let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
                     let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
-                    obs.gather(l, &r.observer, !obs_fresh, y, &r.u, v_t, dt);
+                    obs.gather(l, &r.observer, !obs_fresh, y, &r.plant.u, v_t, dt);
                 }
                 let finite = obs.step(std::array::from_fn(|l| &grp[l].observer));
                 for (l, r) in grp.iter_mut().enumerate() {
@@ -344,9 +344,7 @@ mod tests {
                 step_robots(&mut packed, 400);
                 assert_same(&alone, &packed);
                 for (a, b) in alone.iter().zip(&packed) {
-                    let (a1, a2, a3) = a.estimates();
-                    let (b1, b2, b3) = b.estimates();
-                    assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
+                    assert_eq!(a.estimates(), b.estimates());
                 }
             });
         }
@@ -372,9 +370,7 @@ mod tests {
             step_robots(&mut packed, 400);
             assert_same(&alone, &packed);
             for (a, b) in alone.iter().zip(&packed) {
-                let (a1, a2, a3) = a.estimates();
-                let (b1, b2, b3) = b.estimates();
-                assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
+                assert_eq!(a.estimates(), b.estimates());
             }
         });
     }
@@ -419,9 +415,7 @@ mod tests {
         }
         assert_same(&alone, &packed);
         for (a, b) in alone.iter().zip(&packed) {
-            let (a1, a2, a3) = a.estimates();
-            let (b1, b2, b3) = b.estimates();
-            assert_eq!([a1, a2, a3].concat(), [b1, b2, b3].concat());
+            assert_eq!(a.estimates(), b.estimates());
         }
     }
 

@@ -82,16 +82,16 @@ pub fn scalars(r: &mut Robot) -> [f64; 24] {
 pub fn joints(r: &Robot) -> [&[f64]; 9] {
     let i = r.index();
     let x = r.state();
-    let (z1, z2, z3) = r.estimates();
+    let z = r.estimates();
     [
         &x[i.phi()],
         &x[i.v_phi()],
-        r.reference().0,
+        r.reference().phi_d,
         r.torques(),
         r.disturbance(),
-        z1,
-        z2,
-        z3,
+        z.zhat_1,
+        z.zhat_2,
+        z.zhat_3,
         r.sliding(),
     ]
 }

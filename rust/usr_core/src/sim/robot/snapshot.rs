@@ -7,7 +7,7 @@
 //! table) is rebuilt on restore, so a restored robot continues bit-identically.
 
 use super::Robot;
-use crate::control::gait::{GaitParams, SuppressionParams};
+use crate::control::gait::{GaitParams, GaitSmoothing, SuppressionParams};
 use crate::control::trigger::{TriggerParams, TriggerState};
 use crate::error::{Error, Result};
 use crate::guidance::los::{GuidanceOutput, HeadingParams};
@@ -65,7 +65,8 @@ pub struct RobotSnapshot {
     prev_s: f64,
     progress: f64,
     episodes: u64,
-    gait_smoothing: (f64, f64, Vec<f64>, bool),
+    /// A named struct encodes as the tuple `(alpha_eff, beta_eff, weights_eff, settled)` did.
+    gait_smoothing: GaitSmoothing,
     guidance_internal: (f64, f64),
     observer: (Vec<f64>, Vec<f64>, Vec<f64>),
     /// The observer's inter-sample output prediction (`trigger.observer_update =
@@ -102,7 +103,6 @@ impl Robot {
     /// Everything needed to rebuild this robot exactly.
     pub fn snapshot(&self) -> RobotSnapshot {
         let (gp, sp) = self.gait.params();
-        let (a, b, w, settled) = self.gait.smoothing_state();
         RobotSnapshot {
             cfg: (*self.cfg).clone(),
             gait: gp.clone(),
@@ -111,32 +111,32 @@ impl Robot {
             heading: self.heading.clone(),
             current: self.model.current.clone(),
             disturbance_params: self.disturbance.params().clone(),
-            x: self.x.clone(),
-            x_prev: self.x_prev.clone(),
-            t: self.t,
-            psi: self.psi,
-            u: self.u.clone(),
-            w: self.w.clone(),
-            lin: self.lin,
-            d: self.d.clone(),
-            pd: self.pd.clone(),
-            pd_dot: self.pd_dot.clone(),
-            pd_ddot: self.pd_ddot.clone(),
-            last_eval_t: self.last_eval_t,
-            guid: self.guid,
-            last_event: self.last_event,
-            evaluations: self.evaluations,
-            events_total: self.events_total,
-            diverged: self.diverged.map(str::to_string),
-            metrics: self.metrics.clone(),
-            metrics_t0: self.metrics_t0,
-            interval_metrics: self.interval_metrics.clone(),
-            interval_t0: self.interval_t0,
-            interval_events0: self.interval_events0,
-            prev_s: self.prev_s,
-            progress: self.progress,
-            episodes: self.episodes,
-            gait_smoothing: (a, b, w.to_vec(), settled),
+            x: self.plant.x.clone(),
+            x_prev: self.plant.x_prev.clone(),
+            t: self.clock.t,
+            psi: self.clock.psi,
+            u: self.plant.u.clone(),
+            w: self.plant.w.clone(),
+            lin: self.plant.lin,
+            d: self.plant.d.clone(),
+            pd: self.reference.phi_d.clone(),
+            pd_dot: self.reference.phi_d_dot.clone(),
+            pd_ddot: self.reference.phi_d_ddot.clone(),
+            last_eval_t: self.clock.last_eval_t,
+            guid: self.reference.guid,
+            last_event: self.windows.last_event,
+            evaluations: self.windows.evaluations,
+            events_total: self.windows.events_total,
+            diverged: self.book.diverged.map(str::to_string),
+            metrics: self.windows.metrics.clone(),
+            metrics_t0: self.windows.metrics_t0,
+            interval_metrics: self.windows.interval.clone(),
+            interval_t0: self.windows.interval_t0,
+            interval_events0: self.windows.interval_events0,
+            prev_s: self.book.prev_s,
+            progress: self.book.progress,
+            episodes: self.book.episodes,
+            gait_smoothing: self.gait.smoothing_state(),
             guidance_internal: (self.guidance.s_star(), self.guidance.y_int()),
             observer: (
                 self.observer.zhat_1().to_vec(),
@@ -172,7 +172,7 @@ impl Robot {
             snap.pd.len(),
             snap.pd_dot.len(),
             snap.pd_ddot.len(),
-            snap.gait_smoothing.2.len(),
+            snap.gait_smoothing.weights_eff.len(),
             snap.observer.0.len(),
             snap.observer.1.len(),
             snap.observer.2.len(),
@@ -181,7 +181,8 @@ impl Robot {
         ]
         .iter()
         .all(|&l| l == n);
-        if !lens_ok || snap.x.len() != r.x.len() || snap.x_prev.len() != r.x.len() {
+        let len = r.plant.x.len();
+        if !lens_ok || snap.x.len() != len || snap.x_prev.len() != len {
             return Err(bad("a joint or state vector"));
         }
         snap.gait.validate("gait")?;
@@ -191,8 +192,7 @@ impl Robot {
         snap.current.validate("current")?;
         snap.disturbance_params.validate("disturbance")?;
         r.gait.set_params(&snap.gait, &snap.suppression);
-        let (a, b, w, settled) = &snap.gait_smoothing;
-        r.gait.set_smoothing_state(*a, *b, w, *settled);
+        r.gait.set_smoothing_state(&snap.gait_smoothing);
         r.trigger.set_params(&snap.trigger_params)?;
         r.trigger.set_state(&snap.trigger)?;
         r.guidance.set_heading(&snap.heading);
@@ -213,37 +213,40 @@ impl Robot {
         r.controller.set_state(&snap.controller)?;
         r.controller.set_sliding(&snap.sliding);
         r.controller.set_guarded(snap.controller_guarded)?;
-        r.x.clone_from(&snap.x);
-        r.x_prev.clone_from(&snap.x_prev);
-        r.t = snap.t;
-        r.psi = snap.psi;
-        r.u.clone_from(&snap.u);
-        r.w.clone_from(&snap.w);
-        r.lin = snap.lin;
-        r.d.clone_from(&snap.d);
-        r.pd.clone_from(&snap.pd);
-        r.pd_dot.clone_from(&snap.pd_dot);
-        r.pd_ddot.clone_from(&snap.pd_ddot);
-        r.last_eval_t = snap.last_eval_t;
-        r.guid = snap.guid;
-        r.last_event = snap.last_event;
-        r.evaluations = snap.evaluations;
-        r.events_total = snap.events_total;
-        r.diverged = snap.diverged.as_deref().map(|s| {
+        let p = &mut r.plant;
+        p.x.clone_from(&snap.x);
+        p.x_prev.clone_from(&snap.x_prev);
+        p.u.clone_from(&snap.u);
+        p.w.clone_from(&snap.w);
+        p.lin = snap.lin;
+        p.d.clone_from(&snap.d);
+        r.clock.t = snap.t;
+        r.clock.psi = snap.psi;
+        r.clock.last_eval_t = snap.last_eval_t;
+        let rf = &mut r.reference;
+        rf.phi_d.clone_from(&snap.pd);
+        rf.phi_d_dot.clone_from(&snap.pd_dot);
+        rf.phi_d_ddot.clone_from(&snap.pd_ddot);
+        rf.guid = snap.guid;
+        let w = &mut r.windows;
+        w.last_event = snap.last_event;
+        w.evaluations = snap.evaluations;
+        w.events_total = snap.events_total;
+        w.metrics = snap.metrics.clone();
+        w.metrics_t0 = snap.metrics_t0;
+        w.interval = snap.interval_metrics.clone();
+        w.interval_t0 = snap.interval_t0;
+        w.interval_events0 = snap.interval_events0;
+        r.book.diverged = snap.diverged.as_deref().map(|s| {
             REASONS
                 .iter()
                 .copied()
                 .find(|&k| k == s)
                 .unwrap_or("diverged (restored from a snapshot)")
         });
-        r.metrics = snap.metrics.clone();
-        r.metrics_t0 = snap.metrics_t0;
-        r.interval_metrics = snap.interval_metrics.clone();
-        r.interval_t0 = snap.interval_t0;
-        r.interval_events0 = snap.interval_events0;
-        r.prev_s = snap.prev_s;
-        r.progress = snap.progress;
-        r.episodes = snap.episodes;
+        r.book.prev_s = snap.prev_s;
+        r.book.progress = snap.progress;
+        r.book.episodes = snap.episodes;
         Ok(r)
     }
 }
@@ -271,8 +274,8 @@ mod tests {
         );
         a.step_n(1500);
         b.step_n(1500);
-        assert_eq!(a.x, b.x);
-        assert_eq!(a.metrics.values(), b.metrics.values());
+        assert_eq!(a.plant.x, b.plant.x);
+        assert_eq!(a.windows.metrics.values(), b.windows.metrics.values());
         assert_eq!(a.snapshot(), b.snapshot(), "and continues bit-identically");
     }
 
@@ -289,6 +292,22 @@ mod tests {
         let mut c = Config::default();
         c.trigger.observer_update = crate::control::trigger::ObserverUpdate::OutputPredictor;
         run_pair(c);
+    }
+
+    /// The gait's smoothing state encodes as the tuple `(alpha_eff, beta_eff, weights_eff,
+    /// settled)` of earlier snapshots, so their bytes still decode.
+    #[test]
+    fn gait_smoothing_encodes_as_its_tuple() {
+        let s = GaitSmoothing {
+            alpha_eff: 0.06,
+            beta_eff: -1.5,
+            weights_eff: vec![0.25, 1.0, f64::MIN_POSITIVE],
+            settled: true,
+        };
+        let tuple = (s.alpha_eff, s.beta_eff, s.weights_eff.clone(), s.settled);
+        let bytes = postcard::to_allocvec(&tuple).unwrap();
+        assert_eq!(postcard::to_allocvec(&s).unwrap(), bytes);
+        assert_eq!(postcard::from_bytes::<GaitSmoothing>(&bytes).unwrap(), s);
     }
 
     #[test]
