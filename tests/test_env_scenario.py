@@ -32,16 +32,21 @@ def test_observation_layout_matches_the_core_state():
         "v_t",
         "v_n",
         "v_theta",
-        "kappa",
-        "kappa_ahead",
+        "path_curvature",
+        "path_curvature_ahead",
         "head_rel",
         "phi_0",
         "sin_psi",
         "cos_psi",
     ]
     f32 = np.float32
-    for key in ("e_s", "e_theta", "v_t", "v_n", "v_theta", "kappa", "kappa_ahead", "head_rel"):
-        np.testing.assert_array_equal(obs[:, names.index(key)], st[key].astype(f32), err_msg=key)
+    # the observation's names for the state's keys (path curvature is `kappa` in the state)
+    state_key = {"path_curvature": "kappa", "path_curvature_ahead": "kappa_ahead"}
+    for name in names[:9]:
+        if name == "speed_along_path":
+            continue
+        key = state_key.get(name, name)
+        np.testing.assert_array_equal(obs[:, names.index(name)], st[key].astype(f32), err_msg=name)
     np.testing.assert_array_equal(obs[:, names.index("phi_0")], st["phi_0"].astype(f32))
     np.testing.assert_allclose(obs[:, 10], np.sin(st["psi"]), atol=1e-6)
     np.testing.assert_allclose(obs[:, 11], np.cos(st["psi"]), atol=1e-6)

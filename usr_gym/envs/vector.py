@@ -42,8 +42,8 @@ _SCALARS = (
     "v_t",
     "v_n",
     "v_theta",
-    "kappa",
-    "kappa_ahead",
+    "path_curvature",
+    "path_curvature_ahead",
     "head_rel",
     "phi_0",
     "sin_psi",
@@ -78,7 +78,7 @@ def _observation_bounds(n_max: int) -> tuple[np.ndarray, np.ndarray]:
             low[i], high[i] = -1.0, 1.0
         elif n == "event_rate":
             low[i], high[i] = 0.0, 1.0
-        elif n == "kappa_ahead":
+        elif n == "path_curvature_ahead":
             low[i] = 0.0
     return low, high
 
@@ -249,8 +249,9 @@ class PathFollowingVectorEnv(VectorEnv):
     | 2              | speed along the path over the last interval (0 after reset)     | m/s    |
     | 3, 4           | body velocities v_t (forward), v_n (sideways), water-relative   | m/s    |
     | 5              | heading rate v_theta                                            | rad/s  |
-    | 6              | path curvature at the virtual particle                          | 1/m    |
-    | 7              | largest absolute curvature within 3 m ahead (bounds [0, 1e3])   | 1/m    |
+    | 6              | path_curvature: path curvature at the virtual particle          | 1/m    |
+    | 7              | path_curvature_ahead: largest absolute curvature within 3 m     | 1/m    |
+    |                | ahead (bounds [0, 1e3])                                         |        |
     | 8              | head link angle relative to the path tangent                    | rad    |
     | 9              | heading offset phi_0 of the guidance law (Eq. 26)               | rad    |
     | 10, 11         | sin, cos of the gait phase psi (bounds [-1, 1])                 | -      |
