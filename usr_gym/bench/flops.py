@@ -3,13 +3,13 @@
 Counted by reading the Rust core as it is written (``rust/usr_core/src/plant/model.rs``
 ``rk4_generic``, ``rhs_generic`` and ``RhsCoeffs::of``, ``gait.rs`` ``Gait::reference``,
 ``controller.rs`` ``Controller::compute`` with ``controller/pd.rs``, ``linalg.rs``, and the
-phase update in ``robot.rs`` ``Robot::step_finish``; the model is generic over one robot and a
-pack, and the same count holds per lane of a pack on every SIMD path). The core has two code
-paths, chosen by the top-level config key ``fast_math`` (default true): the ``(D D^T)^-1``
-solve as a closed-form prefix/suffix sum or as a Thomas sweep, the gait's sines by angle
-addition from two ``sin_cos`` or one libm ``sin_cos`` per joint, and the heading's ``sin_cos``
-at the three later RK4 stages by angle addition of the small stage offset (Taylor series) or by
-libm. Both paths are counted.
+phase update in ``sim/robot/step.rs`` ``Robot::step_finish``; the model is generic over one
+robot and a pack, and the same count holds per lane of a pack on every SIMD path). The core
+has two code paths, chosen by the top-level config key ``fast_math`` (default true): the
+``(D D^T)^-1`` solve as a closed-form prefix/suffix sum or as a Thomas sweep, the gait's sines
+by angle addition from two ``sin_cos`` or one libm ``sin_cos`` per joint, and the heading's
+``sin_cos`` at the three later RK4 stages by angle addition of the small stage offset (Taylor
+series) or by libm. Both paths are counted.
 
 Rules: every add, sub, mul and div counts 1, and a fused multiply-add (``Real::mul_add`` on the
 FMA SIMD paths) counts 2, so the count is the same on every path; a negation is free; an

@@ -3,8 +3,9 @@
 K robots are simulated at once with arrays whose first axis is the robot (state ``(K, 2N+4)``,
 joint vectors ``(K, N-1)``); every step is a handful of whole-batch numpy operations, and the
 only Python loop is the one over time steps. It is exactly the workload of
-:data:`usr_gym.bench.PD_CONFIG` in the Rust core (``rust/usr_core/src/sim/robot.rs`` ``Robot::step``
-with the PD controller, the true state fed to it, time triggering and no disturbance):
+:data:`usr_gym.bench.PD_CONFIG` in the Rust core
+(``rust/usr_core/src/sim/robot/step.rs`` ``Robot::step`` with the PD controller, the true state
+fed to it, time triggering and no disturbance):
 
 1. reference (Eq. 2, 27, 28) at the integrated gait phase ``psi`` of time ``t``:
    ``phi_d = W (alpha sin(psi + j beta) + phi_0)``, ``phi_d' = W alpha omega cos(.)``,

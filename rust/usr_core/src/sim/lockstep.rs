@@ -523,7 +523,7 @@ mod tests {
 
     #[test]
     fn a_diverging_lane_leaves_the_others_untouched() {
-        // beta = 0 puts every joint in phase, far beyond the valid region (robot.rs's test)
+        // beta = 0 puts every joint in phase, far beyond the valid region (the test `divergence_is_flagged_and_state_stays_finite`)
         let mut bad = Config::default();
         bad.gait.alpha = 0.5;
         bad.gait.beta = 0.0;
