@@ -11,11 +11,15 @@ use usr_core::control::trigger::TriggerKind;
 use usr_core::plant::dispatch::{self, SimdPath};
 use usr_core::sim::batch::Batch;
 use usr_core::sim::config::Config;
+use usr_core::sim::metrics::METRIC_NAMES;
 use usr_core::world::disturbance::DisturbanceKind;
 
 /// Largest relative state difference (`|x - x'|_inf / |x|_inf` per robot) allowed between two
 /// paths after 10 s of closed loop.
 const CROSS_PATH_TOL: f64 = 1e-8;
+
+/// Metrics the core reports beyond 0.2.0's.
+const ADDED_METRICS: [&str; 1] = ["head_osc_rms"];
 
 fn fnv(h: &mut u64, v: f64) {
     for b in v.to_bits().to_le_bytes() {
@@ -48,12 +52,15 @@ fn hash(b: &Batch) -> u64 {
         for &v in r.torques() {
             fnv(&mut h, v);
         }
-        let (a, e, d) = r.estimates();
-        for &v in a.iter().chain(e).chain(d) {
+        let z = r.estimates();
+        for &v in z.zhat_1.iter().chain(z.zhat_2).chain(z.zhat_3) {
             fnv(&mut h, v);
         }
-        for v in r.metrics().values() {
-            fnv(&mut h, v);
+        // the metrics of 0.2.0 (metrics added since are not in the recorded hashes)
+        for (name, v) in METRIC_NAMES.iter().zip(r.metrics().values()) {
+            if !ADDED_METRICS.contains(name) {
+                fnv(&mut h, v);
+            }
         }
     }
     h
