@@ -54,6 +54,9 @@ _SCALARS = (
 _STEP_FIELDS: tuple[str, ...] = tuple(_core.VecEnvCore.step_fields())
 _FLAG_NAMES = ("diverged", "off_track", "success", "action_clipped")
 _FLAG_ROWS = [_STEP_FIELDS.index(n) for n in _FLAG_NAMES]
+# the flag rows are consecutive in the record: one slice selects them
+_FLAG_SLICE = slice(_FLAG_ROWS[0], _FLAG_ROWS[-1] + 1)
+assert _FLAG_ROWS == list(range(_FLAG_SLICE.start, _FLAG_SLICE.stop))
 _METRIC_NAMES: tuple[str, ...] = tuple(_core.metric_names())
 _EPISODE_COUNTS = ("events", "evaluations", "steps", "min_interval_steps")
 _REFERENCE_ORDER = ("speed_along_path", "rmse_e_s", "head_swing_rms", "event_rate", "torque_rms")
@@ -89,12 +92,21 @@ def _observation_bounds(n_max: int) -> tuple[np.ndarray, np.ndarray]:
 def _with_mask(values: Mapping[str, Any], mask: np.ndarray) -> dict[str, Any]:
     out: dict[str, Any] = {}
     # one copy of the mask per key: the rows of one fresh array (distinct memory each)
-    masks = np.broadcast_to(mask, (len(values), *np.shape(mask))).copy()
-    for j, (k, v) in enumerate(values.items()):
-        nested = not isinstance(v, np.ndarray) and isinstance(v, Mapping)
-        out[k] = _with_mask(v, mask) if nested else v
-        out[f"_{k}"] = masks[j]
+    masks = np.empty((len(values), *np.shape(mask)), dtype=np.bool_)
+    masks[...] = mask
+    for (k, v), m in zip(values.items(), masks, strict=True):
+        if type(v) is not np.ndarray and isinstance(v, Mapping):
+            v = _with_mask(v, mask)
+        out[k] = v
+        mk = _MASK_KEYS.get(k)
+        if mk is None:
+            mk = _MASK_KEYS.setdefault(k, f"_{k}")
+        out[mk] = m
     return out
+
+
+_MASK_KEYS: dict[str, str] = {}
+"""The mask key ``_<key>`` of each info key seen (built once per key)."""
 
 
 def _merge(a: Mapping[str, Any], b: Mapping[str, Any]) -> dict[str, Any]:
@@ -781,10 +793,8 @@ class PathFollowingVectorEnv(VectorEnv):
         ``diverged``, ``off_track``, ``success``, ``action_clipped`` and ``t``; the input of a
         custom reward (see :meth:`compute_reward`)."""
         cols = self._buf["record"].T.copy()  # one fresh array; each value is a row of it
-        flags = cols[_FLAG_ROWS] != 0.0
         out = dict(zip(_STEP_FIELDS, cols, strict=True))
-        for j, name in enumerate(_FLAG_NAMES):
-            out[name] = flags[j]
+        out.update(zip(_FLAG_NAMES, cols[_FLAG_SLICE] != 0.0, strict=True))
         return out
 
     def compute_reward(self, values: Mapping[str, np.ndarray], reward: np.ndarray) -> np.ndarray:
@@ -817,10 +827,11 @@ class PathFollowingVectorEnv(VectorEnv):
                 raise ValueError(f"compute_reward must return shape ({k},), got {reward.shape}")
             reward = np.where(resetting, 0.0, reward)
         done = terminated | truncated
-        reset = b["reset"].copy() if any_reset else np.zeros(k, dtype=bool)
-        idx = np.flatnonzero(reset)
         if any_reset:
+            idx = np.flatnonzero(b["reset"])
             self._started(idx)
+        else:
+            idx = np.empty(0, dtype=np.intp)
         if self.render_mode is not None:
             st = self.sim.state(self.curvature_horizon)
             self._record_trail(st)

@@ -161,7 +161,7 @@ impl Gait {
             beta_sc: [f64::NAN; 3],
             smooth_a: [f64::NAN; 3],
         };
-        g.set_params(gait, sup);
+        g.compute_weights();
         g.snap();
         g
     }
@@ -243,12 +243,25 @@ impl Gait {
         self.alpha_eff
     }
 
-    /// Replace the parameters and recompute the target weights (no allocation); the reference
-    /// moves to them with [`GaitParams::smoothing_tau`] as [`Gait::advance`] is called.
+    /// Replace the parameters and the target weights (no allocation); the reference moves to
+    /// them with [`GaitParams::smoothing_tau`] as [`Gait::advance`] is called. The target weights are a function of `enabled`, `varsigma` and `kappa` alone: they are
+    /// recomputed (Eq. 27) only when one of these changes (bits compared), so setting the same
+    /// suppression again costs nothing and gives the same bits.
     pub fn set_params(&mut self, gait: &GaitParams, sup: &SuppressionParams) {
         self.settled = false;
         self.params.clone_from(gait);
+        let same = self.sup.enabled == sup.enabled
+            && self.sup.varsigma.to_bits() == sup.varsigma.to_bits()
+            && self.sup.kappa.to_bits() == sup.kappa.to_bits();
         self.sup.clone_from(sup);
+        if !same {
+            self.compute_weights();
+        }
+    }
+
+    /// The target weights of Eq. 27 for the current suppression parameters.
+    fn compute_weights(&mut self) {
+        let sup = &self.sup;
         let n = self.weights.len();
         for (j, w) in self.weights.iter_mut().enumerate() {
             *w = if sup.enabled {
@@ -340,6 +353,31 @@ mod tests {
         let (mut a, mut b, mut c) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         g.reference(psi, phi_0, &mut a, &mut b, &mut c);
         (a, b, c)
+    }
+
+    proptest! {
+        #[test]
+        fn set_params_weights_equal_a_fresh_gait(
+            v1 in 0.01f64..50.0, k1 in 0.0f64..64.0,
+            v2 in 0.01f64..50.0, k2 in 0.0f64..64.0,
+            en in proptest::bool::ANY, same in proptest::bool::ANY,
+        ) {
+            let g0 = GaitParams::default();
+            let s1 = SuppressionParams { varsigma: v1, kappa: k1, ..Default::default() };
+            let s2 = if same {
+                s1.clone()
+            } else {
+                SuppressionParams { varsigma: v2, kappa: k2, enabled: en, ..Default::default() }
+            };
+            let mut g = Gait::new(9, &g0, &s1);
+            g.set_params(&g0, &s2);
+            let fresh = Gait::new(9, &g0, &s2);
+            let bits = |w: &[f64]| w.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            prop_assert_eq!(bits(g.weights()), bits(fresh.weights()));
+            // and back again
+            g.set_params(&g0, &s1);
+            prop_assert_eq!(bits(g.weights()), bits(Gait::new(9, &g0, &s1).weights()));
+        }
     }
 
     #[test]

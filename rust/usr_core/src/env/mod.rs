@@ -135,6 +135,8 @@ pub struct VecEnv {
     clipped: Vec<bool>,
     changes: Vec<PreparedRow>,
     active: Vec<bool>,
+    /// Every env (the mask of an unmasked step).
+    all: Vec<bool>,
     dt: f64,
 }
 
@@ -166,6 +168,7 @@ impl VecEnv {
             clipped: vec![false; k],
             changes: Vec::with_capacity(k),
             active: vec![true; k],
+            all: vec![true; k],
             dt,
         })
     }
@@ -355,8 +358,10 @@ impl VecEnv {
     /// start the robots' interval metrics. `clipped` receives which rows were clipped. Nothing
     /// changes on error.
     pub fn begin(&mut self, batch: &mut Batch, acts: &[f64], clipped: &mut [bool]) -> Result<()> {
-        let all = vec![true; self.len()];
-        self.begin_masked(batch, acts, &all, clipped)
+        let all = std::mem::take(&mut self.all);
+        let r = self.begin_masked(batch, acts, &all, clipped);
+        self.all = all;
+        r
     }
 
     /// [`VecEnv::begin`] for the envs where `active` is true (the rows of the others are
@@ -545,11 +550,8 @@ impl VecEnv {
                 clipped,
                 t,
             ]);
-        }
-        for i in 0..k {
-            if self.active[i] {
-                self.observe(batch, i, out.obs);
-            }
+            // the observation in the same pass, while the robot is in cache
+            self.observe(batch, i, out.obs);
         }
         if any_done {
             let w = EPISODE_WIDTH;

@@ -78,27 +78,27 @@ pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out
         psi.sin(),
         psi.cos(),
     ];
-    let mut put = |e: usize, v: f64| {
-        let (lo, hi) = bounds(e, n);
-        // np.clip: max then min
-        out[e] = finite(v).max(lo).min(hi) as f32;
-    };
+    // np.clip: max then min; each segment with its bounds (those of [`bounds`])
+    let clip = |v: f64, lo: f64, hi: f64| finite(v).max(lo).min(hi) as f32;
     for (e, v) in scalars.into_iter().enumerate() {
-        put(e, v);
+        let (lo, hi) = bounds(e, n);
+        out[e] = clip(v, lo, hi);
     }
     let (_, z2, z3) = r.estimates();
     let phi = &x[idx.phi()];
     for (b, v) in [phi, z2, z3].into_iter().enumerate() {
-        let base = 12 + b * n;
-        for j in 0..n {
-            put(base + j, v.get(j).copied().unwrap_or(0.0));
+        let seg = &mut out[12 + b * n..12 + (b + 1) * n];
+        let m = v.len().min(n);
+        for (o, &x) in seg[..m].iter_mut().zip(v) {
+            *o = clip(x, -OBS_LIMIT, OBS_LIMIT);
         }
+        seg[m..].fill(0.0);
     }
     let base = 12 + 3 * n;
     for j in 0..8 {
-        put(base + j, amap.normalise(j, inp.params[j]));
+        out[base + j] = clip(amap.normalise(j, inp.params[j]), -1.0, 1.0);
     }
-    put(base + 8, inp.event_rate);
+    out[base + 8] = clip(inp.event_rate, 0.0, 1.0);
 }
 
 #[cfg(test)]

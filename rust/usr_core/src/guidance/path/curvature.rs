@@ -25,10 +25,18 @@ impl Path {
         m
     }
 
+    /// 1/m, the interpolated curvature at `s`: `self.at(s).kappa` (same bits) without the
+    /// other fields.
+    #[inline]
+    fn kappa_at(&self, s: f64) -> f64 {
+        let (k, t) = self.locate(self.normalise(s));
+        self.kappa[k] + t * (self.kappa[k + 1] - self.kappa[k])
+    }
+
     /// Max |kappa| of the interpolated curvature over normalised `[s0, s1]`, `s0 <= s1`.
     fn max_abs_kappa_range(&self, s0: f64, s1: f64) -> f64 {
         // |kappa| is piecewise linear: its max is at an end or at a sample inside.
-        let mut m = self.at(s0).kappa.abs().max(self.at(s1).kappa.abs());
+        let mut m = self.kappa_at(s0).abs().max(self.kappa_at(s1).abs());
         let a = (s0 / self.ds).floor() as usize + 1;
         let b = ((s1 / self.ds).ceil() as usize)
             .saturating_sub(1)
@@ -41,7 +49,7 @@ impl Path {
 
     /// 1/m, max |kappa| over `[s, s + horizon]` (horizon in m, negative treated as 0; clamped
     /// at the end of open paths, wrapping on closed ones). Cost: O(1) table lookups plus at most
-    /// `2 * 32` samples scanned.
+    /// `2 * BLOCK` samples scanned.
     pub fn curvature_ahead(&self, s: f64, horizon: f64) -> f64 {
         let h = if horizon.is_nan() {
             0.0

@@ -35,7 +35,7 @@ pub const MAX_SAMPLES: usize = 2_000_000;
 const RANDOM_MODES: usize = 4;
 
 /// Samples per block of the curvature-maximum index used by [`Path::curvature_ahead`].
-const BLOCK: usize = 32;
+const BLOCK: usize = 16;
 
 /// Which curve [`Path::new`] builds.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
