@@ -54,6 +54,8 @@ _SCALARS = (
 _STEP_FIELDS: tuple[str, ...] = tuple(_core.VecEnvCore.step_fields())
 _FLAG_NAMES = ("diverged", "off_track", "success", "action_clipped")
 _FLAG_ROWS = [_STEP_FIELDS.index(n) for n in _FLAG_NAMES]
+# the step info's keys: each record field, then its mask
+_INFO_KEYS = tuple(k for f in _STEP_FIELDS for k in (f, f"_{f}"))
 # the flag rows are consecutive in the record: one slice selects them
 _FLAG_SLICE = slice(_FLAG_ROWS[0], _FLAG_ROWS[-1] + 1)
 assert _FLAG_ROWS == list(range(_FLAG_SLICE.start, _FLAG_SLICE.stop))
@@ -797,6 +799,20 @@ class PathFollowingVectorEnv(VectorEnv):
         out.update(zip(_FLAG_NAMES, cols[_FLAG_SLICE] != 0.0, strict=True))
         return out
 
+    def _record_info(self) -> dict[str, Any]:
+        """:meth:`step_values` as a masked info with every env set (fresh arrays): the same
+        keys, values and masks as ``_with_mask(self.step_values(), all True)``, in few numpy
+        calls."""
+        cols = self._buf["record"].T.copy()
+        rows = list(cols)
+        rows[_FLAG_SLICE] = list(cols[_FLAG_SLICE] != 0.0)
+        masks = np.empty((len(rows), self.num_envs), dtype=np.bool_)
+        masks.fill(True)
+        vals: list[Any] = [None] * (2 * len(rows))
+        vals[0::2] = rows
+        vals[1::2] = list(masks)
+        return dict(zip(_INFO_KEYS, vals, strict=True))
+
     def compute_reward(self, values: Mapping[str, np.ndarray], reward: np.ndarray) -> np.ndarray:
         """The reward returned by :meth:`step`: ``reward`` (the built-in one) by default.
 
@@ -812,6 +828,21 @@ class PathFollowingVectorEnv(VectorEnv):
         ``active``: the envs stepped (None: all)."""
         b = self._buf
         k = self.num_envs
+        if (
+            not (any_done or any_reset)
+            and active is None
+            and self.render_mode is None
+            and type(self).compute_reward is PathFollowingVectorEnv.compute_reward
+            and not (self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any())
+        ):
+            # no episode ended, none was reset: every env is live, the info is the record
+            return (
+                b["obs"].copy(),
+                b["reward"].copy(),
+                b["terminated"].copy(),
+                b["truncated"].copy(),
+                self._record_info(),
+            )
         resetting = self._resetting()
         if active is not None:
             resetting &= active
