@@ -286,3 +286,30 @@ def test_gymnasium_vector_wrappers_work():
     np.testing.assert_array_equal(o_sync, o_nat)
     a = actions_for(made, 1)[0]
     np.testing.assert_array_equal(sync.step(a)[0], made.step(a)[0])
+
+
+@pytest.mark.parametrize("mode", list(AutoresetMode))
+def test_step_info_is_the_record_with_fresh_distinct_masks(mode):
+    """Steps where no episode ends give the per-step record as the info: every value of
+    step_values() under an all-True mask of its own (fresh memory each, each step)."""
+    venv = PathFollowingVectorEnv(3, autoreset_mode=mode, **FAST)
+    venv.reset(seed=1)
+    acts = actions_for(venv, 2)
+    _, _, te, tr, info0 = venv.step(acts[0])
+    assert not (te | tr).any()
+    values = venv.step_values()
+    assert set(info0) == set(values) | {f"_{k}" for k in values}
+    for key, v in values.items():
+        np.testing.assert_array_equal(info0[key], v)
+        assert info0[key].dtype == v.dtype
+        assert info0[f"_{key}"].dtype == np.bool_ and info0[f"_{key}"].all()
+    arrays = list(info0.values())
+    assert not any(np.shares_memory(a, b) for i, a in enumerate(arrays) for b in arrays[i + 1 :])
+    keep = {k: v.copy() for k, v in info0.items()}
+    info0["_e_s"][0] = False  # the caller may write into an info
+    _, _, _, _, info1 = venv.step(acts[1])
+    assert info1["_e_s"].all()
+    assert not any(np.shares_memory(a, b) for a in info0.values() for b in info1.values())
+    for k, v in keep.items():
+        if k != "_e_s":
+            np.testing.assert_array_equal(info0[k], v)
