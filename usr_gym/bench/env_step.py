@@ -2,11 +2,13 @@
 
 For each K and decision interval, one run times :meth:`PathFollowingVectorEnv.step` (actions in,
 observations, rewards, flags and infos out) and :meth:`BatchSimulator.step` of as many robots
-over as many integration steps, alternating blocks of the two; the share outside the physics is
-``1 - t_physics / t_env`` from the fastest block of each (the machine is shared). A second part
-measures SB3 PPO steps/s at the defaults of ``training/train_ppo.py`` with ``step_async``
-running the core's step on its worker thread and with synchronous stepping (needs torch and
-stable-baselines3). Nothing is asserted: the module only reports.
+over as many integration steps (robot ``i`` with env ``i``'s scenario and the parameters the
+env's action commands, so both step the same physics), alternating blocks of the two; the
+share outside the physics is ``1 - t_physics / t_env`` from the fastest block of each (the
+machine is shared). A second part measures SB3 PPO steps/s at the defaults of
+``training/train_ppo.py`` with ``step_async`` running the core's step on its worker thread and
+with synchronous stepping (needs torch and stable-baselines3). Nothing is asserted: the module
+only reports.
 """
 
 from __future__ import annotations
@@ -31,6 +33,22 @@ def _best_per_step(fn: Any, n: int, rounds: int) -> float:
     return best
 
 
+def _same_physics(env: Any) -> Any:
+    """A ``BatchSimulator`` of the env's robots: robot ``i`` gets env ``i``'s scenario (its
+    path, initial state and disturbance) and the parameters the env commands (1 thread)."""
+    from usr_gym import BatchSimulator
+    from usr_gym.envs.actions import ACTION_PARAMS
+
+    cfgs = env.episode_configs
+    sim = BatchSimulator(cfgs[0], env.num_envs, seed=0, num_threads=1)
+    for i, c in enumerate(cfgs):
+        sim.reconfigure(i, c, seed=i)
+    params = env._buf["params"]
+    for j, (key, *_) in enumerate(ACTION_PARAMS.values()):
+        sim.set_params(key, params[:, j].copy())
+    return sim
+
+
 def env_step_rows(
     ks: tuple[int, ...] = (16, 64),
     intervals_ms: tuple[float, ...] = (1.0, 10.0, 100.0, 500.0),
@@ -39,8 +57,8 @@ def env_step_rows(
 ) -> list[dict[str, Any]]:
     """One row per (K, interval): seconds per env step and per physics step, and the share.
 
-    Each block runs about ``robot_steps`` robot-steps (at least 20 decisions); 1 thread."""
-    from usr_gym import BatchSimulator
+    Each block runs about ``robot_steps`` robot-steps (at least 20 decisions); 1 thread. The
+    physics is a ``BatchSimulator`` of the env's own scenarios and commanded parameters."""
     from usr_gym.envs import PathFollowingVectorEnv
 
     rows = []
@@ -50,10 +68,11 @@ def env_step_rows(
                 k, num_threads=1, decision_interval=ms / 1000.0, max_episode_time=1e6
             )
             env.reset(seed=0)
-            sim = BatchSimulator(env.episode_configs[0], k, seed=0, num_threads=1)
+            act = np.zeros(env.action_space.shape, dtype=np.float32)
+            env.step(act)  # the commanded parameters of this action
+            sim = _same_physics(env)
             n_inner = env.n_inner_steps
             n = max(20, robot_steps // (k * n_inner))
-            act = np.zeros(env.action_space.shape, dtype=np.float32)
             t_env = t_sim = float("inf")
             for _ in range(rounds):
                 t_env = min(t_env, _best_per_step(partial(env.step, act), n, 1))
