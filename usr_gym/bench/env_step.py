@@ -101,7 +101,7 @@ def ppo_rows(total_steps: int = 2048, rounds: int = 2) -> list[dict[str, Any]]:
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from usr_gym.bench.runner import _ppo_defaults
+    from usr_gym.bench.measure import _ppo_defaults
     from usr_gym.sb3 import SB3VecEnv
 
     a, kw, _ = _ppo_defaults()
