@@ -110,7 +110,7 @@ impl HeadOscillation {
         let steps = (params.head_osc_window / dt).round().max(1.0);
         let stride = (steps / (HEAD_OSC_MAX_SAMPLES - 1) as f64).ceil().max(1.0);
         let mut m = ((steps / stride).round() as usize).max(3);
-        if m % 2 == 0 {
+        if m.is_multiple_of(2) {
             m += 1;
         }
         let m = m.min(HEAD_OSC_MAX_SAMPLES);
@@ -151,7 +151,7 @@ impl HeadOscillation {
         let k = self.steps;
         self.steps += 1;
         let m = self.buf.len();
-        if m == 0 || k % self.stride != 0 {
+        if m == 0 || !k.is_multiple_of(self.stride) {
             return None;
         }
         if self.filled == m {
