@@ -97,7 +97,7 @@ def test_ppo_runs_with_vecnormalize():
 
 def test_unbatch_all_equals_unbatch_per_env_on_real_infos():
     """The one-pass info conversion gives the per-env dicts of ``_unbatch``, types included."""
-    from usr_gym.envs.vector import _unbatch, _unbatch_all
+    from usr_gym.envs.infos import _unbatch, _unbatch_all
 
     env = PathFollowingVectorEnv(3, autoreset_mode=AutoresetMode.SAME_STEP, **FAST)
     _, info = env.reset(seed=4)
@@ -115,7 +115,7 @@ def test_unbatch_all_equals_unbatch_per_env_on_real_infos():
 @pytest.mark.parametrize("seed", range(20))
 def test_unbatch_all_equals_unbatch_per_env_on_random_infos(seed):
     """Random nested, masked infos of every value kind the converter distinguishes."""
-    from usr_gym.envs.vector import _unbatch, _unbatch_all
+    from usr_gym.envs.infos import _unbatch, _unbatch_all
 
     rng = np.random.default_rng(seed)
     n = int(rng.integers(1, 6))

@@ -38,7 +38,8 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from .envs.vector import PathFollowingVectorEnv, _unbatch, _unbatch_all
+from .envs.infos import _unbatch, _unbatch_all
+from .envs.vector import PathFollowingVectorEnv
 
 __all__ = ["SB3VecEnv", "make_sb3_env"]
 

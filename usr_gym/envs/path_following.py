@@ -11,7 +11,8 @@ from gymnasium.vector import AutoresetMode
 
 from ..batch import BatchSimulator
 from .actions import check_actions
-from .vector import PathFollowingVectorEnv, _unbatch
+from .infos import _unbatch
+from .vector import PathFollowingVectorEnv
 
 __all__ = ["PathFollowingEnv"]
 
