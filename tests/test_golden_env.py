@@ -41,14 +41,16 @@ def _same_keys(got, expected):
     assert not bad, bad[:5]
 
 
-def _zeroed_by_reset(key, have, want, expected):
-    """Whether ``have`` differs from ``want`` only by the recording's zeroed reset entries."""
+def _zeroed_by_reset(key, have, want, expected, diff=None):
+    """Whether ``have`` differs from ``want`` (where ``diff``, default: not equal) only by the
+    recording's zeroed reset entries."""
     prefix = key.split("/")[0]
     name = "/" + "/".join(key.split("/")[1:]).replace("final_info/", "")
     reset = expected.get(f"{prefix}/info/_scenario")
     if not name.endswith(_ZEROED) or reset is None:
         return False
-    diff = have != want
+    if diff is None:
+        diff = have != want
     return not (diff & ~reset).any() and bool((want[diff] == 0.0).all())
 
 
@@ -59,8 +61,10 @@ def portable_path():
     usr_gym.set_simd_path(None)
 
 
-@pytest.mark.parametrize("name", sorted(record.CASES))
-def test_env_replays_golden_trajectory_bit_for_bit(name, portable_path):
+def _replay(name: str, *, rtol: float | None) -> None:
+    """Replay case ``name`` against its recording: same keys (beyond the added metrics), dtypes,
+    shapes and strings; numbers equal in their bytes, or floats within ``rtol`` when given;
+    the only other difference allowed is the recording's zeroed reset entries."""
     expected = record.load(GOLDEN / f"{name}.npz")
     got = record.run_case(name)
     _same_keys(got, expected)
@@ -70,26 +74,23 @@ def test_env_replays_golden_trajectory_bit_for_bit(name, portable_path):
         assert have.shape == want.shape, key
         if want.dtype.kind in "US":
             assert have.tolist() == want.tolist(), key
-        elif have.tobytes() != want.tobytes():
-            assert _zeroed_by_reset(key, have, want, expected), key
+            continue
+        if rtol is not None and want.dtype.kind == "f":
+            diff = ~np.isclose(have, want, rtol=rtol, atol=1e-9, equal_nan=True)
+            same = not diff.any()
+        else:
+            diff, same = None, have.tobytes() == want.tobytes()
+        if not same:
+            assert _zeroed_by_reset(key, have, want, expected, diff), key
+
+
+@pytest.mark.parametrize("name", sorted(record.CASES))
+def test_env_replays_golden_trajectory_bit_for_bit(name, portable_path):
+    _replay(name, rtol=None)
 
 
 @pytest.mark.parametrize("name", sorted(record.CASES))
 def test_default_simd_path_replays_golden_trajectory_within_rounding(name):
-    """Under the CPU's default path: same keys, dtypes, shapes, strings and flags; floats within
-    a relative 1e-6 of the recording (observations are float32)."""
-    expected = record.load(GOLDEN / f"{name}.npz")
-    got = record.run_case(name)
-    _same_keys(got, expected)
-    for key, want in expected.items():
-        have = np.asarray(got[key])
-        assert have.dtype == want.dtype, key
-        assert have.shape == want.shape, key
-        if want.dtype.kind in "US":
-            assert have.tolist() == want.tolist(), key
-        elif want.dtype.kind == "f":
-            ok = np.isclose(have, want, rtol=1e-6, atol=1e-9, equal_nan=True)
-            if not ok.all():
-                assert _zeroed_by_reset(key, have, want, expected), key
-        elif have.tobytes() != want.tobytes():
-            assert _zeroed_by_reset(key, have, want, expected), key
+    """Under the CPU's default path: flags, counts and strings equal; floats within a relative
+    1e-6 of the recording (observations are float32)."""
+    _replay(name, rtol=1e-6)

@@ -98,10 +98,9 @@ def ppo_rows(total_steps: int = 2048, rounds: int = 2) -> list[dict[str, Any]]:
     import warnings
 
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from usr_gym.bench.measure import _ppo_defaults
+    from usr_gym.bench.measure import _ppo_defaults, build_ppo
     from usr_gym.sb3 import SB3VecEnv
 
     a, kw, _ = _ppo_defaults()
@@ -120,26 +119,7 @@ def ppo_rows(total_steps: int = 2048, rounds: int = 2) -> list[dict[str, Any]]:
                 )
                 raw.seed(int(a["seed"]))
                 venv: Any = raw if a["no_normalize"] else VecNormalize(raw, gamma=a["gamma"])
-                arch = [int(x) for x in str(a["net_arch"]).split(",") if x]
-                model = PPO(
-                    "MlpPolicy",
-                    venv,
-                    n_steps=int(a["n_steps"]),
-                    batch_size=int(a["batch_size"]),
-                    n_epochs=int(a["n_epochs"]),
-                    learning_rate=a["lr"],
-                    gamma=a["gamma"],
-                    gae_lambda=a["gae_lambda"],
-                    clip_range=a["clip_range"],
-                    ent_coef=a["ent_coef"],
-                    policy_kwargs={
-                        "net_arch": {"pi": arch, "vf": arch},
-                        "log_std_init": a["log_std_init"],
-                    },
-                    seed=int(a["seed"]),
-                    device="cpu",
-                    verbose=0,
-                )
+                model = build_ppo(a, venv)
                 t0 = time.perf_counter()
                 model.learn(total_timesteps=total_steps)
                 wall = time.perf_counter() - t0

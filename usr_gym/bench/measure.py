@@ -513,10 +513,33 @@ def _ppo_defaults() -> tuple[dict[str, Any], dict[str, Any], str]:
     return a, kw, "built-in copy of the training/train_ppo.py defaults"
 
 
+def build_ppo(a: Mapping[str, Any], venv: Any) -> Any:
+    """SB3 PPO with ``training/train_ppo.py``'s arguments ``a`` (see :func:`_ppo_defaults`) on
+    ``venv``, on the CPU, silent."""
+    from stable_baselines3 import PPO
+
+    arch = [int(x) for x in str(a["net_arch"]).split(",") if x]
+    return PPO(
+        "MlpPolicy",
+        venv,
+        n_steps=int(a["n_steps"]),
+        batch_size=int(a["batch_size"]),
+        n_epochs=int(a["n_epochs"]),
+        learning_rate=a["lr"],
+        gamma=a["gamma"],
+        gae_lambda=a["gae_lambda"],
+        clip_range=a["clip_range"],
+        ent_coef=a["ent_coef"],
+        policy_kwargs={"net_arch": {"pi": arch, "vf": arch}, "log_std_init": a["log_std_init"]},
+        seed=int(a["seed"]),
+        device="cpu",
+        verbose=0,
+    )
+
+
 def section_ppo(s: Settings) -> dict[str, Any]:
     import numpy as np
     import torch
-    from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
 
     from usr_gym.sb3 import SB3VecEnv
@@ -557,26 +580,7 @@ def section_ppo(s: Settings) -> dict[str, Any]:
             raw.seed(int(a["seed"]))
             timed = Timed(raw)
             venv: Any = timed if a["no_normalize"] else VecNormalize(timed, gamma=a["gamma"])
-            arch = [int(x) for x in str(a["net_arch"]).split(",") if x]
-            model = PPO(
-                "MlpPolicy",
-                venv,
-                n_steps=int(a["n_steps"]),
-                batch_size=int(a["batch_size"]),
-                n_epochs=int(a["n_epochs"]),
-                learning_rate=a["lr"],
-                gamma=a["gamma"],
-                gae_lambda=a["gae_lambda"],
-                clip_range=a["clip_range"],
-                ent_coef=a["ent_coef"],
-                policy_kwargs={
-                    "net_arch": {"pi": arch, "vf": arch},
-                    "log_std_init": a["log_std_init"],
-                },
-                seed=int(a["seed"]),
-                device="cpu",
-                verbose=0,
-            )
+            model = build_ppo(a, venv)
             t0 = time.perf_counter()
             model.learn(total_timesteps=s.ppo_timesteps)
             wall = time.perf_counter() - t0
