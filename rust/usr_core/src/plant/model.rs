@@ -405,8 +405,8 @@ type RhsFn<V> =
 
 /// [`rhs_generic`] out of line, compiled for the baseline target (SSE2 on x86-64) even when the
 /// `portable` pack's step runs as AVX2 ([`rk4_avx2_unfused`]): on AMD Zen 1, which splits every
-/// 256-bit operation into two 128-bit ones, this was the fastest of the variants measured for
-/// the unfused arithmetic. Same operations, same bits.
+/// 256-bit operation into two 128-bit ones, it is the fastest of the variants for the unfused
+/// arithmetic. Same operations, same bits.
 ///
 /// # Safety
 /// None beyond the signature's (`unsafe` only to share [`RhsFn`] with the FMA builds).
