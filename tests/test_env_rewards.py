@@ -15,7 +15,7 @@ FAST = {"config": {"dt": 0.002}, "decision_interval": 0.2, "max_episode_time": 2
 TERMS = ("progress", "cross_track", "head", "events", "effort")
 
 
-def run(params, weights=None, shape="linear", mode="gait+suppression", seed=7, n=3):
+def run(params, weights=None, shape="linear", mode="gait+suppression", seed=7, n=3, **kw):
     """One episode per env with constant ``params``: summed terms and the final info."""
     env = PathFollowingVectorEnv(
         n,
@@ -23,22 +23,26 @@ def run(params, weights=None, shape="linear", mode="gait+suppression", seed=7, n
         reward="criteria",
         reward_weights=weights,
         criteria_shape=shape,
-        **FAST,
+        **{**FAST, **kw},
     )
     pp = paper_params()
     a = env.params_to_action({k: params.get(k, pp[k]) for k in env.action_names})
     env.reset(seed=seed)
     sums = {t: np.zeros(n) for t in TERMS}
     total = np.zeros(n)
+    env.head_terms = []
     while True:
         _, r, term, trunc, info = env.step(np.tile(a, (n, 1)))
         parts = sum(info[f"reward_{t}"] for t in TERMS)
         np.testing.assert_allclose(r, parts, rtol=1e-12, atol=1e-12)
+        env.head_terms.append(np.array(info["reward_head"]))
         for t in TERMS:
             sums[t] += info[f"reward_{t}"]
         total += r
         if (term | trunc).all():
             assert not term.any()
+            if kw.get("criteria_head") == "osc":
+                info["head_terms"] = np.stack(env.head_terms)
             return sums, total, info, env.decision_interval / env.dt
 
 
@@ -73,6 +77,39 @@ def test_criteria_terms_telescope_to_the_episode_criteria(shape):
     np.testing.assert_allclose(total, sum(sums.values()), rtol=1e-12)
 
 
+@pytest.mark.parametrize("shape", ["linear", "hinge"])
+def test_criteria_head_osc_counts_only_the_samples_past_the_approach_phase(shape):
+    # window 0.05 s at dt 2 ms: a ring of 25 samples, stride 1, centre 12 steps behind; skip
+    # 0.4 s = 200 steps: step k (0-based) yields a sample from k = 212 on, so 788 of the episode's
+    # 1000 steps enter head_osc_rms, and the head term is 0 for the first two 0.2 s decisions
+    metrics = {"head_osc_window": 0.05, "head_osc_skip": 0.4}
+    ref = {**DEFAULT_CRITERIA_REFERENCE, "head_osc_rms": 0.01}
+    w = {"head": 3.0}
+    sums, _, info, _ = run(
+        {},
+        weights=w,
+        shape=shape,
+        config={"dt": 0.002, "metrics": metrics},
+        criteria_head="osc",
+        reward_reference=ref,
+    )
+    em, n_dec = info["episode_metrics"], 10
+    osc = np.asarray(em["head_osc_rms"])
+    assert np.all(osc > 0)
+    g = 0.788 * n_dec * ((osc / ref["head_osc_rms"]) ** 2 - 1.0)
+    if shape == "hinge":
+        g = np.maximum(g, 0.0)
+    np.testing.assert_allclose(sums["head"], -w["head"] * g, rtol=1e-6, atol=1e-9)
+    head = info["head_terms"]
+    assert np.all(head[:2] == 0.0)
+    if shape == "linear":
+        assert np.all(head[2] != 0.0)
+    # the other terms do not depend on the head metric
+    swing, _, _, _ = run({}, weights=w, shape=shape, config={"dt": 0.002, "metrics": metrics})
+    np.testing.assert_array_equal(swing["effort"], sums["effort"])
+    assert not np.array_equal(swing["head"], sums["head"])
+
+
 def test_criteria_defaults_and_validation():
     env = PathFollowingVectorEnv(1, reward="criteria", **FAST)
     assert env.reward_weights == DEFAULT_CRITERIA_WEIGHTS
@@ -81,6 +118,8 @@ def test_criteria_defaults_and_validation():
         PathFollowingVectorEnv(1, reward="nope", **FAST)
     with pytest.raises(ValueError, match="criteria_shape"):
         PathFollowingVectorEnv(1, reward="criteria", criteria_shape="cubic", **FAST)
+    with pytest.raises(ValueError, match="criteria_head must be one of"):
+        PathFollowingVectorEnv(1, reward="criteria", criteria_head="yaw", **FAST)
     with pytest.raises(ValueError, match="unknown metric"):
         PathFollowingVectorEnv(1, reward="criteria", reward_reference={"x": 1.0}, **FAST)
     with pytest.raises(ValueError, match="> 0"):

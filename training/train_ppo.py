@@ -52,6 +52,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     a("--reward", default="weighted", help="weighted | criteria (see usr_gym.envs.rewards)")
     a("--reward-reference", type=json.loads, default=None, help="criteria reward: JSON references")
     a("--criteria-shape", default="linear", help="criteria reward: linear | hinge")
+    a("--criteria-head", default="swing", help="criteria reward's head metric: swing | osc")
     a("--env-kwargs", type=json.loads, default={}, help="JSON of further env keyword arguments")
     # training
     a("--timesteps", type=int, default=200_000, help="total env steps (decisions)")
@@ -126,6 +127,8 @@ def env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     if args.reward != "weighted":
         kw["reward"] = args.reward
         kw["criteria_shape"] = args.criteria_shape
+        if args.criteria_head != "swing":
+            kw["criteria_head"] = args.criteria_head
         if args.reward_reference:
             kw["reward_reference"] = args.reward_reference
     kw.update(args.env_kwargs)

@@ -46,6 +46,15 @@ reference", so a policy also gains by staying below it) or ``max(0, .)``
 default because the criteria compare *means over episodes*: a per-episode hinge leaves slack in
 easy episodes that a policy may spend, pushing the mean above the reference. Default weights
 (:data:`DEFAULT_CRITERIA_WEIGHTS`): progress 1, cross_track 1, head 1, effort 1, events 0.
+
+The head metric is ``head_swing_rms`` (``criteria_head="swing"``, the default) or
+``head_osc_rms`` (``criteria_head="osc"``, reference ``reward_reference["head_osc_rms"]``): the
+head's oscillation about its own moving mean after the approach phase (docs/model.md
+"Metrics"), the swing that head suppression exists to remove, without the initial turn that
+dominates ``head_swing_rms``. Since only the samples after the approach phase enter
+``head_osc_rms``, its potential counts only their share ``f_t`` of the episode's steps so far:
+``G(t) = phi(f_t N_t (q - 1))``; it is 0 until the first sample counts and its episode total is
+still the criterion over the samples that define the metric.
 """
 
 from __future__ import annotations
@@ -56,6 +65,7 @@ from collections.abc import Mapping
 import numpy as np
 
 __all__ = [
+    "CRITERIA_HEADS",
     "CRITERIA_SHAPES",
     "DEFAULT_CRITERIA_REFERENCE",
     "DEFAULT_CRITERIA_WEIGHTS",
@@ -85,6 +95,9 @@ REWARD_KINDS: tuple[str, ...] = ("weighted", "criteria")
 
 CRITERIA_SHAPES: tuple[str, ...] = ("linear", "hinge")
 
+CRITERIA_HEADS: tuple[str, ...] = ("swing", "osc")
+"""``criteria_head=`` options: ``head_swing_rms`` or ``head_osc_rms`` as the head metric."""
+
 DEFAULT_CRITERIA_WEIGHTS: dict[str, float] = {
     "progress": 1.0,
     "cross_track": 1.0,
@@ -97,13 +110,16 @@ DEFAULT_CRITERIA_REFERENCE: dict[str, float] = {
     "speed_along_path": 0.05994,
     "rmse_e_s": 0.1247,
     "head_swing_rms": 0.4786,
+    "head_osc_rms": 0.03247,
     "event_rate": 0.04486,
     "torque_rms": 1.001,
 }
 """The paper's parameters on the default task (random paths, composite disturbance, Table 3
 initial cases, fixed-time controller, 60 s episodes): mean episode metrics over 48 training
 seeds 0..47 (``python training/reference_levels.py --episodes 48``); ``event_rate`` is events per
-integration step.
+integration step. These are fixed defaults of the reward: the command on the current build and
+default SIMD path prints speed 0.05946, rmse 0.1249, head swing 0.4787, head oscillation 0.03247,
+event rate 0.04486 and torque 1.064.
 """
 
 # the criteria term of each constrained metric, and whether q squares the ratio
@@ -143,15 +159,23 @@ def criteria_potentials(
     shape: str,
     n_steps: np.ndarray,
     episode: Mapping[str, np.ndarray],
+    head: str = "swing",
+    head_share: np.ndarray | float = 1.0,
 ) -> np.ndarray:
     """``G(t)`` of the constrained metrics, shape ``(K, 4)`` in the order cross_track, head,
     events, effort; ``episode`` holds the metrics over the episode so far (``event_rate`` per
-    integration step) and ``n_steps`` the decisions so far."""
+    integration step) and ``n_steps`` the decisions so far. With ``head="osc"`` the head metric
+    is ``head_osc_rms`` and its count is ``head_share * n_steps`` (``head_share``: the share of
+    the episode's steps that enter ``head_osc_rms``)."""
     n = np.asarray(n_steps, dtype=np.float64)
     cols = []
-    for metric, squared in _CRITERIA_METRICS.values():
+    for term, (metric, squared) in _CRITERIA_METRICS.items():
+        count = n
+        if term == "head" and head == "osc":
+            metric = "head_osc_rms"
+            count = n * np.asarray(head_share, dtype=np.float64)
         q = np.asarray(episode[metric], dtype=np.float64) / reference[metric]
-        g = n * ((q * q if squared else q) - 1.0)
+        g = count * ((q * q if squared else q) - 1.0)
         cols.append(np.maximum(g, 0.0) if shape == "hinge" else g)
     return np.stack(cols, axis=-1)
 

@@ -21,6 +21,7 @@ from ..config import config_json, load_config, validate_config
 from .actions import ACTION_PARAMS, PARAM_NAMES, ActionMap, check_actions
 from .infos import _merge, _take, _with_mask
 from .rewards import (
+    CRITERIA_HEADS,
     CRITERIA_SHAPES,
     DEFAULT_CRITERIA_WEIGHTS,
     REWARD_KINDS,
@@ -273,6 +274,8 @@ class PathFollowingVectorEnv(VectorEnv):
     | `reward`            | "weighted"           | "weighted" or "criteria" (see `rewards`)     |
     | `reward_reference`  | None                 | criteria reward: dict overriding references  |
     | `criteria_shape`    | "linear"             | criteria reward: "linear" or "hinge"         |
+    | `criteria_head`     | "swing"              | criteria reward's head metric: "swing"       |
+    |                     |                      | (head_swing_rms) or "osc" (head_osc_rms)     |
     | `path`              | `"random"`           | random, line, sinusoid, circle, waypoints,   |
     |                     |                      | config; or a sequence to draw from           |
     | `disturbance`       | `"composite"`        | none, external, state, composite, config     |
@@ -317,6 +320,7 @@ class PathFollowingVectorEnv(VectorEnv):
         reward: str = "weighted",
         reward_reference: Mapping[str, float] | None = None,
         criteria_shape: str = "linear",
+        criteria_head: str = "swing",
         path: str | Sequence[str] = "random",
         disturbance: str | Sequence[str] = "composite",
         current: float = 0.0,
@@ -390,8 +394,13 @@ class PathFollowingVectorEnv(VectorEnv):
             raise ValueError(
                 f"criteria_shape must be one of {list(CRITERIA_SHAPES)}, got {criteria_shape!r}"
             )
+        if criteria_head not in CRITERIA_HEADS:
+            raise ValueError(
+                f"criteria_head must be one of {list(CRITERIA_HEADS)}, got {criteria_head!r}"
+            )
         self.reward = reward
         self.criteria_shape = criteria_shape
+        self.criteria_head = criteria_head
         self.reward_weights = check_weights(
             reward_weights, DEFAULT_CRITERIA_WEIGHTS if reward == "criteria" else None
         )
@@ -459,8 +468,14 @@ class PathFollowingVectorEnv(VectorEnv):
             [(*amap.ranges[n], ACTION_PARAMS[n][3] == "log") for n in PARAM_NAMES],
             self.reward,
             [self.reward_weights[t] for t in REWARD_TERMS],
-            [self.reward_reference[m] for m in _REFERENCE_ORDER],
+            [
+                self.reward_reference[
+                    "head_osc_rms" if m == "head_swing_rms" and criteria_head == "osc" else m
+                ]
+                for m in _REFERENCE_ORDER
+            ],
             self.criteria_shape == "hinge",
+            criteria_head == "osc",
             self.n_inner_steps,
             self.max_episode_time,
             self.max_cross_track,

@@ -575,7 +575,7 @@ use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArray
 use usr_core::env::{
     actions::{ActionMap, ParamRange},
     episode::{Autoreset, Limits},
-    reward::RewardSpec,
+    reward::{CriteriaHead, RewardSpec},
     EnvSpec, StepOut, StepSummary, VecEnv, EPISODE_WIDTH, RESET_FIELDS, STEP_FIELDS,
 };
 
@@ -729,11 +729,12 @@ fn parse_autoreset(s: &str) -> PyResult<Autoreset> {
 impl PyVecEnvCore {
     /// `sim`: the simulator whose robots the env drives (shared). `columns`: the action's
     /// parameter indices (0..8); `ranges`: `(lo, hi, log)` of all eight parameters; `reward`:
-    /// "weighted" or "criteria" (then `reference`: speed, rmse_e_s, head_swing_rms, event_rate,
-    /// torque_rms; `hinge`); `max_episode_steps` 0 = none; `max_cross_track` may be inf.
+    /// "weighted" or "criteria" (then `reference`: speed, rmse_e_s, the head metric, event_rate,
+    /// torque_rms; `hinge`; `head_osc`: the head metric is head_osc_rms, else head_swing_rms);
+    /// `max_episode_steps` 0 = none; `max_cross_track` may be inf.
     #[new]
     #[allow(clippy::too_many_arguments)] // the constructor's keywords, one per constant
-    #[pyo3(signature = (sim, columns, ranges, reward, weights, reference, hinge, n_inner_steps,
+    #[pyo3(signature = (sim, columns, ranges, reward, weights, reference, hinge, head_osc, n_inner_steps,
         max_episode_time, max_cross_track, max_episode_steps, curvature_horizon, n_max, autoreset))]
     fn new(
         py: Python<'_>,
@@ -744,6 +745,7 @@ impl PyVecEnvCore {
         weights: [f64; 5],
         reference: [f64; 5],
         hinge: bool,
+        head_osc: bool,
         n_inner_steps: usize,
         max_episode_time: f64,
         max_cross_track: f64,
@@ -765,6 +767,11 @@ impl PyVecEnvCore {
                 weights,
                 reference,
                 hinge,
+                head: if head_osc {
+                    CriteriaHead::Osc
+                } else {
+                    CriteriaHead::Swing
+                },
             },
             other => {
                 return Err(PyValueError::new_err(format!(

@@ -495,15 +495,21 @@ impl VecEnv {
                     weights,
                     reference,
                     hinge,
+                    head,
                 } => {
                     let em = r.metrics().values();
                     let samples = (t / dt).round_ties_even().max(1.0);
                     let ep_rate = (events as f64 / samples).clamp(0.0, 1.0);
+                    let n = e.len as f64;
+                    let (head_m, head_n) = match head {
+                        reward::CriteriaHead::Swing => (fin(em[8]), n),
+                        reward::CriteriaHead::Osc => (fin(em[18]), n * r.head_osc_share()),
+                    };
                     let g = reward::potentials(
                         reference,
                         *hinge,
-                        e.len as f64,
-                        &[fin(em[1]), fin(em[8]), ep_rate, fin(em[11])],
+                        &[n, head_n, n, n],
+                        &[fin(em[1]), head_m, ep_rate, fin(em[11])],
                     );
                     let terms = reward::criteria_terms(weights, reference, speed, &g, &e.crit_prev);
                     if live {

@@ -4,13 +4,25 @@
 //!   over the decision interval;
 //! - criteria: `w_p speed / ref_speed` and, for each constrained episode metric `M`, the
 //!   difference of the potential `G = phi(N (q(M) - 1))` (`q = (M / ref)^2` for rmse_e_s,
-//!   head_swing_rms, torque_rms; `M / ref` for the event rate; `phi` identity or hinge).
+//!   the head metric and torque_rms; `M / ref` for the event rate; `phi` identity or hinge).
+//!   The head metric is head_swing_rms ([`CriteriaHead::Swing`]) or head_osc_rms
+//!   ([`CriteriaHead::Osc`], whose `N` counts only the share of the episode's samples that enter
+//!   head_osc_rms, so the potential grows from 0 once the approach phase is over).
 //!
 //! Terms are summed in the fixed order progress, cross_track, head, events, effort, starting
 //! from 0.0 (the Python reference's order, so the bits agree).
 
 /// Names of the signed terms, in summation order.
 pub const TERMS: [&str; 5] = ["progress", "cross_track", "head", "events", "effort"];
+
+/// The head metric of the criteria reward.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum CriteriaHead {
+    /// `head_swing_rms`: the spread of the head angle over the episode, the initial turn included.
+    Swing,
+    /// `head_osc_rms`: the head's oscillation about its moving mean after the approach phase.
+    Osc,
+}
 
 /// Which reward and its constants.
 #[derive(Clone, Debug, PartialEq)]
@@ -24,10 +36,12 @@ pub enum RewardSpec {
     Criteria {
         /// Weights in [`TERMS`] order.
         weights: [f64; 5],
-        /// References: speed_along_path, rmse_e_s, head_swing_rms, event_rate, torque_rms.
+        /// References: speed_along_path, rmse_e_s, the head metric, event_rate, torque_rms.
         reference: [f64; 5],
         /// `max(0, .)` of the potential instead of the identity.
         hinge: bool,
+        /// Which head metric is constrained.
+        head: CriteriaHead,
     },
 }
 
@@ -56,14 +70,15 @@ pub fn weighted_terms(w: &[f64; 5], v: &IntervalValues) -> [f64; 5] {
     ]
 }
 
-/// Potentials `G` of cross_track, head, events, effort for episode metrics `[rmse_e_s,
-/// head_swing_rms, event_rate, torque_rms]` after `n` decisions.
-pub fn potentials(reference: &[f64; 5], hinge: bool, n: f64, episode: &[f64; 4]) -> [f64; 4] {
+/// Potentials `G` of cross_track, head, events, effort for episode metrics `[rmse_e_s, head
+/// metric, event_rate, torque_rms]`, each after its count `n[j]` of decisions (all the episode's
+/// decisions, or their share that enters the metric).
+pub fn potentials(reference: &[f64; 5], hinge: bool, n: &[f64; 4], episode: &[f64; 4]) -> [f64; 4] {
     let mut out = [0.0; 4];
     for (j, o) in out.iter_mut().enumerate() {
         let q = episode[j] / reference[j + 1];
         let squared = j != 2;
-        let g = n * (if squared { q * q } else { q } - 1.0);
+        let g = n[j] * (if squared { q * q } else { q } - 1.0);
         // np.maximum(g, 0.0): g unless g < 0 (NaN stays)
         *o = if hinge && g < 0.0 { 0.0 } else { g };
     }
@@ -112,11 +127,21 @@ mod tests {
     #[test]
     fn criteria_telescope_and_hinge() {
         let r = [0.05, 0.1, 0.5, 0.04, 1.0];
-        let g1 = potentials(&r, false, 1.0, &[0.2, 0.5, 0.02, 1.0]);
+        let g1 = potentials(&r, false, &[1.0; 4], &[0.2, 0.5, 0.02, 1.0]);
         assert_eq!(g1, [3.0, 0.0, -0.5, 0.0]);
-        let h = potentials(&r, true, 1.0, &[0.2, 0.5, 0.02, 1.0]);
+        let h = potentials(&r, true, &[1.0; 4], &[0.2, 0.5, 0.02, 1.0]);
         assert_eq!(h, [3.0, 0.0, 0.0, 0.0]);
         let t = criteria_terms(&[1.0; 5], &r, 0.1, &g1, &[1.0, 0.0, 0.0, 0.0]);
         assert_eq!(t, [2.0, -2.0, -0.0, 0.5, -0.0]);
+    }
+
+    #[test]
+    fn each_metric_has_its_own_count() {
+        let r = [0.05, 0.1, 0.5, 0.04, 1.0];
+        // the head metric counted over half the decisions; before it counts, its potential is 0
+        let g = potentials(&r, false, &[4.0, 2.0, 4.0, 4.0], &[0.2, 1.0, 0.04, 1.0]);
+        assert_eq!(g, [12.0, 6.0, 0.0, 0.0]);
+        let g0 = potentials(&r, false, &[4.0, 0.0, 4.0, 4.0], &[0.2, 0.0, 0.04, 1.0]);
+        assert_eq!(g0[1], 0.0);
     }
 }

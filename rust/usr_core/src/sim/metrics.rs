@@ -355,6 +355,11 @@ impl Metrics {
         }
     }
 
+    /// The window's steps and its `head_osc_rms` samples.
+    pub fn head_osc_counts(&self) -> (u64, u64) {
+        (self.n, self.n_osc)
+    }
+
     /// The metrics in the order of [`METRIC_NAMES`]. All finite (zeros for an empty window): a
     /// value that overflowed (a diverged robot's astronomically large but finite estimates,
     /// squared) saturates at `f64::MAX`.

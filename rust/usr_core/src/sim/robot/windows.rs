@@ -89,6 +89,20 @@ impl Robot {
         &self.windows.metrics
     }
 
+    /// The share, in [0, 1], of the current window's steps that enter its `head_osc_rms`: its
+    /// samples (one every sampling stride of [`HeadOscillation`]) times the stride over the
+    /// window's steps; 0 before the first centre past the approach phase.
+    ///
+    /// [`HeadOscillation`]: crate::sim::metrics::HeadOscillation
+    pub fn head_osc_share(&self) -> f64 {
+        let (n, n_osc) = self.windows.metrics.head_osc_counts();
+        if n == 0 {
+            return 0.0;
+        }
+        let stride = self.windows.head_osc.shape().1;
+        ((n_osc * stride) as f64 / n as f64).clamp(0.0, 1.0)
+    }
+
     /// Metrics of the current interval window ([`Robot::clear_interval_metrics`]).
     pub fn interval_metrics(&self) -> &Metrics {
         &self.windows.interval
