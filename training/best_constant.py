@@ -48,7 +48,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=8, help="episodes per candidate")
     p.add_argument("--popsize", type=int, default=8)
     p.add_argument("--sigma0", type=float, default=0.3, help="initial step, action units")
-    p.add_argument("--start", default="paper", help='"paper" or "middle" of the ranges')
+    p.add_argument(
+        "--start",
+        default="paper",
+        help='"paper", "middle" of the ranges, or a best.json whose params start the search',
+    )
     p.add_argument("--num-envs", type=int, default=8)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--max-wall-minutes", type=float, default=30.0)
@@ -57,11 +61,13 @@ def main(argv: list[str] | None = None) -> int:
     a.out.mkdir(parents=True, exist_ok=True)
     kw = {"max_episode_time": a.max_episode_time, **a.env_kwargs, "action_mode": a.action_mode}
     amap = ActionMap(a.action_mode, kw.get("action_ranges"))
-    if a.start == "paper":
-        pp = paper_params()
-        x0 = amap.to_action(np.array([pp[n] for n in amap.names], dtype=float))
-    else:
+    if a.start == "middle":
         x0 = np.zeros(amap.dim)
+    else:
+        pp = paper_params()
+        if a.start != "paper":
+            pp.update(json.loads(Path(a.start).read_text())["params"])
+        x0 = amap.to_action(np.array([pp[n] for n in amap.names], dtype=float))
     x0 = np.clip(np.asarray(x0, dtype=float), -1.0, 1.0)
     es = cma.CMAEvolutionStrategy(
         x0,
