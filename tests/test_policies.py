@@ -91,3 +91,36 @@ def test_evaluate_cli_runs_a_shipped_policy(name, capsys):
     with pytest.raises(SystemExit):
         evaluate.main(["--policy", "no-such-policy"])
     assert "not paper, constant, model or a shipped policy" in capsys.readouterr().err
+
+
+def test_the_evaluation_script_takes_a_shipped_policy_by_name(tmp_path):
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    name = policies.available()[0]
+    out = tmp_path / "eval"
+    subprocess.run(
+        [
+            sys.executable,
+            str(root / "training" / "evaluate.py"),
+            name,
+            "--episodes",
+            "2",
+            "--num-envs",
+            "2",
+            "--controllers",
+            "fixed_time",
+            "--constants",
+            '[{"alpha": 0.07}]',
+            "--out",
+            str(out),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=root,
+    )
+    assert f"PPO {name}, fixed_time" in (out / "table.md").read_text()
+    assert f"## {name}:" in (out / "verdict.md").read_text()

@@ -1,12 +1,12 @@
 """Evaluate trained PPO policies against the paper's constant parameters and the other controllers.
 
 For each run directory (written by ``training/train_ppo.py``: ``model.zip``, ``vecnormalize.pkl``,
-``args.json``) the trained policy is evaluated on held-out seeds under the paper's fixed-time
-controller, next to the paper's constant parameters under the proposed controller, Ref1, Ref2
-and PD, on the same episodes and with the same reward weights as in training. Writes to
-``--out``: ``table.md`` / ``table.csv`` (mean and 95% CI of return, cross-track RMSE, speed along
-the path, head swing, events, effort), ``verdict.md`` (the training criteria, checked),
-``learning_curve.png``, ``trajectories.png`` and ``parameters.png``.
+``args.json``) or shipped policy name (``usr_gym.policies.available()``) the trained policy is
+evaluated on held-out seeds under the paper's fixed-time controller, next to the paper's constant
+parameters under the proposed controller, Ref1, Ref2 and PD, on the same episodes and with the same
+reward weights as in training. Writes to ``--out``: ``table.md`` / ``table.csv`` (mean and 95% CI
+of return, cross-track RMSE, speed along the path, head swing, events, effort), ``verdict.md`` (the
+training criteria, checked), ``learning_curve.png``, ``trajectories.png`` and ``parameters.png``.
 
 Statistics (:mod:`usr_gym.stats`, from ``scipy.stats``): each row's mean with a percentile
 bootstrap 95 % CI over the episodes; the return criterion is paired: each training seed's
@@ -21,6 +21,9 @@ Example::
 
     python training/evaluate.py runs/gait_s0 runs/gait_s1 runs/gait_s2 --episodes 32 \\
         --out results/gait
+    python training/evaluate.py changing_ppo_s0 changing_ppo_s1 changing_ppo_s2 \\
+        --controllers fixed_time --best-constant results/changing/best_constant_osc/best.json \\
+        --fault-episodes 16 --out results/changing/eval_3seeds
 """
 
 from __future__ import annotations
@@ -29,6 +32,7 @@ import argparse
 import csv
 import json
 import sys
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -63,6 +67,37 @@ def run_env_kwargs(run: Path) -> dict[str, Any]:
     kw = dict(args["env_kwargs_resolved"])
     kw.pop("controller", None)
     return kw
+
+
+@dataclass(frozen=True)
+class Trained:
+    """A trained policy to evaluate: a run directory or a shipped policy."""
+
+    name: str
+    run: Path | None
+    kwargs: dict[str, Any]
+
+    @classmethod
+    def of(cls, spec: str) -> Trained:
+        """A run directory if ``spec`` is one, else the shipped policy of that name."""
+        path = Path(spec)
+        if path.is_dir():
+            return cls(path.name, path, run_env_kwargs(path))
+        from usr_gym import policies
+
+        if spec in policies.available():
+            return cls(spec, None, policies.env_kwargs(spec))
+        raise SystemExit(
+            f"{spec} is neither a run directory nor a shipped policy ({policies.available()})"
+        )
+
+    def load(self) -> Any:
+        """The policy (an object with SB3's ``predict``)."""
+        if self.run is None:
+            from usr_gym import policies
+
+            return policies.load(self.name)
+        return load_sb3_policy(self.run / "model.zip", self.run / "vecnormalize.pkl")
 
 
 def summarise(per_episode: dict[str, np.ndarray]) -> dict[str, tuple[float, float, float]]:
@@ -103,7 +138,9 @@ def paired_return_gap(
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("runs", nargs="+", type=Path, help="run directories of train_ppo.py")
+    p.add_argument(
+        "runs", nargs="+", help="run directories of train_ppo.py or shipped policy names"
+    )
     p.add_argument("--episodes", type=int, default=32)
     p.add_argument("--num-envs", type=int, default=16)
     p.add_argument("--seed", type=int, default=50_000, help="held-out seeds start here")
@@ -141,10 +178,11 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     out: Path = a.out
     out.mkdir(parents=True, exist_ok=True)
-    kw = run_env_kwargs(a.runs[0])
-    for r in a.runs[1:]:
-        if run_env_kwargs(r) != kw:
-            raise SystemExit(f"{r} was trained on a different task than {a.runs[0]}")
+    sources = [Trained.of(r) for r in a.runs]
+    kw = sources[0].kwargs
+    for src in sources[1:]:
+        if src.kwargs != kw:
+            raise SystemExit(f"{src.name} was trained on a different task than {sources[0].name}")
     task = a.task or ("trigger" if kw["action_mode"] == "trigger" else "gait")
 
     rows: list[tuple[str, dict[str, tuple[float, float]], dict[str, np.ndarray]]] = []
@@ -171,12 +209,11 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((name, summarise(eps), eps))
         constants.append((name, eps))
     trained = []
-    for r in a.runs:
-        pol = load_sb3_policy(r / "model.zip", r / "vecnormalize.pkl")
-        res = evaluate(pol, ["fixed_time"], a.episodes, a.seed, a.num_envs, kw)
+    for src in sources:
+        res = evaluate(src.load(), ["fixed_time"], a.episodes, a.seed, a.num_envs, kw)
         eps = res["controllers"]["fixed_time"]["episodes"]
-        rows.append((f"PPO {r.name}, fixed_time", summarise(eps), eps))
-        trained.append((r, res, eps))
+        rows.append((f"PPO {src.name}, fixed_time", summarise(eps), eps))
+        trained.append((src, res, eps))
 
     # table
     header = ["policy"] + [f"{m} ({UNITS[m]})" for m in METRICS]
@@ -266,10 +303,7 @@ def main(argv: list[str] | None = None) -> int:
 
     if a.fault_episodes > 0:
         policies = [("paper parameters", "paper"), *((n, dict(p)) for n, p in named)]
-        policies += [
-            (f"PPO {r.name}", load_sb3_policy(r / "model.zip", r / "vecnormalize.pkl"))
-            for r in a.runs
-        ]
+        policies += [(f"PPO {src.name}", src.load()) for src in sources]
         fl = [
             f"{a.fault_episodes} held-out episodes per row (reset seeds {a.seed}..), a joint "
             f"(drawn per episode) fails at {a.fault_time:g} s; speed before: decisions ending "
@@ -301,11 +335,13 @@ def main(argv: list[str] | None = None) -> int:
         (out / "faults.md").write_text("\n".join(fl) + "\n")
         print("\n".join(fl))
 
-    plots(a.runs, trained, baseline, ref, kw, out)
+    plots(sources, trained, baseline, ref, kw, out)
     return 0
 
 
-def plots(runs: list[Path], trained: list, baseline: dict, base: dict, kw: dict, out: Path) -> None:
+def plots(
+    runs: list[Trained], trained: list, baseline: dict, base: dict, kw: dict, out: Path
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -314,8 +350,8 @@ def plots(runs: list[Path], trained: list, baseline: dict, base: dict, kw: dict,
     # learning curves from EvalCallback's evaluations.npz
     fig, ax = plt.subplots(figsize=(7, 4))
     for r in runs:
-        f = r / "eval" / "evaluations.npz"
-        if f.exists():
+        f = r.run / "eval" / "evaluations.npz" if r.run is not None else None
+        if f is not None and f.exists():
             d = np.load(f)
             ax.plot(d["timesteps"], d["results"].mean(axis=1), label=r.name)
     ax.axhline(base["return"][0], color="k", ls="--", label="reference (held-out mean)")
@@ -352,7 +388,7 @@ def plots(runs: list[Path], trained: list, baseline: dict, base: dict, kw: dict,
     import usr_gym  # noqa: F401
 
     r0 = runs[0]
-    pol = load_sb3_policy(r0 / "model.zip", r0 / "vecnormalize.pkl")
+    pol = r0.load()
     env = gym.make_vec(
         "usr_gym/PathFollowing-v0", num_envs=1, vectorization_mode="vector_entry_point", **kw
     )

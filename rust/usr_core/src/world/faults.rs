@@ -5,7 +5,9 @@
 //!   angle is held at the value it had at the failure time and its rate is zero: after each RK4
 //!   step the joint's state is projected back, as a brake would hold it) or goes **limp** (its
 //!   actuator delivers no torque: `u_j = 0`, the joint moves passively under the coupling of
-//!   Eq. 1). Joint and time may be fixed or drawn per episode from the robot's own fault stream
+//!   Eq. 1). `limp_damping = c > 0` gives the limp joint a passive viscous torque
+//!   `u_j = -c phi_j'` instead (a back-driven gearbox), held over the step like any torque and
+//!   not clipped by the torque limit; `c = 0` (the default) is the free joint. Joint and time may be fixed or drawn per episode from the robot's own fault stream
 //!   (seeded from `(seed, robot index)`, independent of the disturbance noise).
 
 use crate::error::{check_range, config_err, Result};
@@ -41,6 +43,9 @@ pub struct FaultParams {
     pub time_min: f64,
     /// s, upper end of the random failure time.
     pub time_max: f64,
+    /// N·m·s/rad, viscous damping `c` of a limp joint (`u_j = -c phi_j'`); 0 = a free joint.
+    /// Allowed [0, 1e3].
+    pub limp_damping: f64,
 }
 
 impl Default for FaultParams {
@@ -51,6 +56,7 @@ impl Default for FaultParams {
             time: -1.0,
             time_min: 5.0,
             time_max: 60.0,
+            limp_damping: 0.0,
         }
     }
 }
@@ -77,6 +83,12 @@ impl FaultParams {
             self.time_max,
             self.time_min,
             1e6,
+        )?;
+        check_range(
+            &format!("{prefix}.limp_damping"),
+            self.limp_damping,
+            0.0,
+            1e3,
         )?;
         Ok(())
     }

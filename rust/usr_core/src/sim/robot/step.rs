@@ -114,7 +114,13 @@ impl Robot {
         }
         let failure = self.fault.active(t);
         if failure == JointFailure::Limp {
-            self.plant.u[self.fault.joint] = 0.0;
+            let j = self.fault.joint;
+            let c = self.fault.params().limp_damping;
+            self.plant.u[j] = if c > 0.0 {
+                -c * self.plant.x[i.v_phi().start + j]
+            } else {
+                0.0
+            };
         }
 
         // 5: disturbance (Table 2; the plant follows, then the observer in `step_end`)
@@ -475,5 +481,37 @@ mod tests {
             }
             assert!(r.book.diverged.is_none());
         }
+    }
+
+    #[test]
+    fn a_damped_limp_joint_gets_the_passive_torque() {
+        let mut cfg = Config::default();
+        cfg.faults.joint_failure = JointFailure::Limp;
+        cfg.faults.joint = 4;
+        cfg.faults.time = 1.0;
+        cfg.faults.limp_damping = 0.5;
+        let mut r = robot(cfg.clone());
+        r.step_n(1500);
+        let i = r.idx;
+        let v = r.plant.x[i.v_phi().start + 4];
+        assert!(v != 0.0);
+        let _ = r.step_begin().unwrap();
+        assert_eq!(r.plant.u[4], -0.5 * v);
+        // the same robot with a free joint differs from the failure time on, not before
+        let mut damped = robot(cfg.clone());
+        cfg.faults.limp_damping = 0.0;
+        let mut free = robot(cfg);
+        damped.step_n(999);
+        free.step_n(999);
+        assert_eq!(free.plant.x, damped.plant.x);
+        damped.step_n(200);
+        free.step_n(200);
+        assert_ne!(free.plant.x, damped.plant.x);
+        let e = {
+            let mut c = Config::default();
+            c.faults.limp_damping = -1.0;
+            c.validate().unwrap_err().to_string()
+        };
+        assert!(e.contains("faults.limp_damping"), "{e}");
     }
 }
