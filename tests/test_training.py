@@ -95,6 +95,36 @@ def test_train_save_reload_evaluate(tmp_path):
     for row in ("| paper parameters | lock |", "| PPO run | limp |"):
         assert row in faults, row
 
+    # shipped: the optimiser's state reset, the same actions, a smaller file
+    import numpy as np
+    from stable_baselines3 import PPO
+
+    dest = tmp_path / "shipped"
+    subprocess.run(
+        [
+            sys.executable,
+            str(ROOT / "training" / "ship_policy.py"),
+            str(run),
+            "--name",
+            "tiny",
+            "--dest",
+            str(dest),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+        cwd=ROOT,
+    )
+    manifest = json.loads((dest / "tiny.json").read_text())
+    assert manifest["name"] == "tiny" and manifest["spaces"]["action_shape"] == [5]
+    assert (dest / "tiny.vecnormalize.pkl").read_bytes() == (run / "vecnormalize.pkl").read_bytes()
+    assert (dest / "tiny.zip").stat().st_size < 0.7 * (run / "model.zip").stat().st_size
+    a, b = PPO.load(run / "model.zip", device="cpu"), PPO.load(dest / "tiny.zip", device="cpu")
+    obs = np.random.default_rng(0).normal(size=(8, *a.observation_space.shape)).astype(np.float32)
+    np.testing.assert_array_equal(
+        a.predict(obs, deterministic=True)[0], b.predict(obs, deterministic=True)[0]
+    )
+
 
 def test_init_params_sets_the_initial_policy_mean():
     import importlib.util

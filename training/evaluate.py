@@ -170,6 +170,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--fault-time", type=float, default=30.0, help="s, failure time")
     p.add_argument(
+        "--limp-damping",
+        type=float,
+        default=0.0,
+        help="N·m·s/rad, faults.limp_damping of the limp runs (0: a free joint)",
+    )
+    p.add_argument(
         "--task",
         choices=["gait", "trigger"],
         default=None,
@@ -306,7 +312,9 @@ def main(argv: list[str] | None = None) -> int:
         policies += [(f"PPO {src.name}", src.load()) for src in sources]
         fl = [
             f"{a.fault_episodes} held-out episodes per row (reset seeds {a.seed}..), a joint "
-            f"(drawn per episode) fails at {a.fault_time:g} s; speed before: decisions ending "
+            f"(drawn per episode) fails at {a.fault_time:g} s (a limp joint "
+            + (f"with damping {a.limp_damping:g} N·m·s/rad" if a.limp_damping > 0 else "free")
+            + "); speed before: decisions ending "
             f"in (10, {a.fault_time:g}] s; after: from the failure to the episode's end "
             "(its time limit or an earlier termination, see diverged); mean [95% CI] over "
             "episodes (percentile bootstrap); speed retained: mean after / mean before.",
@@ -315,10 +323,15 @@ def main(argv: list[str] | None = None) -> int:
             "cross-track RMSE after (m) | diverged |",
             "|---|---|---|---|---|---|---|",
         ]
+        fkw = dict(kw)
+        if a.limp_damping > 0:
+            base = dict(fkw.get("config") or {})
+            base["faults"] = {**base.get("faults", {}), "limp_damping": a.limp_damping}
+            fkw["config"] = base
         for pname, pol in policies:
             for kind in ("lock", "limp"):
                 fr = fault_response(
-                    pol, kind, a.fault_episodes, a.seed, a.num_envs, kw, fail_time=a.fault_time
+                    pol, kind, a.fault_episodes, a.seed, a.num_envs, fkw, fail_time=a.fault_time
                 )
                 before, after = np.nanmean(fr["speed_before"]), np.nanmean(fr["speed_after"])
                 cells = [
