@@ -19,7 +19,7 @@
 //! `theta_ref` gets `phi_0 < 0` and turns right, back toward the path.
 
 use crate::error::{check_range, Range, Result};
-use crate::guidance::path::{cross_track, wrap_angle, Path};
+use crate::guidance::path::{wrap_angle, Path};
 use serde::{Deserialize, Serialize};
 
 /// Which look-ahead distance `Delta` the LOS law uses.
@@ -227,6 +227,10 @@ pub struct Guidance {
     phi_0_max: f64,
     s_star: f64,
     y_int: f64,
+    /// `[gamma, sin gamma, cos gamma]` of the last path point: the tangent angle is the same
+    /// from step to step along straight stretches (every step on a line), so its `sin_cos` is
+    /// kept and reused when `gamma` has the same bits (a cache: it never changes a result).
+    gamma_sc: [f64; 3],
 }
 
 impl Guidance {
@@ -250,6 +254,7 @@ impl Guidance {
             phi_0_max: 0.0,
             s_star: 0.0,
             y_int: 0.0,
+            gamma_sc: [f64::NAN; 3],
         };
         out.set_heading(h);
         out
@@ -301,7 +306,13 @@ impl Guidance {
     pub fn update(&mut self, path: &Path, px: f64, py: f64, theta: f64, dt: f64) -> GuidanceOutput {
         let sp = path.nearest(px, py, self.s_star);
         self.s_star = sp.s;
-        let e_s = cross_track(px, py, &sp);
+        // Eq. 22 as `cross_track`, with the kept `sin_cos` of an unchanged `gamma`
+        if self.gamma_sc[0].to_bits() != sp.gamma.to_bits() {
+            let (sg, cg) = sp.gamma.sin_cos();
+            self.gamma_sc = [sp.gamma, sg, cg];
+        }
+        let (sg, cg) = (self.gamma_sc[1], self.gamma_sc[2]);
+        let e_s = -(px - sp.x) * sg + (py - sp.y) * cg;
         let delta = self.delta(e_s);
         let y = self.y_int;
         let lead = e_s + self.g.sigma_1 * y;
@@ -394,6 +405,28 @@ mod tests {
             ..PathParams::default()
         })
         .unwrap()
+    }
+
+    proptest! {
+        /// The kept `sin_cos` of `gamma` gives the bits of `cross_track` (Eq. 22): on a line
+        /// (`gamma` the same every step) and on the default waypoints (arcs between straights).
+        #[test]
+        fn kept_gamma_sin_cos_gives_the_cross_track_bits(
+            x0 in -2.0f64..2.0, y0 in -1.0f64..1.0, vx in 0.0f64..0.3, vy in -0.1f64..0.1,
+        ) {
+            use crate::guidance::path::cross_track;
+            for path in [line(), Path::new(&PathParams::default()).unwrap()] {
+                let mut g = guidance(LookaheadKind::Variable);
+                g.reset(&path, x0, y0);
+                for k in 0..300 {
+                    let (px, py) = (x0 + vx * f64::from(k) * 0.1, y0 + vy * f64::from(k) * 0.1);
+                    let s = g.s_star;
+                    let out = g.update(&path, px, py, 0.0, 1e-3);
+                    let want = cross_track(px, py, &path.nearest(px, py, s));
+                    prop_assert_eq!(out.e_s.to_bits(), want.to_bits());
+                }
+            }
+        }
     }
 
     #[test]

@@ -19,10 +19,12 @@
 use crate::control::observer::ObserverPack;
 use crate::control::trigger::ObserverUpdate;
 use crate::plant::dispatch::{self, SimdPath};
-use crate::plant::model::{Model, ModelScratch};
+use crate::plant::model::{DivergenceParams, Model, ModelScratch, StateIndex};
 use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES, PACK};
 use crate::sim::robot::Robot;
 use crate::world::faults::JointFailure;
+use std::any::Any;
+use std::cell::RefCell;
 
 /// Advance every robot of `robots` by `n_steps` (diverged robots stay where they are), in packs
 /// of the calling thread's SIMD path ([`dispatch::active`]) where the models allow it.
@@ -36,7 +38,7 @@ pub fn step_robots(robots: &mut [Robot], n_steps: usize) {
     });
 }
 
-fn step_robots_with<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
+fn step_robots_with<V: Real + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let mut groups = robots.chunks_exact_mut(V::LANES);
     for g in &mut groups {
         let packable = g.iter().all(|r| r.diverged().is_none())
@@ -54,8 +56,13 @@ fn step_robots_with<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usiz
     }
 }
 
-/// The struct-of-arrays buffers of one pack, allocated once per [`step_robots`] call.
+/// The struct-of-arrays buffers of one pack of robots of `n_links` links. Each thread keeps
+/// the buffers of its last packs ([`with_buffers`]), so a step allocates nothing once a thread
+/// has stepped a pack of that shape; every buffer is written before it is read in a step, and
+/// the observer packs are gathered in full at the first packed step of each call, so reused
+/// buffers give the bits of fresh ones.
 struct PackBuffers<V> {
+    n_links: usize,
     x: Vec<V>,
     u: Vec<V>,
     w: Vec<V>,
@@ -65,22 +72,124 @@ struct PackBuffers<V> {
     obs: [Option<ObserverPack>; MAX_LANES / PACK],
 }
 
+impl<V: Real> PackBuffers<V> {
+    fn new(n_links: usize, len: usize, nj: usize) -> Self {
+        let z = V::splat(0.0);
+        Self {
+            n_links,
+            x: vec![z; len],
+            u: vec![z; nj],
+            w: vec![z; nj],
+            d: vec![z; nj],
+            scratch: ModelScratch::new(n_links),
+            obs: [None, None],
+        }
+    }
+}
+
+/// How many pack shapes (lane type and link count) a thread keeps buffers for.
+const KEPT_SHAPES: usize = 4;
+
+thread_local! {
+    /// The calling thread's [`PackBuffers`], one per pack shape it stepped last.
+    static BUFFERS: RefCell<Vec<Box<dyn Any>>> = const { RefCell::new(Vec::new()) };
+}
+
+/// Run `f` with the calling thread's buffers for packs of `n_links` links (allocated at the
+/// first call of that shape on this thread, kept for the next calls).
+fn with_buffers<V: Real + 'static>(
+    n_links: usize,
+    len: usize,
+    nj: usize,
+    f: impl FnOnce(&mut PackBuffers<V>),
+) {
+    let fits = |b: &Box<dyn Any>| {
+        b.downcast_ref::<PackBuffers<V>>()
+            .is_some_and(|b| b.n_links == n_links)
+    };
+    let kept = BUFFERS.with_borrow_mut(|v| v.iter().position(fits).map(|i| v.swap_remove(i)));
+    let mut b: Box<dyn Any> =
+        kept.unwrap_or_else(|| Box::new(PackBuffers::<V>::new(n_links, len, nj)));
+    f(b.downcast_mut::<PackBuffers<V>>()
+        .expect("the shape was checked"));
+    BUFFERS.with_borrow_mut(|v| {
+        if v.len() >= KEPT_SHAPES {
+            v.remove(0);
+        }
+        v.push(b);
+    });
+}
+
+/// Per lane, whether the plant state `x` (struct of arrays in the layout `ix`) passes
+/// [`Model::check_divergence`] with lane `l`'s limits `lims[l]`: the same comparisons on the
+/// same values (the joint and rate tests as maxima of `|.|`, equal to the tests of each
+/// entry once every entry is finite), in one branch-free pass over the pack. `true` means that
+/// check returns `None` for the robot of lane `l`; on `false` the robot's own check names the
+/// reason.
+fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [bool; MAX_LANES] {
+    let lanes = V::LANES;
+    let mut finite = [true; MAX_LANES];
+    for v in x {
+        for (l, f) in finite.iter_mut().enumerate().take(lanes) {
+            *f &= v.lane(l).is_finite();
+        }
+    }
+    // max |.| over the entries (0 for none: every limit is positive)
+    let max_abs = |r: &[V]| {
+        let mut m = [0.0f64; MAX_LANES];
+        for v in r {
+            for (l, m) in m.iter_mut().enumerate().take(lanes) {
+                let a = v.lane(l).abs();
+                if a > *m {
+                    *m = a;
+                }
+            }
+        }
+        m
+    };
+    let phi = max_abs(&x[ix.phi()]);
+    let rate = max_abs(&x[ix.v_phi()]);
+    let mut fine = [false; MAX_LANES];
+    for (l, (f, lim)) in fine.iter_mut().zip(lims).enumerate() {
+        let (vt, vn) = (x[ix.v_t()].lane(l), x[ix.v_n()].lane(l));
+        let v_theta = x[ix.v_theta()].lane(l).abs();
+        *f = finite[l]
+            && vt * vt + vn * vn <= lim.max_speed * lim.max_speed
+            && phi[l] <= lim.max_joint_angle
+            && rate[l] <= lim.max_joint_rate
+            && v_theta <= lim.max_joint_rate
+            && x[ix.px()].lane(l).abs() <= lim.max_position
+            && x[ix.py()].lane(l).abs() <= lim.max_position;
+    }
+    fine
+}
+
 /// `n_steps` steps of exactly `V::LANES` robots whose models pack together.
-fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
+fn step_pack<V: Real + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let lanes = V::LANES;
     assert_eq!(robots.len(), lanes);
     let n_links = robots[0].model.params.n_links;
     let len = robots[0].plant.x.len();
     let nj = robots[0].plant.u.len();
+    with_buffers::<V>(n_links, len, nj, |b| {
+        step_pack_with(path, robots, n_steps, b);
+    });
+}
+
+/// [`step_pack`] with the pack's buffers.
+fn step_pack_with<V: Real>(
+    path: SimdPath,
+    robots: &mut [Robot],
+    n_steps: usize,
+    b: &mut PackBuffers<V>,
+) {
+    let lanes = V::LANES;
+    let nj = robots[0].plant.u.len();
+    let ix = robots[0].model.index();
+    // the limits change only between calls (`set_param`, `reconfigure`)
+    let lims: [DivergenceParams; MAX_LANES] =
+        std::array::from_fn(|l| robots[l.min(lanes - 1)].cfg.divergence.clone());
     let z = V::splat(0.0);
-    let mut b = PackBuffers {
-        x: vec![z; len],
-        u: vec![z; nj],
-        w: vec![z; nj],
-        d: vec![z; nj],
-        scratch: ModelScratch::new(n_links),
-        obs: [None, None],
-    };
     // the observers pack in groups of four lanes (`ObserverPack`); observer parameters change
     // only between calls (`set_param`, `reconfigure`)
     let obs_packable: [bool; MAX_LANES / PACK] = std::array::from_fn(|g| {
@@ -128,6 +237,8 @@ fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
             &mut b.d,
             &mut b.scratch,
         );
+        // the divergence test of the plant state, for the whole pack at once
+        let mut fine = plant_fine(&b.x, ix, &lims[..lanes]);
         // scatter, then each robot's fault handling
         let mut obs_due = [false; MAX_LANES];
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
@@ -143,6 +254,7 @@ fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
             }
             // a locked joint is written into the robot's state after the plant step
             fresh[l] = c.failure != JointFailure::Lock;
+            fine[l] &= fresh[l];
             obs_due[l] = r.step_fault(c);
         }
         // the observers: per group of four, as one pack when all four take a ZOH step on the
@@ -180,7 +292,7 @@ fn step_pack<V: Real>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
         }
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
             if let Some(c) = *c {
-                r.step_finish(c);
+                r.step_finish_checked(c, fine[l]);
                 // divergence restores the state of the step's start
                 fresh[l] &= r.diverged().is_none();
             }
@@ -480,6 +592,30 @@ mod tests {
             }
             step_robots(&mut packed, 300);
             assert_same(&alone, &packed);
+        });
+    }
+
+    /// A thread keeps its pack buffers (plant and observer packs) from one call to the next:
+    /// the second call allocates none.
+    #[test]
+    fn pack_buffers_are_kept_between_calls() {
+        let cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
+        let mut rs = robots(&cfgs, 1);
+        let kept = || {
+            BUFFERS.with_borrow(|v| {
+                v.iter()
+                    .filter_map(|b| b.downcast_ref::<PackBuffers<F64x4>>())
+                    .map(|b| (b.x.as_ptr(), b.obs[0].as_ref().map(std::ptr::from_ref)))
+                    .collect::<Vec<_>>()
+            })
+        };
+        dispatch::with_path(SimdPath::Portable, || {
+            step_robots(&mut rs, 5);
+            let first = kept();
+            assert_eq!(first.len(), 1);
+            assert!(first[0].1.is_some(), "the observers packed");
+            step_robots(&mut rs, 5);
+            assert_eq!(kept(), first);
         });
     }
 

@@ -178,6 +178,14 @@ impl Robot {
     /// metrics.
     #[inline]
     pub(crate) fn step_finish(&mut self, ctx: StepCtx) {
+        self.step_finish_checked(ctx, false);
+    }
+
+    /// [`Robot::step_finish`]; `plant_fine` says that the plant state is already known to pass
+    /// [`crate::plant::model::Model::check_divergence`] (a pack tests all its lanes at once),
+    /// so only the controller and observer state remain to be tested.
+    #[inline]
+    pub(crate) fn step_finish_checked(&mut self, ctx: StepCtx, plant_fine: bool) {
         let StepCtx { v_t, .. } = ctx;
         let dt = self.cfg.dt;
         self.clock.t += dt;
@@ -185,17 +193,20 @@ impl Robot {
         self.gait.advance(dt);
 
         // 6: divergence
-        let reason = self
-            .model
-            .check_divergence(&self.plant.x, &self.cfg.divergence)
-            .or_else(|| {
-                let finite = self.plant.u.iter().all(|v| v.is_finite())
-                    && self.observer.is_finite()
-                    && self.observer.zhat_1().iter().all(|v| v.is_finite())
-                    && self.observer.zhat_2().iter().all(|v| v.is_finite())
-                    && self.observer.zhat_3().iter().all(|v| v.is_finite());
-                (!finite).then_some("non-finite controller or observer state")
-            });
+        let plant = if plant_fine {
+            None
+        } else {
+            self.model
+                .check_divergence(&self.plant.x, &self.cfg.divergence)
+        };
+        let reason = plant.or_else(|| {
+            let finite = self.plant.u.iter().all(|v| v.is_finite())
+                && self.observer.is_finite()
+                && self.observer.zhat_1().iter().all(|v| v.is_finite())
+                && self.observer.zhat_2().iter().all(|v| v.is_finite())
+                && self.observer.zhat_3().iter().all(|v| v.is_finite());
+            (!finite).then_some("non-finite controller or observer state")
+        });
         if let Some(r) = reason {
             // frozen at the last finite state: the plant at the start of the step, the
             // observer's last finite estimates; a torque that overflowed is reported as 0
