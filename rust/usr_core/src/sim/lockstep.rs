@@ -595,6 +595,46 @@ mod tests {
         });
     }
 
+    proptest! {
+        /// The pack's divergence test of the plant state agrees with each robot's own
+        /// `check_divergence`, for states on both sides of every limit and non-finite entries.
+        #[test]
+        fn plant_fine_agrees_with_check_divergence(
+            vals in prop::collection::vec(
+                prop_oneof![
+                    100 => -1.0f64..1.0,
+                    2 => -300.0f64..300.0,
+                    1 => Just(f64::NAN),
+                    1 => Just(f64::NEG_INFINITY),
+                ],
+                24 * PACK,
+            ),
+            scale in 0.01f64..2.0,
+        ) {
+            let rs = robots(&[Config::default()], 0);
+            let model = &rs[0].model;
+            let ix = model.index();
+            let x: Vec<F64x4> = (0..24).map(|i| F64x4::from_fn(|l| vals[l * 24 + i])).collect();
+            let lims: Vec<DivergenceParams> = (0..PACK)
+                .map(|l| {
+                    let d = DivergenceParams::default();
+                    let f = if l % 2 == 0 { 1.0 } else { scale };
+                    DivergenceParams {
+                        max_speed: d.max_speed * f,
+                        max_joint_angle: d.max_joint_angle * f,
+                        max_joint_rate: d.max_joint_rate * f,
+                        max_position: 100.0 * f,
+                    }
+                })
+                .collect();
+            let fine = plant_fine(&x, ix, &lims);
+            for l in 0..PACK {
+                let xl: Vec<f64> = x.iter().map(|v| v.lane(l)).collect();
+                prop_assert_eq!(fine[l], model.check_divergence(&xl, &lims[l]).is_none());
+            }
+        }
+    }
+
     /// A thread keeps its pack buffers (plant and observer packs) from one call to the next:
     /// the second call allocates none.
     #[test]

@@ -200,11 +200,14 @@ impl Robot {
                 .check_divergence(&self.plant.x, &self.cfg.divergence)
         };
         let reason = plant.or_else(|| {
-            let finite = self.plant.u.iter().all(|v| v.is_finite())
-                && self.observer.is_finite()
-                && self.observer.zhat_1().iter().all(|v| v.is_finite())
-                && self.observer.zhat_2().iter().all(|v| v.is_finite())
-                && self.observer.zhat_3().iter().all(|v| v.is_finite());
+            // branch-free passes (the common case: everything is finite)
+            let all_finite = |v: &[f64]| v.iter().fold(true, |ok, x| ok & x.is_finite());
+            let o = &self.observer;
+            let finite = all_finite(&self.plant.u)
+                & o.is_finite()
+                & all_finite(o.zhat_1())
+                & all_finite(o.zhat_2())
+                & all_finite(o.zhat_3());
             (!finite).then_some("non-finite controller or observer state")
         });
         if let Some(r) = reason {
