@@ -32,7 +32,6 @@ import argparse
 import csv
 import json
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -69,13 +68,11 @@ def run_env_kwargs(run: Path) -> dict[str, Any]:
     return kw
 
 
-@dataclass(frozen=True)
 class Trained:
     """A trained policy to evaluate: a run directory or a shipped policy."""
 
-    name: str
-    run: Path | None
-    kwargs: dict[str, Any]
+    def __init__(self, name: str, run: Path | None, kwargs: dict[str, Any]) -> None:
+        self.name, self.run, self.kwargs = name, run, kwargs
 
     @classmethod
     def of(cls, spec: str) -> Trained:
