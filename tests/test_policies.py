@@ -10,6 +10,8 @@ pytest.importorskip("torch")
 gym = pytest.importorskip("gymnasium")
 
 ENV_ID = "usr_gym/PathFollowing-v0"
+SMALL_RUN = ("--episodes", "2", "--num-envs", "2", "--controllers", "fixed_time")
+"""Evaluation flags of a short run: 2 episodes, the fixed-time controller only."""
 
 
 def _env(**kw):
@@ -76,12 +78,7 @@ def test_evaluate_cli_runs_a_shipped_policy(name, capsys):
         [
             "--policy",
             name,
-            "--episodes",
-            "2",
-            "--num-envs",
-            "2",
-            "--controllers",
-            "fixed_time",
+            *SMALL_RUN,
             "--env-kwargs",
             '{"max_episode_time": 3.0}',
         ]
@@ -106,12 +103,7 @@ def test_the_evaluation_script_takes_a_shipped_policy_by_name(tmp_path):
             sys.executable,
             str(root / "training" / "evaluate.py"),
             name,
-            "--episodes",
-            "2",
-            "--num-envs",
-            "2",
-            "--controllers",
-            "fixed_time",
+            *SMALL_RUN,
             "--constants",
             '[{"alpha": 0.07}]',
             "--out",
