@@ -27,6 +27,5 @@ for c in (0.0, 0.1, 0.3, 1.0, 3.0):
         if one.diverged_reasons()[0] is not None:
             fold = (k + 1) * 1e-3 - 5.0
             break
-    print(
-        f"limp_damping {c:g}: {n} of 16 diverged within 40 s; joint 4 folds {fold:.3f} s after the failure"
-    )
+    msg = f"limp_damping {c:g}: {n} of 16 diverged within 40 s"
+    print(f"{msg}; joint 4 folds {fold:.3f} s after the failure")
