@@ -114,6 +114,7 @@ class VecEnvCore:
         weights: list[float],
         reference: list[float],
         hinge: bool,
+        head_osc: bool,
         n_inner_steps: int,
         max_episode_time: float,
         max_cross_track: float,
