@@ -159,23 +159,16 @@ def criteria_potentials(
     shape: str,
     n_steps: np.ndarray,
     episode: Mapping[str, np.ndarray],
-    head: str = "swing",
-    head_share: np.ndarray | float = 1.0,
 ) -> np.ndarray:
     """``G(t)`` of the constrained metrics, shape ``(K, 4)`` in the order cross_track, head,
     events, effort; ``episode`` holds the metrics over the episode so far (``event_rate`` per
-    integration step) and ``n_steps`` the decisions so far. With ``head="osc"`` the head metric
-    is ``head_osc_rms`` and its count is ``head_share * n_steps`` (``head_share``: the share of
-    the episode's steps that enter ``head_osc_rms``)."""
+    integration step) and ``n_steps`` the decisions so far (the ``criteria_head="swing"``
+    reward)."""
     n = np.asarray(n_steps, dtype=np.float64)
     cols = []
-    for term, (metric, squared) in _CRITERIA_METRICS.items():
-        count = n
-        if term == "head" and head == "osc":
-            metric = "head_osc_rms"
-            count = n * np.asarray(head_share, dtype=np.float64)
+    for metric, squared in _CRITERIA_METRICS.values():
         q = np.asarray(episode[metric], dtype=np.float64) / reference[metric]
-        g = count * ((q * q if squared else q) - 1.0)
+        g = n * ((q * q if squared else q) - 1.0)
         cols.append(np.maximum(g, 0.0) if shape == "hinge" else g)
     return np.stack(cols, axis=-1)
 

@@ -463,17 +463,15 @@ class PathFollowingVectorEnv(VectorEnv):
         self._next: list[tuple[dict[str, Any], dict[str, Any]] | None] = [None] * k
         self._pending: Any = None
         amap = self._amap
+        # the criteria reward's head reference is that of the constrained head metric
+        head_ref = "head_osc_rms" if criteria_head == "osc" else "head_swing_rms"
+        reference_order = [head_ref if m == "head_swing_rms" else m for m in _REFERENCE_ORDER]
         self._core_args = (
             [int(j) for j in amap.index],
             [(*amap.ranges[n], ACTION_PARAMS[n][3] == "log") for n in PARAM_NAMES],
             self.reward,
             [self.reward_weights[t] for t in REWARD_TERMS],
-            [
-                self.reward_reference[
-                    "head_osc_rms" if m == "head_swing_rms" and criteria_head == "osc" else m
-                ]
-                for m in _REFERENCE_ORDER
-            ],
+            [self.reward_reference[m] for m in reference_order],
             self.criteria_shape == "hinge",
             criteria_head == "osc",
             self.n_inner_steps,

@@ -7,8 +7,9 @@
 //!   actuator delivers no torque: `u_j = 0`, the joint moves passively under the coupling of
 //!   Eq. 1). `limp_damping = c > 0` gives the limp joint a passive viscous torque
 //!   `u_j = -c phi_j'` instead (a back-driven gearbox), held over the step like any torque and
-//!   not clipped by the torque limit; `c = 0` (the default) is the free joint. Joint and time may be fixed or drawn per episode from the robot's own fault stream
-//!   (seeded from `(seed, robot index)`, independent of the disturbance noise).
+//!   not clipped by the torque limit; `c = 0` (the default) is the free joint. Joint and time
+//!   may be fixed or drawn per episode from the robot's own fault stream (seeded from
+//!   `(seed, robot index)`, independent of the disturbance noise).
 
 use crate::error::{check_range, config_err, Result};
 use rand::{RngExt, SeedableRng};
