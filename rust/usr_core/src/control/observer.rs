@@ -29,6 +29,7 @@
 
 use crate::control::fixed_time::{sign, FtGains, LamInRule};
 use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
+use crate::plant::dispatch;
 use crate::plant::fastmath::{self, Avx2, Scalar};
 use crate::plant::linalg::{adt_mul, ddt_mul};
 use serde::{Deserialize, Serialize};
@@ -37,7 +38,7 @@ mod analysis;
 mod lanes;
 mod psi;
 pub use analysis::{analyse, h_matrix, lyapunov, ObserverAnalysis};
-pub(crate) use lanes::ObserverPack;
+pub(crate) use lanes::{ObserverPack, PsiLanes};
 use psi::{homogeneous, LamShortcut, Psi4Consts, PsiKernel};
 #[cfg(test)]
 use {analysis::max_real_eig, nalgebra::Matrix3};
@@ -587,7 +588,10 @@ impl Observer {
             correct,
         };
         let [k1, k2, k3, k4] = &mut k;
-        let finite = if fastmath::avx2_available() {
+        let finite = if dispatch::active().fma() {
+            // SAFETY: an FMA path is active only where the CPU has AVX2 and FMA (`dispatch`).
+            unsafe { self.rk4_stages_fma(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt) }
+        } else if fastmath::avx2_available() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
             unsafe { self.rk4_stages_avx2(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt) }
         } else {
@@ -666,6 +670,28 @@ impl Observer {
         adt: &mut [f64],
     ) -> bool {
         self.rk4_stages::<Avx2>(held, dt, k1, k2, k3, k4, stage, adt)
+    }
+
+    /// [`Observer::rk4_stages`] with the fused kernel ([`psi::Fma4`]): the bits of every
+    /// lane of the observer packs of the FMA paths ([`lanes`]).
+    ///
+    /// # Safety
+    /// The CPU must support AVX2 and FMA.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn rk4_stages_fma(
+        &self,
+        held: &Held,
+        dt: f64,
+        k1: &mut [f64],
+        k2: &mut [f64],
+        k3: &mut [f64],
+        k4: &mut [f64],
+        stage: &mut [f64],
+        adt: &mut [f64],
+    ) -> bool {
+        self.rk4_stages::<psi::Fma4>(held, dt, k1, k2, k3, k4, stage, adt)
     }
 
     /// The stages of [`Observer::step`] (RK4's four, or Heun's two with

@@ -24,8 +24,13 @@
 //!   bits. Results are therefore identical on every machine, whatever its vector units, and
 //!   for any batch size or thread count.
 //!
+//! * [`fused`]: the same algorithms with fused multiply-adds, generic over the lane count, for
+//!   the FMA dispatch paths ([`crate::plant::dispatch`]).
+//!
 //! The `fast_math = false` configuration key switches the simulator back to libm `powf`/`exp`
 //! (the straightforward path), against which the tests compare the fast path.
+
+pub mod fused;
 
 const LN2_HI: f64 = 6.931_471_803_691_238_164_90e-01;
 const LN2_LO: f64 = 1.908_214_929_270_587_700_02e-10;

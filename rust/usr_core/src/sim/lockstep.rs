@@ -9,18 +9,19 @@
 //! (`x[i]` = component `i` of the pack's robots, one pack value), integrates them with one
 //! vectorised RK4 step ([`Model::rk4_step_pack`]) and scatters the result back before each
 //! robot's observer, divergence check and metrics (`Robot::step_end`). The fixed-time observers
-//! of each group of four robots step as one observer pack ([`ObserverPack`]) where they allow it.
+//! of the pack's robots step as one observer pack of the same width ([`ObserverPack`]) where they
+//! allow it.
 //! Robots left over (fewer than `L`, or of another shape) step alone on the same path. Lane `l`
 //! performs the same IEEE operations as the one-robot step of robot `l` on the same path
 //! ([`crate::plant::simd`]), so a robot's trajectory is bit-identical whether it is packed or
 //! not (tested for every path this CPU runs), which keeps results independent of batch size and
 //! thread count.
 
-use crate::control::observer::ObserverPack;
+use crate::control::observer::{ObserverPack, PsiLanes};
 use crate::control::trigger::ObserverUpdate;
 use crate::plant::dispatch::{self, SimdPath};
 use crate::plant::model::{DivergenceParams, Model, ModelScratch, StateIndex};
-use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES, PACK};
+use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, MAX_LANES};
 use crate::sim::robot::Robot;
 use crate::world::faults::JointFailure;
 use std::any::Any;
@@ -38,7 +39,7 @@ pub fn step_robots(robots: &mut [Robot], n_steps: usize) {
     });
 }
 
-fn step_robots_with<V: Real + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
+fn step_robots_with<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let mut groups = robots.chunks_exact_mut(V::LANES);
     for g in &mut groups {
         let packable = g.iter().all(|r| r.diverged().is_none())
@@ -68,11 +69,11 @@ struct PackBuffers<V> {
     w: Vec<V>,
     d: Vec<V>,
     scratch: ModelScratch<V>,
-    /// The observer packs of each group of four lanes, built at the first step that packs them.
-    obs: [Option<ObserverPack>; MAX_LANES / PACK],
+    /// The observer pack, built at the first step that packs the observers.
+    obs: Option<ObserverPack<V>>,
 }
 
-impl<V: Real> PackBuffers<V> {
+impl<V: PsiLanes> PackBuffers<V> {
     fn new(n_links: usize, len: usize, nj: usize) -> Self {
         let z = V::splat(0.0);
         Self {
@@ -82,7 +83,7 @@ impl<V: Real> PackBuffers<V> {
             w: vec![z; nj],
             d: vec![z; nj],
             scratch: ModelScratch::new(n_links),
-            obs: [None, None],
+            obs: None,
         }
     }
 }
@@ -97,7 +98,7 @@ thread_local! {
 
 /// Run `f` with the calling thread's buffers for packs of `n_links` links (allocated at the
 /// first call of that shape on this thread, kept for the next calls).
-fn with_buffers<V: Real + 'static>(
+fn with_buffers<V: PsiLanes + 'static>(
     n_links: usize,
     len: usize,
     nj: usize,
@@ -126,7 +127,11 @@ fn with_buffers<V: Real + 'static>(
 /// entry once every entry is finite), in one branch-free pass over the pack. `true` means that
 /// check returns `None` for the robot of lane `l`; on `false` the robot's own check names the
 /// reason.
-fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [bool; MAX_LANES] {
+fn plant_fine<V: crate::plant::simd::Real>(
+    x: &[V],
+    ix: StateIndex,
+    lims: &[DivergenceParams],
+) -> [bool; MAX_LANES] {
     let lanes = V::LANES;
     let mut finite = [true; MAX_LANES];
     for v in x {
@@ -165,7 +170,7 @@ fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [b
 }
 
 /// `n_steps` steps of exactly `V::LANES` robots whose models pack together.
-fn step_pack<V: Real + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
+fn step_pack<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let lanes = V::LANES;
     assert_eq!(robots.len(), lanes);
     let n_links = robots[0].model.params.n_links;
@@ -177,7 +182,7 @@ fn step_pack<V: Real + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: u
 }
 
 /// [`step_pack`] with the pack's buffers.
-fn step_pack_with<V: Real>(
+fn step_pack_with<V: PsiLanes>(
     path: SimdPath,
     robots: &mut [Robot],
     n_steps: usize,
@@ -190,16 +195,15 @@ fn step_pack_with<V: Real>(
     let lims: [DivergenceParams; MAX_LANES] =
         std::array::from_fn(|l| robots[l.min(lanes - 1)].cfg.divergence.clone());
     let z = V::splat(0.0);
-    // the observers pack in groups of four lanes (`ObserverPack`); observer parameters change
-    // only between calls (`set_param`, `reconfigure`)
-    let obs_packable: [bool; MAX_LANES / PACK] = std::array::from_fn(|g| {
-        let grp = robots.get(g * PACK..(g + 1) * PACK);
-        grp.is_some_and(|grp| grp.iter().all(|r| grp[0].observer.packs_with(&r.observer)))
-    });
+    // the observers pack when all lanes' do; observer parameters change only between calls
+    // (`set_param`, `reconfigure`)
+    let obs_packable = robots
+        .iter()
+        .all(|r| robots[0].observer.packs_with(&r.observer));
     // whether lane l of `b.x` holds robot l's plant state (scattered and not changed since)
     let mut fresh = [false; MAX_LANES];
-    // whether the last step packed each group's observers (their pack copy is then current)
-    let mut obs_was_packed = [false; MAX_LANES / PACK];
+    // whether the last step packed the observers (the pack's copy is then current)
+    let mut obs_was_packed = false;
     for _ in 0..n_steps {
         let mut ctx = [None; MAX_LANES];
         for (c, r) in ctx.iter_mut().zip(robots.iter_mut()) {
@@ -257,36 +261,31 @@ fn step_pack_with<V: Real>(
             fine[l] &= fresh[l];
             obs_due[l] = r.step_fault(c);
         }
-        // the observers: per group of four, as one pack when all four take a ZOH step on the
-        // fast path, else alone
-        for g in 0..lanes / PACK {
-            let lo = g * PACK;
-            let grp = &mut robots[lo..lo + PACK];
-            let gctx = &ctx[lo..lo + PACK];
-            let pack_obs = obs_packable[g]
-                && obs_due[lo..lo + PACK].iter().all(|&o| o)
-                && grp
-                    .iter()
-                    .all(|r| r.trigger.params().observer_update == ObserverUpdate::Zoh);
-            // the pack's estimates are the observers' own after a packed step (nothing else
-            // writes a fixed-time observer's estimates inside this loop)
-            let obs_fresh = std::mem::replace(&mut obs_was_packed[g], pack_obs);
-            if pack_obs {
-                let obs = b.obs[g].get_or_insert_with(|| ObserverPack::new(nj));
-                for (l, (r, c)) in grp.iter().zip(gctx).enumerate() {
-                    let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
-                    let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
-                    obs.gather(l, &r.observer, !obs_fresh, y, &r.plant.u, v_t, dt);
-                }
-                let finite = obs.step(std::array::from_fn(|l| &grp[l].observer));
-                for (l, r) in grp.iter_mut().enumerate() {
-                    obs.commit(l, &mut r.observer, finite[l]);
-                }
-            } else {
-                for (r, (c, &due)) in grp.iter_mut().zip(gctx.iter().zip(&obs_due[lo..lo + PACK])) {
-                    if let (Some(c), true) = (c, due) {
-                        r.step_observer(*c);
-                    }
+        // the observers: as one pack when all take a ZOH step on the fast path, else alone
+        let pack_obs = obs_packable
+            && obs_due[..lanes].iter().all(|&o| o)
+            && robots
+                .iter()
+                .all(|r| r.trigger.params().observer_update == ObserverUpdate::Zoh);
+        // the pack's estimates are the observers' own after a packed step (nothing else writes
+        // a fixed-time observer's estimates inside this loop)
+        let obs_fresh = std::mem::replace(&mut obs_was_packed, pack_obs);
+        if pack_obs {
+            let obs = b.obs.get_or_insert_with(|| ObserverPack::new(nj));
+            for (l, (r, c)) in robots.iter().zip(ctx).enumerate() {
+                let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
+                let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
+                obs.gather(l, &r.observer, !obs_fresh, y, &r.plant.u, v_t, dt);
+            }
+            let refs: [&_; MAX_LANES] = std::array::from_fn(|l| &robots[l.min(lanes - 1)].observer);
+            let finite = obs.step(&refs[..lanes]);
+            for (l, r) in robots.iter_mut().enumerate() {
+                obs.commit(l, &mut r.observer, finite[l]);
+            }
+        } else {
+            for (r, (c, &due)) in robots.iter_mut().zip(ctx.iter().zip(&obs_due)) {
+                if let (Some(c), true) = (c, due) {
+                    r.step_observer(*c);
                 }
             }
         }
@@ -307,6 +306,7 @@ mod tests {
     use crate::control::observer::ObserverKind;
     use crate::control::trigger::TriggerKind;
     use crate::guidance::path::Path;
+    use crate::plant::simd::{Real, PACK};
     use crate::sim::config::Config;
     use crate::sim::robot::ParamChange;
     use crate::world::disturbance::DisturbanceKind;
@@ -531,15 +531,16 @@ mod tests {
         }
     }
 
-    #[test]
-    fn observer_pack_step_matches_observer_step_bit_for_bit() {
-        let cfgs: Vec<Config> = (0..PACK).map(observer_variant).collect();
+    /// One step of an observer pack of lane type `V` against each observer stepped alone on
+    /// the active path.
+    fn observer_pack_matches_alone<V: PsiLanes>() -> Vec<Robot> {
+        let cfgs: Vec<Config> = (0..V::LANES).map(observer_variant).collect();
         let mut rs = robots(&cfgs, 2);
         for r in &mut rs {
             r.step_n(250); // distinct, nonzero estimates and measurements
         }
         let n = rs[0].n_joints();
-        let mut pack = ObserverPack::new(n);
+        let mut pack = ObserverPack::<V>::new(n);
         let mut solo: Vec<_> = rs.iter().map(|r| r.observer.clone()).collect();
         for (l, r) in rs.iter().enumerate() {
             let v_t = r.state()[r.index().v_t()];
@@ -554,14 +555,28 @@ mod tests {
             );
             solo[l].step(r.trigger.transmitted(), r.torques(), v_t, r.cfg.dt, true);
         }
-        let finite = pack.step(std::array::from_fn(|l| &rs[l].observer));
-        assert_eq!(finite, [true; PACK]);
+        let refs: Vec<_> = rs.iter().map(|r| &r.observer).collect();
+        let finite = pack.step(&refs);
+        assert_eq!(finite, [true; MAX_LANES]);
         for (l, r) in rs.iter_mut().enumerate() {
             pack.commit(l, &mut r.observer, finite[l]);
             assert_eq!(r.observer.zhat_1(), solo[l].zhat_1());
             assert_eq!(r.observer.zhat_2(), solo[l].zhat_2());
             assert_eq!(r.observer.zhat_3(), solo[l].zhat_3());
         }
+        rs
+    }
+
+    #[test]
+    fn observer_pack_step_matches_observer_step_bit_for_bit() {
+        let mut rs = Vec::new();
+        each_path(|p| {
+            rs = match p {
+                SimdPath::Portable => observer_pack_matches_alone::<F64x4>(),
+                SimdPath::Avx2 => observer_pack_matches_alone::<F64x4Fma>(),
+                SimdPath::Avx2x8 | SimdPath::Avx512 => observer_pack_matches_alone::<F64x8Fma>(),
+            };
+        });
         // an observer of another kind does not pack
         let mut lin = Config::default();
         lin.observer.kind = ObserverKind::Linear;
@@ -645,7 +660,7 @@ mod tests {
             BUFFERS.with_borrow(|v| {
                 v.iter()
                     .filter_map(|b| b.downcast_ref::<PackBuffers<F64x4>>())
-                    .map(|b| (b.x.as_ptr(), b.obs[0].as_ref().map(std::ptr::from_ref)))
+                    .map(|b| (b.x.as_ptr(), b.obs.as_ref().map(std::ptr::from_ref)))
                     .collect::<Vec<_>>()
             })
         };

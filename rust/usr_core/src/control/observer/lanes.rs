@@ -1,37 +1,141 @@
-//! The fixed-time ESO (19)-(20) of four robots stepped at once (struct-of-arrays across robots).
+//! The fixed-time ESO (19)-(20) of a pack of robots stepped at once (struct-of-arrays across
+//! robots).
 //!
-//! [`ObserverPack`] holds the estimates of a pack's four robots with component `i` of the four
-//! in one [`F64x4`], so that `psi` (20) of joint `j` is one full 4-lane kernel call over the four
-//! robots (instead of blocks of four joints of one robot, whose last block is partly padding:
-//! 9 joints fill 9 of 12 lanes). Lane `l` performs the IEEE operations of [`Observer::step`] of
-//! robot `l` in the same order (the kernel is lane-wise), so the estimates are the same bits as
-//! stepping each observer alone (tested in [`crate::sim::lockstep`]).
+//! [`ObserverPack`] holds the estimates of a pack's robots with component `i` of all lanes in one
+//! pack value `V` (the plant pack's lane type, [`crate::plant::simd`]), so that `psi` (20) of
+//! joint `j` is one full-width kernel call over the pack's robots (instead of blocks of four
+//! joints of one robot, whose last block is partly padding: 9 joints fill 9 of 12 lanes). Lane
+//! `l` performs the IEEE operations of [`Observer::step`] of robot `l` on the same dispatch path
+//! in the same order (the kernels are lane-wise), so the estimates are the same bits as stepping
+//! each observer alone (tested in [`crate::sim::lockstep`]):
+//!
+//! | lane type | `psi` kernel | the observer alone |
+//! |---|---|---|
+//! | `F64x4` (`portable`) | [`Scalar`] or its AVX2 build [`Avx2`], unfused | the same kernel on blocks of four joints |
+//! | `F64x4Fma`, `F64x8Fma` (the FMA paths) | [`psi_fused`] at 4 or 8 lanes | [`psi_fused`] at 4 lanes ([`Fma4`]) |
 //!
 //! Only the fast path packs: kind `fixed_time`, `fast_math`, `k_1 = 1`, the `psi` constants
-//! (gains, exponents, `xi_1`, `eta`) equal across the four ([`Observer::packs_with`]) and a
-//! correcting ZOH step (`trigger.observer_update = "zoh"`) for every lane; the joint model (`c_n/m`, `c_p/m`, `1/m`), `v_t`, `dt`, the
-//! measurements and torques are per lane. Anything else steps each observer alone.
+//! (gains, exponents, `xi_1`, `eta`) equal across the pack ([`Observer::packs_with`]) and a
+//! correcting ZOH step (`trigger.observer_update = "zoh"`) for every lane; the joint model
+//! (`c_n/m`, `c_p/m`, `1/m`), `v_t`, `dt`, the measurements and torques are per lane. Anything
+//! else steps each observer alone.
 
-use super::psi::PsiKernel;
+use super::psi::{psi_fused, Fma4, Psi4Consts, PsiKernel};
 use super::{Observer, ObserverIntegrator, ObserverKind};
 use crate::control::fixed_time::sign;
+use crate::plant::dispatch::{self, SimdPath};
 use crate::plant::fastmath::{self, Avx2, Scalar};
 use crate::plant::linalg::{adt_mul, ddt_mul};
-use crate::plant::simd::{F64x4, PACK};
+use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
 
-/// Struct-of-arrays buffers of four observers (allocated once, reused every step).
+/// The lane types an [`ObserverPack`] runs at: how `psi` (20) of two joints' errors is computed
+/// at that width, and under which CPU features the pack's step is compiled.
+pub(crate) trait PsiLanes: Real {
+    /// `psi` of the errors `e` of two joints (`M`: the unfused 4-lane kernel, for `F64x4`).
+    fn psi2<M: PsiKernel>(e: [Self; 2], k: &Psi4Consts) -> [[Self; 3]; 2];
+    /// `psi` of one joint's errors.
+    fn psi1<M: PsiKernel>(e: Self, k: &Psi4Consts) -> [Self; 3];
+    /// One step of `pack` (see [`ObserverPack::step`]).
+    fn step(pack: &mut ObserverPack<Self>, obs: &[&Observer]) -> [bool; MAX_LANES];
+}
+
+impl PsiLanes for F64x4 {
+    #[inline(always)]
+    fn psi2<M: PsiKernel>(e: [Self; 2], k: &Psi4Consts) -> [[Self; 3]; 2] {
+        M::psi4x2(e[0].0, e[1].0, k).map(|p| p.map(F64x4))
+    }
+    #[inline(always)]
+    fn psi1<M: PsiKernel>(e: Self, k: &Psi4Consts) -> [Self; 3] {
+        M::psi4(e.0, k).map(F64x4)
+    }
+    fn step(pack: &mut ObserverPack<Self>, obs: &[&Observer]) -> [bool; MAX_LANES] {
+        #[cfg(target_arch = "x86_64")]
+        if fastmath::avx2_available() {
+            // SAFETY: the CPU supports AVX2 (checked at run time).
+            return unsafe { step_avx2(pack, obs) };
+        }
+        pack.step_with::<Scalar>(obs)
+    }
+}
+
+macro_rules! fused_lanes {
+    ($t:ident) => {
+        impl PsiLanes for $t {
+            #[inline(always)]
+            fn psi2<M: PsiKernel>(e: [Self; 2], k: &Psi4Consts) -> [[Self; 3]; 2] {
+                // not `e.map(..)`: a closure that is not inlined loses the target features
+                [psi_fused(e[0], k), psi_fused(e[1], k)]
+            }
+            #[inline(always)]
+            fn psi1<M: PsiKernel>(e: Self, k: &Psi4Consts) -> [Self; 3] {
+                psi_fused(e, k)
+            }
+            fn step(pack: &mut ObserverPack<Self>, obs: &[&Observer]) -> [bool; MAX_LANES] {
+                // SAFETY: an FMA path is active only where the CPU runs it (`dispatch`); the
+                // fused types are used by the FMA paths only.
+                unsafe {
+                    if dispatch::active() == SimdPath::Avx512 {
+                        step_avx512(pack, obs)
+                    } else {
+                        step_fma(pack, obs)
+                    }
+                }
+            }
+        }
+    };
+}
+fused_lanes!(F64x4Fma);
+fused_lanes!(F64x8Fma);
+
+/// [`ObserverPack::step_with`] compiled for AVX2 (the unfused kernel's AVX2 build).
+///
+/// # Safety
+/// The CPU must support AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn step_avx2(pack: &mut ObserverPack<F64x4>, obs: &[&Observer]) -> [bool; MAX_LANES] {
+    pack.step_with::<Avx2>(obs)
+}
+
+/// [`ObserverPack::step_with`] of the fused family compiled for AVX2 and FMA.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn step_fma<V: PsiLanes>(
+    pack: &mut ObserverPack<V>,
+    obs: &[&Observer],
+) -> [bool; MAX_LANES] {
+    pack.step_with::<Fma4>(obs)
+}
+
+/// [`ObserverPack::step_with`] of the fused family compiled for AVX-512F.
+///
+/// # Safety
+/// The CPU must support AVX-512F, AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn step_avx512<V: PsiLanes>(
+    pack: &mut ObserverPack<V>,
+    obs: &[&Observer],
+) -> [bool; MAX_LANES] {
+    pack.step_with::<Fma4>(obs)
+}
+
+/// Struct-of-arrays buffers of a pack of observers (allocated once, reused every step).
 #[derive(Clone, Debug)]
-pub(crate) struct ObserverPack {
+pub(crate) struct ObserverPack<V> {
     n: usize,
-    x: Vec<F64x4>,
-    k: [Vec<F64x4>; 4],
-    stage: Vec<F64x4>,
-    adt: Vec<F64x4>,
-    bu: Vec<F64x4>,
-    y: Vec<F64x4>,
-    u: Vec<F64x4>,
-    v_t: F64x4,
-    dt: F64x4,
+    x: Vec<V>,
+    k: [Vec<V>; 4],
+    stage: Vec<V>,
+    adt: Vec<V>,
+    bu: Vec<V>,
+    y: Vec<V>,
+    u: Vec<V>,
+    v_t: V,
+    dt: V,
 }
 
 impl Observer {
@@ -52,10 +156,64 @@ impl Observer {
     }
 }
 
-impl ObserverPack {
-    /// Buffers for four observers of `n` joints.
+/// What the right-hand side of (19) of a pack needs besides the point and the outputs.
+struct Lanes<'a, V> {
+    n: usize,
+    consts: &'a Psi4Consts,
+    eta: f64,
+    neg_cn: V,
+    cp_vt: V,
+    y: &'a [V],
+    bu: &'a [V],
+}
+
+impl<V: PsiLanes> Lanes<'_, V> {
+    /// The right-hand side of (19) at `z` into `out`, the lanes of `psi` being the pack's
+    /// robots. A function, not a closure, so that it inherits the target features of the
+    /// step it is inlined into.
+    #[inline(always)]
+    fn rhs<M: PsiKernel>(&self, z: &[V], out: &mut [V], adt: &mut [V]) {
+        let Lanes {
+            n,
+            consts,
+            eta,
+            neg_cn,
+            cp_vt,
+            y,
+            bu,
+        } = *self;
+        let (z1, rest) = z.split_at(n);
+        let (z2, z3) = rest.split_at(n);
+        adt_mul(z1, adt);
+        let (o1, rest) = out.split_at_mut(n);
+        let (o2, o3) = rest.split_at_mut(n);
+        // joints two at a time (two independent kernel chains), the last one alone if n is odd
+        let mut j = 0;
+        while j < n {
+            let pair = j + 1 < n;
+            let e0 = z1[j] - y[j];
+            let (e, ps) = if pair {
+                let e = [e0, z1[j + 1] - y[j + 1]];
+                (e, V::psi2::<M>(e, consts))
+            } else {
+                let z = V::splat(0.0);
+                ([e0, z], [V::psi1::<M>(e0, consts), [z; 3]])
+            };
+            for (jj, (p, e)) in (j..n.min(j + 2)).zip(ps.iter().zip(e)) {
+                let model = neg_cn * z2[jj] + cp_vt * adt[jj] + bu[jj];
+                o1[jj] = z2[jj] - p[0];
+                o2[jj] = z3[jj] + model - p[1];
+                o3[jj] = V::from_fn(|l| -(p[2].lane(l) + eta * sign(e.lane(l))));
+            }
+            j += 2;
+        }
+    }
+}
+
+impl<V: PsiLanes> ObserverPack<V> {
+    /// Buffers for `V::LANES` observers of `n` joints.
     pub(crate) fn new(n: usize) -> Self {
-        let z = F64x4::default();
+        let z = V::splat(0.0);
         ObserverPack {
             n,
             x: vec![z; 3 * n],
@@ -87,29 +245,26 @@ impl ObserverPack {
         assert!(obs.n == self.n && y.len() == self.n && u.len() == self.n);
         if estimates {
             for (xi, &v) in self.x.iter_mut().zip(&obs.x) {
-                xi.0[l] = v;
+                xi.set_lane(l, v);
             }
         }
         for j in 0..self.n {
-            self.y[j].0[l] = y[j];
-            self.u[j].0[l] = u[j];
+            self.y[j].set_lane(l, y[j]);
+            self.u[j].set_lane(l, u[j]);
         }
-        self.v_t.0[l] = v_t;
-        self.dt.0[l] = dt;
+        self.v_t.set_lane(l, v_t);
+        self.dt.set_lane(l, dt);
     }
 
-    /// One correcting RK4 step of the four lanes; `obs` supply the constants (all must
-    /// [`Observer::packs_with`] `obs[0]`). Returns whether each lane's update is finite; the
-    /// update stays in the pack until [`ObserverPack::commit`].
-    pub(crate) fn step(&mut self, obs: [&Observer; PACK]) -> [bool; PACK] {
+    /// One correcting RK4 step of the `V::LANES` lanes; `obs` (one per lane) supply the
+    /// constants (all must [`Observer::packs_with`] `obs[0]`). Returns whether each lane's
+    /// update is finite (entries past `V::LANES` are `true`); the update stays in the pack until
+    /// [`ObserverPack::commit`].
+    pub(crate) fn step(&mut self, obs: &[&Observer]) -> [bool; MAX_LANES] {
+        assert_eq!(obs.len(), V::LANES);
         // checked once per `step_robots` call by the caller (per step it costs 1 %)
         debug_assert!(obs.iter().all(|o| obs[0].packs_with(o)));
-        #[cfg(target_arch = "x86_64")]
-        if fastmath::avx2_available() {
-            // SAFETY: the CPU supports AVX2 (checked at run time).
-            return unsafe { self.step_avx2(obs) };
-        }
-        self.step_with::<Scalar>(obs)
+        V::step(self, obs)
     }
 
     /// Store lane `l`'s update into `obs` and the pack's copy (or, if it was not finite, keep
@@ -117,26 +272,20 @@ impl ObserverPack {
     pub(crate) fn commit(&mut self, l: usize, obs: &mut Observer, finite: bool) {
         if finite {
             for ((xv, s), xp) in obs.x.iter_mut().zip(&self.stage).zip(&mut self.x) {
-                *xv = s.0[l];
-                xp.0[l] = s.0[l];
+                *xv = s.lane(l);
+                xp.set_lane(l, s.lane(l));
             }
         } else {
             obs.overflowed = true;
         }
     }
 
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn step_avx2(&mut self, obs: [&Observer; PACK]) -> [bool; PACK] {
-        self.step_with::<Avx2>(obs)
-    }
-
     #[inline(always)]
-    fn step_with<M: PsiKernel>(&mut self, obs: [&Observer; PACK]) -> [bool; PACK] {
+    fn step_with<M: PsiKernel>(&mut self, obs: &[&Observer]) -> [bool; MAX_LANES] {
         let n = self.n;
         let consts = obs[0].psi_consts();
         let eta = obs[0].eta;
-        let lanes = |f: fn(&Observer) -> f64| F64x4(obs.map(f));
+        let lanes = |f: fn(&Observer) -> f64| V::from_fn(|l| f(obs[l]));
         let cn = lanes(|o| o.model.c_n_over_m);
         let cp = lanes(|o| o.model.c_p_over_m);
         let inv_m = lanes(|o| o.model.inv_m);
@@ -157,58 +306,33 @@ impl ObserverPack {
             ..
         } = self;
         let dt = *dt;
-        // right-hand side of (19) at `z`, the lanes of `psi` being the four robots
-        let mut rhs = |z: &[F64x4], out: &mut [F64x4]| {
-            let (z1, rest) = z.split_at(n);
-            let (z2, z3) = rest.split_at(n);
-            adt_mul(z1, adt);
-            let (o1, rest) = out.split_at_mut(n);
-            let (o2, o3) = rest.split_at_mut(n);
-            // joints two at a time (two independent kernel chains), the last one alone if n is odd
-            let mut j = 0;
-            while j < n {
-                let pair = j + 1 < n;
-                let e = [
-                    z1[j] - y[j],
-                    if pair {
-                        z1[j + 1] - y[j + 1]
-                    } else {
-                        F64x4::default()
-                    },
-                ];
-                let ps = if pair {
-                    M::psi4x2(e[0].0, e[1].0, &consts)
-                } else {
-                    [M::psi4(e[0].0, &consts), [[0.0; PACK]; 3]]
-                };
-                for (jj, (p, e)) in (j..n.min(j + 2)).zip(ps.iter().zip(e)) {
-                    let model = neg_cn * z2[jj] + cp_vt * adt[jj] + bu[jj];
-                    o1[jj] = z2[jj] - F64x4(p[0]);
-                    o2[jj] = z3[jj] + model - F64x4(p[1]);
-                    let mut s = F64x4::default();
-                    for ((sl, &pl), &el) in s.0.iter_mut().zip(&p[2]).zip(&e.0) {
-                        *sl = -(pl + eta * sign(el));
-                    }
-                    o3[jj] = s;
-                }
-                j += 2;
-            }
+        let lanes = Lanes {
+            n,
+            consts: &consts,
+            eta,
+            neg_cn,
+            cp_vt,
+            y,
+            bu,
         };
         let [k1, k2, k3, k4] = k;
-        let half = F64x4([0.5; PACK]) * dt;
-        rhs(x, k1);
+        let half = V::splat(0.5) * dt;
+        let finite_of = |v: V, finite: &mut [bool; MAX_LANES]| {
+            for (l, f) in finite.iter_mut().enumerate().take(V::LANES) {
+                *f &= v.lane(l).is_finite();
+            }
+        };
+        lanes.rhs::<M>(x, k1, adt);
         if obs[0].integrator == ObserverIntegrator::Heun {
             // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
             for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
                 *s = *x + dt * *d;
             }
-            rhs(stage, k2);
-            let mut finite = [true; PACK];
+            lanes.rhs::<M>(stage, k2, adt);
+            let mut finite = [true; MAX_LANES];
             for i in 0..3 * n {
                 let v = x[i] + half * (k1[i] + k2[i]);
-                for (f, vl) in finite.iter_mut().zip(v.0) {
-                    *f &= vl.is_finite();
-                }
+                finite_of(v, &mut finite);
                 stage[i] = v;
             }
             return finite;
@@ -216,23 +340,21 @@ impl ObserverPack {
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
             *s = *x + half * *d;
         }
-        rhs(stage, k2);
+        lanes.rhs::<M>(stage, k2, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k2.iter())) {
             *s = *x + half * *d;
         }
-        rhs(stage, k3);
+        lanes.rhs::<M>(stage, k3, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k3.iter())) {
             *s = *x + dt * *d;
         }
-        rhs(stage, k4);
-        let h6 = dt / F64x4([6.0; PACK]);
-        let two = F64x4([2.0; PACK]);
-        let mut finite = [true; PACK];
+        lanes.rhs::<M>(stage, k4, adt);
+        let h6 = dt / V::splat(6.0);
+        let two = V::splat(2.0);
+        let mut finite = [true; MAX_LANES];
         for i in 0..3 * n {
             let v = x[i] + h6 * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
-            for (f, vl) in finite.iter_mut().zip(v.0) {
-                *f &= vl.is_finite();
-            }
+            finite_of(v, &mut finite);
             stage[i] = v;
         }
         finite

@@ -7,11 +7,12 @@
 use super::Channel;
 #[cfg(target_arch = "x86_64")]
 use crate::plant::fastmath;
-use crate::plant::fastmath::{Avx2, Lanes4, Scalar};
+use crate::plant::fastmath::{fused, Avx2, Lanes4, Scalar};
+use crate::plant::simd::{F64x4Fma, Real};
 
 /// Constants of `psi` (20) for the 4-lane kernel.
 #[derive(Clone, Copy, Debug)]
-pub(super) struct Psi4Consts {
+pub(crate) struct Psi4Consts {
     /// `c_1 == 1` (then `|e|^c_1 = |e|` exactly, no `exp`).
     pub(super) xi_c1: bool,
     pub(super) xa: f64,
@@ -57,7 +58,7 @@ pub(super) enum LamShortcut {
 /// `exp` per channel). The
 /// portable ([`Scalar`]) and the AVX2 ([`Avx2`]) implementation perform the same IEEE
 /// operations in the same order (identical bits, tested).
-pub(super) trait PsiKernel: Lanes4 {
+pub(crate) trait PsiKernel: Lanes4 {
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3];
     /// Two independent blocks (same bits as two [`PsiKernel::psi4`] calls).
     #[inline(always)]
@@ -140,6 +141,98 @@ impl PsiKernel for Scalar {
             }
         }
         p
+    }
+}
+
+/// `(psi_1, psi_2, psi_3)` of (20) for the lanes of `e` (`k_1 = 1`) in the fused family: the
+/// algorithm of [`Scalar`]'s `psi4` (the same shortcuts) with [`fused::exp`], [`fused::ln`] and
+/// fused multiply-adds, written once for every lane count (lane `l` has the same bits at every
+/// width). Only for code compiled with FMA (the FMA dispatch paths).
+#[inline(always)]
+pub(super) fn psi_fused<V: Real>(e: V, k: &Psi4Consts) -> [V; 3] {
+    let s = V::splat;
+    // lane-wise selects, each one compare and one blend: `a` where `r >= 1` (the outer branch
+    // of (20)), and `0` where `r < tiny`
+    let outer = |r: V, a: V, b: V| {
+        V::from_fn(|l| {
+            if r.lane(l) >= 1.0 {
+                a.lane(l)
+            } else {
+                b.lane(l)
+            }
+        })
+    };
+    let zero_below =
+        |r: V, tiny: f64, b: V| V::from_fn(|l| if r.lane(l) < tiny { 0.0 } else { b.lane(l) });
+    let r = V::from_fn(|l| e.lane(l).abs());
+    let lr = fused::ln(r);
+    let rc = if k.xi_c1 { r } else { fused::exp(s(k.xc) * lr) };
+    let ex = fused::exp(s(-k.xb) * outer(r, rc, r));
+    let xi = ex.mul_add(s(1.0 - k.xa), s(k.xa));
+    // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
+    let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+        s(1.0) / r
+    } else {
+        s(0.0)
+    };
+    let rinv2 = rinv * rinv;
+    let mut p = [s(0.0); 3];
+    // the chain's factor |e|^(a_1 - 1) and the previous channel's power
+    let (mut g, mut prev) = (s(0.0), s(0.0));
+    for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
+        let t1 = if k.chain && i > 0 {
+            zero_below(r, 1e-300, prev * g)
+        } else {
+            let t = fused::exp(outer(r, s(c.pk), s(c.q)) * lr);
+            g = t * rinv;
+            t
+        };
+        prev = t1;
+        let t2 = match k.lam {
+            LamShortcut::FiveQMinusTwo => {
+                let t12 = t1 * t1;
+                zero_below(r, 1e-100, (t12 * t12) * t1 * rinv2)
+            }
+            LamShortcut::Same => t1,
+            LamShortcut::None => fused::exp(s(c.lam) * lr),
+        };
+        let mag = outer(
+            r,
+            xi * s(c.outer_gain) * t1,
+            xi * t1.mul_add(s(c.l_1), s(c.l_2) * t2),
+        );
+        let signed = V::from_fn(|l| mag.lane(l).copysign(e.lane(l)));
+        *pc = V::from_fn(|l| {
+            if e.lane(l) == 0.0 {
+                0.0
+            } else {
+                signed.lane(l)
+            }
+        });
+    }
+    p
+}
+
+/// The fused 4-lane kernel ([`psi_fused`] at four lanes) for the observer of one robot on the
+/// FMA paths (blocks of four joints). Only call it from code compiled with FMA.
+#[derive(Clone, Copy, Debug)]
+pub(super) struct Fma4;
+
+impl Lanes4 for Fma4 {
+    #[inline(always)]
+    fn exp4(x: [f64; 4]) -> [f64; 4] {
+        fused::exp(F64x4Fma(x)).0
+    }
+    #[inline(always)]
+    fn ln4(x: [f64; 4]) -> [f64; 4] {
+        fused::ln(F64x4Fma(x)).0
+    }
+}
+
+impl PsiKernel for Fma4 {
+    #[inline(always)]
+    fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
+        psi_fused(F64x4Fma(e), k).map(|v| v.0)
     }
 }
 

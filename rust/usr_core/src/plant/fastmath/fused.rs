@@ -1,0 +1,240 @@
+//! `exp` and `ln` of the fused family ([`crate::plant::simd`]): the algorithms of the parent
+//! module ([`super::exp`], [`super::ln`]) with every multiply-add of the reduction and the
+//! polynomials fused ([`Real::mul_add`]), written once over [`Real`] so that one source gives
+//! one robot ([`F64x1Fma`](crate::plant::simd::F64x1Fma)), four lanes
+//! ([`F64x4Fma`](crate::plant::simd::F64x4Fma)) and eight
+//! ([`F64x8Fma`](crate::plant::simd::F64x8Fma)). Every operation is lane-wise, so lane `l` has
+//! the same bits at every width. Error: below 1 ulp against libm for both (tested), the same
+//! special values as the parent module.
+//!
+//! Only call these from code compiled with FMA enabled (the FMA dispatch paths,
+//! [`crate::plant::dispatch`]): elsewhere `f64::mul_add` is libm's software `fma`.
+
+use super::{EXP_C, INV_LN2, LG1, LG2, LG3, LG4, LG5, LG6, LG7, LN2_HI, LN2_LO, ROUND_MAGIC};
+use crate::plant::simd::Real;
+
+/// `exp` overflows to `inf` above this.
+const EXP_HI: f64 = 709.782_712_893_384;
+
+/// Lane-wise `f` of one value.
+#[inline(always)]
+fn map<V: Real>(a: V, f: impl Fn(f64) -> f64) -> V {
+    V::from_fn(|l| f(a.lane(l)))
+}
+
+/// Lane-wise `f` of two values.
+#[inline(always)]
+fn map2<V: Real>(a: V, b: V, f: impl Fn(f64, f64) -> f64) -> V {
+    V::from_fn(|l| f(a.lane(l), b.lane(l)))
+}
+
+/// `[e^x]` per lane, below 1 ulp of error; 0 for `x < -708`, `inf` above `ln(MAX)`, NaN kept.
+#[inline(always)]
+#[must_use]
+pub fn exp<V: Real>(x: V) -> V {
+    let s = V::splat;
+    // each lane map below is one compare and one select (or plain bit arithmetic), so that it
+    // compiles to vector blends; NaN lanes pass through the clamp and are restored at the end
+    let xc = map(x, |v| if v < -708.0 { -708.0 } else { v });
+    let xc = map(xc, |v| if v > EXP_HI { EXP_HI } else { v });
+    let t = xc.mul_add(s(INV_LN2), s(ROUND_MAGIC));
+    let k = t - s(ROUND_MAGIC);
+    // Cody-Waite: xc - k ln2_hi is exact (ln2_hi has 32 trailing zero bits), then - k ln2_lo
+    let r = (-k).mul_add(s(LN2_HI), xc);
+    let r = (-k).mul_add(s(LN2_LO), r);
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    // written out, not `[..].map(..)`: a closure that is not inlined loses the target features
+    // of its caller (and `mul_add` becomes libm's software `fma`)
+    let c = |i: usize| r.mul_add(s(EXP_C[i + 1]), s(EXP_C[i]));
+    let a = [c(0), c(2), c(4), c(6), c(8), c(10)];
+    let b = [
+        r2.mul_add(a[1], a[0]),
+        r2.mul_add(a[3], a[2]),
+        r2.mul_add(a[5], a[4]),
+    ];
+    let q = (r4 * r4).mul_add(b[2], r4.mul_add(b[1], b[0]));
+    let y = s(1.0) + r2.mul_add(q, r);
+    // 2^(k-1) * 2 keeps the exponent field in range for k = 1024 (x near ln(MAX))
+    #[allow(clippy::cast_possible_wrap, clippy::cast_sign_loss)]
+    let scale = map(t, |t| {
+        let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+        f64::from_bits((ki.wrapping_add(1022) as u64) << 52)
+    });
+    let v = y * scale * s(2.0);
+    let v = map2(v, x, |v, x| if x < -708.0 { 0.0 } else { v });
+    let v = map2(v, x, |v, x| if x > EXP_HI { f64::INFINITY } else { v });
+    map2(v, x, |v, x| if x.is_nan() { x } else { v })
+}
+
+/// `[ln x]` per lane, below 1 ulp of error; `-inf` at 0, NaN below 0, subnormals exact.
+#[inline(always)]
+#[must_use]
+pub fn ln<V: Real>(x: V) -> V {
+    let s = V::splat;
+    // subnormals: scale by 2^54 first; every lane map is one compare and one select or plain
+    // bit arithmetic, so that it compiles to vector blends and integer lanes
+    let xs = map(x, |v| {
+        if v < f64::MIN_POSITIVE {
+            v * 18_014_398_509_481_984.0
+        } else {
+            v
+        }
+    });
+    // the mantissa in [1, 2), then in [sqrt(1/2), sqrt(2))
+    let m1 = map(xs, |v| {
+        f64::from_bits((v.to_bits() & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000)
+    });
+    let m = map(m1, |m| {
+        if m > std::f64::consts::SQRT_2 {
+            m * 0.5
+        } else {
+            m
+        }
+    });
+    // the biased exponent field as an exact double, then the exponent: every term is a small
+    // integer, so the sums are exact and equal the integer arithmetic of the scalar `ln`
+    let ex = map(xs, |v| {
+        f64::from_bits(
+            ROUND_MAGIC
+                .to_bits()
+                .wrapping_add((v.to_bits() >> 52) & 0x7ff),
+        ) - ROUND_MAGIC
+    });
+    let sub = map(x, |v| {
+        if v < f64::MIN_POSITIVE {
+            1077.0
+        } else {
+            1023.0
+        }
+    });
+    let big = map(m1, |m| {
+        if m > std::f64::consts::SQRT_2 {
+            1.0
+        } else {
+            0.0
+        }
+    });
+    let ef = (ex - sub) + big;
+    let f = m - s(1.0);
+    let hfsq = s(0.5) * f * f;
+    let sv = f / (s(2.0) + f);
+    let z = sv * sv;
+    let w = z * z;
+    let t1 = w * w.mul_add(w.mul_add(s(LG6), s(LG4)), s(LG2));
+    let t2 = z * w.mul_add(w.mul_add(w.mul_add(s(LG7), s(LG5)), s(LG3)), s(LG1));
+    let r = t2 + t1;
+    let inner = sv.mul_add(hfsq + r, ef * s(LN2_LO));
+    let v = ef.mul_add(s(LN2_HI), -((hfsq - inner) - f));
+    let v = map2(v, x, |v, x| if x == 0.0 { f64::NEG_INFINITY } else { v });
+    let v = map2(v, x, |v, x| if x == f64::INFINITY { x } else { v });
+    map2(
+        v,
+        x,
+        |v, x| if x < 0.0 || x.is_nan() { f64::NAN } else { v },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::simd::{F64x1Fma, F64x4Fma, F64x8Fma};
+    use proptest::prelude::*;
+
+    fn ulps(a: f64, b: f64) -> u64 {
+        if a == b {
+            return 0;
+        }
+        let (ia, ib) = (a.to_bits() as i64, b.to_bits() as i64);
+        ia.abs_diff(ib)
+    }
+
+    /// One value at every width: the lanes of the 4- and 8-lane builds are the 1-lane bits.
+    fn same_at_every_width(x: [f64; 8], f1: fn(F64x1Fma) -> F64x1Fma) -> [f64; 8] {
+        let one = x.map(|v| f1(F64x1Fma(v)).0);
+        let four = [
+            F64x4Fma(x[..4].try_into().unwrap()),
+            F64x4Fma(x[4..].try_into().unwrap()),
+        ];
+        let eight = F64x8Fma(x);
+        let (e4, e8) = if f1(F64x1Fma(0.5)).0 == exp(F64x1Fma(0.5)).0 {
+            (four.map(exp), exp(eight))
+        } else {
+            (four.map(ln), ln(eight))
+        };
+        for l in 0..8 {
+            assert_eq!(one[l].to_bits(), e8.0[l].to_bits(), "8 lanes, lane {l}");
+            assert_eq!(one[l].to_bits(), e4[l / 4].0[l % 4].to_bits(), "4 lanes");
+        }
+        one
+    }
+
+    #[test]
+    fn special_values() {
+        let x = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            -708.5,
+            709.9,
+            0.0,
+            -0.0,
+            1.0,
+        ];
+        let e = same_at_every_width(x, exp);
+        assert!(e[0].is_nan());
+        assert_eq!(
+            &e[1..7],
+            &[f64::INFINITY, 0.0, 0.0, f64::INFINITY, 1.0, 1.0]
+        );
+        assert!(ulps(e[7], 1f64.exp()) <= 1);
+        let y = [
+            0.0,
+            -1.0,
+            f64::INFINITY,
+            f64::NAN,
+            1.0,
+            5e-324,
+            f64::MIN_POSITIVE,
+            2.0,
+        ];
+        let l = same_at_every_width(y, ln);
+        assert_eq!(l[0], f64::NEG_INFINITY);
+        assert!(l[1].is_nan() && l[3].is_nan());
+        assert_eq!(l[2], f64::INFINITY);
+        assert_eq!(l[4], 0.0);
+        for (i, want) in [
+            (5, 5e-324f64.ln()),
+            (6, f64::MIN_POSITIVE.ln()),
+            (7, 2f64.ln()),
+        ] {
+            assert!(ulps(l[i], want) <= 1, "ln({}) = {} vs {want}", y[i], l[i]);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn exp_within_one_ulp_of_libm(x in prop::array::uniform8(-708.0f64..709.7)) {
+            let e = same_at_every_width(x, exp);
+            for (v, x) in e.iter().zip(x) {
+                prop_assert!(ulps(*v, x.exp()) <= 1, "exp({x}) = {v} vs {}", x.exp());
+            }
+        }
+
+        #[test]
+        fn ln_within_one_ulp_of_libm(x in prop::array::uniform8(1e-300f64..1e300)) {
+            let l = same_at_every_width(x, ln);
+            for (v, x) in l.iter().zip(x) {
+                prop_assert!(ulps(*v, x.ln()) <= 1, "ln({x}) = {v} vs {}", x.ln());
+            }
+        }
+
+        #[test]
+        fn ln_near_one_within_one_ulp(x in prop::array::uniform8(0.5f64..2.0)) {
+            let l = same_at_every_width(x, ln);
+            for (v, x) in l.iter().zip(x) {
+                prop_assert!(ulps(*v, x.ln()) <= 1, "ln({x}) = {v} vs {}", x.ln());
+            }
+        }
+    }
+}
