@@ -37,6 +37,8 @@ pub(crate) trait PsiLanes: Real {
     fn psi1<M: PsiKernel>(e: Self, k: &Psi4Consts) -> [Self; 3];
     /// One step of `pack` (see [`ObserverPack::step`]).
     fn step(pack: &mut ObserverPack<Self>, obs: &[&Observer]) -> [bool; MAX_LANES];
+    /// The right-hand side of (19) ([`Lanes::rhs`]) under this lane type's CPU features.
+    fn rhs<M: PsiKernel>(lanes: &Lanes<'_, Self>, z: &[Self], out: &mut [Self], adt: &mut [Self]);
 }
 
 impl PsiLanes for F64x4 {
@@ -55,6 +57,10 @@ impl PsiLanes for F64x4 {
             return unsafe { step_avx2(pack, obs) };
         }
         pack.step_with::<Scalar>(obs)
+    }
+    #[inline(always)]
+    fn rhs<M: PsiKernel>(lanes: &Lanes<'_, Self>, z: &[Self], out: &mut [Self], adt: &mut [Self]) {
+        lanes.rhs::<M>(z, out, adt);
     }
 }
 
@@ -78,6 +84,22 @@ macro_rules! fused_lanes {
                         step_avx512(pack, obs)
                     } else {
                         step_fma(pack, obs)
+                    }
+                }
+            }
+            #[inline(always)]
+            fn rhs<M: PsiKernel>(
+                lanes: &Lanes<'_, Self>,
+                z: &[Self],
+                out: &mut [Self],
+                adt: &mut [Self],
+            ) {
+                // SAFETY: as in `step`.
+                unsafe {
+                    if dispatch::active() == SimdPath::Avx512 {
+                        rhs_avx512(lanes, z, out, adt);
+                    } else {
+                        rhs_fma(lanes, z, out, adt);
                     }
                 }
             }
@@ -123,6 +145,29 @@ unsafe fn step_avx512<V: PsiLanes>(
     pack.step_with::<Fma4>(obs)
 }
 
+/// [`Lanes::rhs`] of the fused family compiled for AVX2 and FMA: one out-of-line copy for the
+/// stages of a step (inlined into each, the step's code outgrows the instruction cache).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+#[inline(never)]
+unsafe fn rhs_fma<V: PsiLanes>(lanes: &Lanes<'_, V>, z: &[V], out: &mut [V], adt: &mut [V]) {
+    lanes.rhs::<Fma4>(z, out, adt);
+}
+
+/// [`rhs_fma`] compiled for AVX-512F.
+///
+/// # Safety
+/// The CPU must support AVX-512F, AVX2 and FMA.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+#[inline(never)]
+unsafe fn rhs_avx512<V: PsiLanes>(lanes: &Lanes<'_, V>, z: &[V], out: &mut [V], adt: &mut [V]) {
+    lanes.rhs::<Fma4>(z, out, adt);
+}
+
 /// Struct-of-arrays buffers of a pack of observers (allocated once, reused every step).
 #[derive(Clone, Debug)]
 pub(crate) struct ObserverPack<V> {
@@ -157,7 +202,7 @@ impl Observer {
 }
 
 /// What the right-hand side of (19) of a pack needs besides the point and the outputs.
-struct Lanes<'a, V> {
+pub(crate) struct Lanes<'a, V> {
     n: usize,
     consts: &'a Psi4Consts,
     eta: f64,
@@ -322,13 +367,13 @@ impl<V: PsiLanes> ObserverPack<V> {
                 *f &= v.lane(l).is_finite();
             }
         };
-        lanes.rhs::<M>(x, k1, adt);
+        V::rhs::<M>(&lanes, x, k1, adt);
         if obs[0].integrator == ObserverIntegrator::Heun {
             // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
             for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
                 *s = *x + dt * *d;
             }
-            lanes.rhs::<M>(stage, k2, adt);
+            V::rhs::<M>(&lanes, stage, k2, adt);
             let mut finite = [true; MAX_LANES];
             for i in 0..3 * n {
                 let v = x[i] + half * (k1[i] + k2[i]);
@@ -340,15 +385,15 @@ impl<V: PsiLanes> ObserverPack<V> {
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
             *s = *x + half * *d;
         }
-        lanes.rhs::<M>(stage, k2, adt);
+        V::rhs::<M>(&lanes, stage, k2, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k2.iter())) {
             *s = *x + half * *d;
         }
-        lanes.rhs::<M>(stage, k3, adt);
+        V::rhs::<M>(&lanes, stage, k3, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k3.iter())) {
             *s = *x + dt * *d;
         }
-        lanes.rhs::<M>(stage, k4, adt);
+        V::rhs::<M>(&lanes, stage, k4, adt);
         let h6 = dt / V::splat(6.0);
         let two = V::splat(2.0);
         let mut finite = [true; MAX_LANES];
