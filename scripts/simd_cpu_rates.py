@@ -1,10 +1,12 @@
-"""Robot-steps per CPU-second of each runnable SIMD path, one thread, K = 1024, N = 10.
+"""Robot-steps per CPU-second of each available SIMD path, one thread, K = 1024, N = 10.
 
 `python scripts/simd_cpu_rates.py [repeats]`: for the PD workload (`usr_gym.bench.PD_CONFIG`),
 the full paper stack and the full stack with `observer.integrator = "heun"`, on every path
 `usr_gym.simd_info()` lists as available, and the numpy anchor (`NumpyPdBatch`, one BLAS thread).
-Process CPU time (`time.process_time`) does not count the time the process waits for a core, so
-the rates hold on a shared machine where wall-clock rates would not.
+It prints every repeat's rate and the median and range of the full stack's rate over the PD
+workload's, repeat by repeat. Process CPU time (`time.process_time`) does not count the time
+the process waits for a core, so the rates hold on a shared machine where wall-clock rates
+would not.
 """
 
 from __future__ import annotations
@@ -15,11 +17,11 @@ import sys
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import time  # noqa: E402
+import time
 
-import usr_gym  # noqa: E402
-from usr_gym.bench import PD_CONFIG  # noqa: E402
-from usr_gym.bench.numpy_pd import NumpyPdBatch  # noqa: E402
+import usr_gym
+from usr_gym.bench import PD_CONFIG
+from usr_gym.bench.numpy_pd import NumpyPdBatch
 
 K = 1024
 WORKLOADS = {
@@ -43,10 +45,20 @@ def main() -> None:
     print(f"active path {info['path']}; available {info['available']}")
     for path in info["available"]:
         usr_gym.set_simd_path(path)
-        cells = []
-        for name, (cfg, steps) in WORKLOADS.items():
-            rates = [rate(cfg, steps) / 1e6 for _ in range(repeats)]
-            cells.append(f"{name} " + " / ".join(f"{r:.3f}" for r in rates) + " M")
+        # the workloads interleaved within each repeat, so that a drift of the machine's speed
+        # over the run shifts the rates of one repeat together and the ratios less
+        rates: dict[str, list[float]] = {name: [] for name in WORKLOADS}
+        for _ in range(repeats):
+            for name, (cfg, steps) in WORKLOADS.items():
+                rates[name].append(rate(cfg, steps) / 1e6)
+        cells = [
+            f"{name} " + " / ".join(f"{r:.3f}" for r in rs) + " M" for name, rs in rates.items()
+        ]
+        ratios = sorted(f / p for f, p in zip(rates["full"], rates["pd"], strict=True))
+        cells.append(
+            f"full/pd median {ratios[len(ratios) // 2]:.2f} "
+            f"(range {ratios[0]:.2f}-{ratios[-1]:.2f})"
+        )
         print(f"{path:9s} " + "; ".join(cells))
     usr_gym.set_simd_path(None)
     anchor = []

@@ -1227,8 +1227,9 @@ mod tests {
 
         /// The vectorised `psi` (fast_math) against the libm path, over one RK4 step from
         /// random estimates and measurements, for joint counts that fill and do not fill the
-        /// 4-lane blocks, errors on both sides of |e| = 1 and exactly 0; and the AVX2 and the
-        /// portable build of the fast path agree to the last bit.
+        /// 4-lane blocks, errors on both sides of |e| = 1 and exactly 0, on the unfused kernel
+        /// and the fused one of every FMA path the CPU runs; and the AVX2 and the portable
+        /// build of the unfused kernel agree to the last bit.
         #[test]
         fn fast_psi_matches_libm_and_avx2_matches_portable(
             n in 1usize..12,
@@ -1265,14 +1266,22 @@ mod tests {
                 o.step(&y, &u, V_T, 1e-3, true);
                 [o.zhat_1().to_vec(), o.zhat_2().to_vec(), o.zhat_3().to_vec()].concat()
             };
-            let (a, b) = (run(&fast), run(&libm));
-            for (x, w) in a.iter().zip(&b) {
-                proptest::prop_assert!((x - w).abs() <= 1e-12 * w.abs().max(1.0), "{} vs {}", x, w);
+            let b = run(&libm);
+            // the unfused kernel (`portable`) and, where the CPU runs them, the fused one (the
+            // FMA paths) against libm
+            for path in [dispatch::SimdPath::Portable, dispatch::SimdPath::Avx2, dispatch::SimdPath::Avx512] {
+                if !path.runnable() {
+                    continue;
+                }
+                let a = dispatch::with_path(path, || run(&fast));
+                for (x, w) in a.iter().zip(&b) {
+                    proptest::prop_assert!((x - w).abs() <= 1e-12 * w.abs().max(1.0), "{:?}: {} vs {}", path, x, w);
+                }
             }
             crate::plant::fastmath::set_force_portable(true);
-            let c = run(&fast);
+            let c = dispatch::with_path(dispatch::SimdPath::Portable, || run(&fast));
             crate::plant::fastmath::set_force_portable(false);
-            let d = run(&fast);
+            let d = dispatch::with_path(dispatch::SimdPath::Portable, || run(&fast));
             proptest::prop_assert_eq!(
                 c.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
                 d.iter().map(|v| v.to_bits()).collect::<Vec<_>>()

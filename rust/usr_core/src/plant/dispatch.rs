@@ -1,4 +1,5 @@
-//! The SIMD dispatch paths: which pack width and arithmetic the plant's RK4 step runs with.
+//! The SIMD dispatch paths: which pack width and arithmetic the plant's RK4 step and the
+//! observer's `psi` (20) kernel run with.
 //!
 //! | path | pack type | lanes | FMA | instructions | runs on |
 //! |---|---|---|---|---|---|
@@ -8,7 +9,7 @@
 //! | `avx512` | [`F64x8Fma`] | 8 | yes | AVX-512F + FMA | x86-64 with AVX-512F |
 //!
 //! Every path is compiled on every x86-64 build (`#[target_feature]` instantiations of the one
-//! generic source in [`crate::plant::model`]); [`SimdPath::runnable`] says whether this CPU can run
+//! generic sources in [`crate::plant::model`] and `control/observer`); [`SimdPath::runnable`] says whether this CPU can run
 //! it. `portable` is the arithmetic of usr_core 0.2.0 (no fused multiply-add), whatever the CPU:
 //! its bits are the same on every machine. The three FMA paths perform the same IEEE operations
 //! lane for lane ([`crate::plant::simd`]), so they give the same bits as each other on every

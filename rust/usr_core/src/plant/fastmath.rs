@@ -21,8 +21,9 @@
 //! * **No fused multiply-add**, on purpose: the AVX2 path (selected at run time with
 //!   `is_x86_feature_detected!`) and the portable path (SSE2 on any x86-64, or any other
 //!   architecture) perform the same IEEE operations in the same order, so they give the same
-//!   bits. Results are therefore identical on every machine, whatever its vector units, and
-//!   for any batch size or thread count.
+//!   bits. The observer on the `portable` dispatch path ([`crate::plant::dispatch`]) runs these,
+//!   so its results are identical on every machine, whatever its vector units, and for any
+//!   batch size or thread count.
 //!
 //! * [`fused`]: the same algorithms with fused multiply-adds, generic over the lane count, for
 //!   the FMA dispatch paths ([`crate::plant::dispatch`]).

@@ -1,6 +1,8 @@
-//! The `psi` terms (20) of the fixed-time ESO, four values at a time: the portable kernel and
-//! its AVX2 build (the same IEEE operations in the same order, identical bits; tested in the
-//! parent module). With the default exponents one `ln |e|` and two `exp` per block of four
+//! The `psi` terms (20) of the fixed-time ESO, a block of values at a time: the unfused portable
+//! kernel and its AVX2 build (the same IEEE operations in the same order, identical bits; tested
+//! in the parent module), the `portable` dispatch path's; and [`psi_fused`], the same algorithm
+//! with fused multiply-adds at any lane count, the FMA paths'. With the default exponents one
+//! `ln |e|` and two `exp` per block
 //! (`xi_1` and channel 1; channels 2 and 3 from channel 1's power by the homogeneous-weight
 //! chain, `|e|^lam` from `|e|^q`): docs/model.md, fast numerics.
 

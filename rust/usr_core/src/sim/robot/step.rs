@@ -297,42 +297,43 @@ mod tests {
 
     /// The optimised numerics against the straightforward path on the default scenario
     /// (FTESO + NTSM, dynamic trigger, composite disturbance): `fast_math = false` runs libm
-    /// everywhere; the two stay within a documented tolerance over 10 s of closed loop, and the
-    /// AVX2 and the portable build of the fast path agree to the last bit.
+    /// everywhere; the two stay within a documented tolerance over 10 s of closed loop on every
+    /// SIMD path the CPU runs, and on the `portable` path the AVX2 and the portable build of the
+    /// unfused kernels agree to the last bit.
     #[test]
     fn fast_math_matches_libm_path_and_avx2_matches_portable() {
+        use crate::plant::dispatch::{runnable, with_path, SimdPath};
         let steps = 10_000;
-        let fast = {
-            let mut r = robot(Config::default());
-            r.step_n(steps);
-            r
-        };
-        let libm = {
+        let run = |fast_math: bool| {
             let mut r = robot(Config {
-                fast_math: false,
+                fast_math,
                 ..Config::default()
             });
             r.step_n(steps);
             r
         };
-        assert!(fast.book.diverged.is_none() && libm.book.diverged.is_none());
-        let worst = fast
-            .state()
-            .iter()
-            .zip(libm.state())
-            .map(|(a, b)| (a - b).abs())
-            .fold(0.0, f64::max);
-        assert!(worst < 1e-9, "fast vs libm state differ by {worst}");
-        assert_eq!(fast.windows.events_total, libm.windows.events_total);
+        // on every path the CPU runs: the portable one's unfused kernels, the FMA paths' fused
+        for path in runnable() {
+            let (fast, libm) = with_path(path, || (run(true), run(false)));
+            assert!(fast.book.diverged.is_none() && libm.book.diverged.is_none());
+            let worst = fast
+                .state()
+                .iter()
+                .zip(libm.state())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+            assert!(
+                worst < 1e-9,
+                "{path:?}: fast vs libm state differ by {worst}"
+            );
+            assert_eq!(fast.windows.events_total, libm.windows.events_total);
+        }
+        let avx2 = with_path(SimdPath::Portable, || run(true));
         crate::plant::fastmath::set_force_portable(true);
-        let portable = {
-            let mut r = robot(Config::default());
-            r.step_n(steps);
-            r
-        };
+        let portable = with_path(SimdPath::Portable, || run(true));
         crate::plant::fastmath::set_force_portable(false);
         let bits = |r: &Robot| r.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&fast), bits(&portable));
+        assert_eq!(bits(&avx2), bits(&portable));
     }
 
     #[test]
