@@ -21,7 +21,7 @@ use crate::control::observer::{ObserverPack, PsiLanes};
 use crate::control::trigger::ObserverUpdate;
 use crate::plant::dispatch::{self, SimdPath};
 use crate::plant::model::{DivergenceParams, Model, ModelScratch, StateIndex};
-use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, MAX_LANES};
+use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
 use crate::sim::robot::Robot;
 use crate::world::faults::JointFailure;
 use std::any::Any;
@@ -127,11 +127,7 @@ fn with_buffers<V: PsiLanes + 'static>(
 /// entry once every entry is finite), in one branch-free pass over the pack. `true` means that
 /// check returns `None` for the robot of lane `l`; on `false` the robot's own check names the
 /// reason.
-fn plant_fine<V: crate::plant::simd::Real>(
-    x: &[V],
-    ix: StateIndex,
-    lims: &[DivergenceParams],
-) -> [bool; MAX_LANES] {
+fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [bool; MAX_LANES] {
     let lanes = V::LANES;
     let mut finite = [true; MAX_LANES];
     for v in x {
@@ -306,7 +302,7 @@ mod tests {
     use crate::control::observer::ObserverKind;
     use crate::control::trigger::TriggerKind;
     use crate::guidance::path::Path;
-    use crate::plant::simd::{Real, PACK};
+    use crate::plant::simd::PACK;
     use crate::sim::config::Config;
     use crate::sim::robot::ParamChange;
     use crate::world::disturbance::DisturbanceKind;
