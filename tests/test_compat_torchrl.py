@@ -44,17 +44,22 @@ def check_rollout(env, steps):
     count = nxt["step_count"][..., 0]
     assert done.sum() >= td.shape[0] * steps // (EP_LEN + 1)  # resets happen
     for e in range(td.shape[0]):
-        ret, n = 0.0, 0
+        ret, mag, n = 0.0, 0.0, 0
         for t in range(td.shape[1]):
             ret += float(r[e, t])
+            mag += abs(float(r[e, t]))
             n += 1
             assert int(count[e, t]) == n  # restarts after every episode end
             if done[e, t]:
-                assert float(nxt["episode_reward"][e, t, 0]) == pytest.approx(ret, rel=1e-5)
+                # RewardSum accumulates in float32: n - 1 roundings, each at most 2^-24 of a
+                # partial sum, so the error is below (n - 1) 2^-24 sum |r| (recursive summation)
+                # whatever the cancellation; the 2x covers second-order terms
+                tol = 2.0 * max(n - 1, 1) * 2.0**-24 * mag
+                assert float(nxt["episode_reward"][e, t, 0]) == pytest.approx(ret, rel=0, abs=tol)
                 assert bool(term[e, t]) != bool(trunc[e, t]) or n == EP_LEN
                 if not term[e, t]:
                     assert trunc[e, t] and n == EP_LEN
-                ret, n = 0.0, 0
+                ret, mag, n = 0.0, 0.0, 0
     assert term.any() and (trunc & ~term).any()
 
     # TD(0): target = r + gamma * V(s') * (1 - terminated), with s' the last observation
