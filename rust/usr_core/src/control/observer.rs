@@ -340,6 +340,32 @@ struct Held<'a> {
     correct: bool,
 }
 
+/// [`Observer::rk4_stages`] with kernel `$kernel`, compiled with `$features`.
+macro_rules! rk4_stages_build {
+    ($(#[$doc:meta])* $name:ident, $features:literal, $kernel:ty) => {
+        $(#[$doc])*
+        ///
+        /// # Safety
+        /// The CPU must support the features named in the `target_feature` attribute.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        #[allow(clippy::too_many_arguments)]
+        unsafe fn $name(
+            &self,
+            held: &Held,
+            dt: f64,
+            k1: &mut [f64],
+            k2: &mut [f64],
+            k3: &mut [f64],
+            k4: &mut [f64],
+            stage: &mut [f64],
+            adt: &mut [f64],
+        ) -> bool {
+            self.rk4_stages::<$kernel>(held, dt, k1, k2, k3, k4, stage, adt)
+        }
+    };
+}
+
 impl Observer {
     /// An observer for `n` joints with the given parameters (validated) and model constants.
     pub fn new(n: usize, params: &ObserverParams, model: JointModel) -> Result<Observer> {
@@ -651,48 +677,15 @@ impl Observer {
         }
     }
 
-    /// [`Observer::rk4_stages`] compiled for AVX2 (same bits, see [`crate::plant::fastmath`]).
-    ///
-    /// # Safety
-    /// The CPU must support AVX2.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn rk4_stages_avx2(
-        &self,
-        held: &Held,
-        dt: f64,
-        k1: &mut [f64],
-        k2: &mut [f64],
-        k3: &mut [f64],
-        k4: &mut [f64],
-        stage: &mut [f64],
-        adt: &mut [f64],
-    ) -> bool {
-        self.rk4_stages::<Avx2>(held, dt, k1, k2, k3, k4, stage, adt)
-    }
-
-    /// [`Observer::rk4_stages`] with the fused kernel ([`psi::Fma4`]): the bits of every
-    /// lane of the observer packs of the FMA paths ([`lanes`]).
-    ///
-    /// # Safety
-    /// The CPU must support AVX2 and FMA.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn rk4_stages_fma(
-        &self,
-        held: &Held,
-        dt: f64,
-        k1: &mut [f64],
-        k2: &mut [f64],
-        k3: &mut [f64],
-        k4: &mut [f64],
-        stage: &mut [f64],
-        adt: &mut [f64],
-    ) -> bool {
-        self.rk4_stages::<psi::Fma4>(held, dt, k1, k2, k3, k4, stage, adt)
-    }
+    rk4_stages_build!(
+        /// [`Observer::rk4_stages`] compiled for AVX2 (same bits, see [`crate::plant::fastmath`]).
+        rk4_stages_avx2, "avx2", Avx2
+    );
+    rk4_stages_build!(
+        /// [`Observer::rk4_stages`] with the fused kernel ([`psi::Fma4`]): the bits of every
+        /// lane of the observer packs of the FMA paths ([`lanes`]).
+        rk4_stages_fma, "avx2,fma", psi::Fma4
+    );
 
     /// The stages of [`Observer::step`] (RK4's four, or Heun's two with
     /// [`ObserverIntegrator::Heun`]); writes the update into `stage` and returns whether it is

@@ -409,7 +409,8 @@ mod tests {
     use super::*;
     use proptest::prelude::*;
 
-    fn ulps(a: f64, b: f64) -> u64 {
+    /// The distance of `a` and `b` in units in the last place (0 when equal).
+    pub(super) fn ulps(a: f64, b: f64) -> u64 {
         if a == b {
             return 0;
         }

@@ -37,8 +37,14 @@ pub(crate) trait PsiLanes: Real {
     fn psi1<M: PsiKernel>(e: Self, k: &Psi4Consts) -> [Self; 3];
     /// One step of `pack` (see [`ObserverPack::step`]).
     fn step(pack: &mut ObserverPack<Self>, obs: &[&Observer]) -> [bool; MAX_LANES];
-    /// The right-hand side of (19) ([`Lanes::rhs`]) under this lane type's CPU features.
-    fn rhs<M: PsiKernel>(lanes: &Lanes<'_, Self>, z: &[Self], out: &mut [Self], adt: &mut [Self]);
+    /// The right-hand side of (19) ([`Lanes::rhs`]) under this lane type's CPU features
+    /// (`AVX512`: the fused family's AVX-512F build, else its AVX2 one; chosen once per step).
+    fn rhs<M: PsiKernel, const AVX512: bool>(
+        lanes: &Lanes<'_, Self>,
+        z: &[Self],
+        out: &mut [Self],
+        adt: &mut [Self],
+    );
 }
 
 impl PsiLanes for F64x4 {
@@ -56,10 +62,15 @@ impl PsiLanes for F64x4 {
             // SAFETY: the CPU supports AVX2 (checked at run time).
             return unsafe { step_avx2(pack, obs) };
         }
-        pack.step_with::<Scalar>(obs)
+        pack.step_with::<Scalar, false>(obs)
     }
     #[inline(always)]
-    fn rhs<M: PsiKernel>(lanes: &Lanes<'_, Self>, z: &[Self], out: &mut [Self], adt: &mut [Self]) {
+    fn rhs<M: PsiKernel, const AVX512: bool>(
+        lanes: &Lanes<'_, Self>,
+        z: &[Self],
+        out: &mut [Self],
+        adt: &mut [Self],
+    ) {
         lanes.rhs::<M>(z, out, adt);
     }
 }
@@ -88,15 +99,16 @@ macro_rules! fused_lanes {
                 }
             }
             #[inline(always)]
-            fn rhs<M: PsiKernel>(
+            fn rhs<M: PsiKernel, const AVX512: bool>(
                 lanes: &Lanes<'_, Self>,
                 z: &[Self],
                 out: &mut [Self],
                 adt: &mut [Self],
             ) {
-                // SAFETY: as in `step`.
+                // SAFETY: `AVX512` is set by `step_avx512` only, the others run `step_fma`: the
+                // features of the step this is called from.
                 unsafe {
-                    if dispatch::active() == SimdPath::Avx512 {
+                    if AVX512 {
                         rhs_avx512(lanes, z, out, adt);
                     } else {
                         rhs_fma(lanes, z, out, adt);
@@ -116,57 +128,42 @@ fused_lanes!(F64x8Fma);
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 unsafe fn step_avx2(pack: &mut ObserverPack<F64x4>, obs: &[&Observer]) -> [bool; MAX_LANES] {
-    pack.step_with::<Avx2>(obs)
+    pack.step_with::<Avx2, false>(obs)
 }
 
-/// [`ObserverPack::step_with`] of the fused family compiled for AVX2 and FMA.
-///
-/// # Safety
-/// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn step_fma<V: PsiLanes>(
-    pack: &mut ObserverPack<V>,
-    obs: &[&Observer],
-) -> [bool; MAX_LANES] {
-    pack.step_with::<Fma4>(obs)
-}
+/// The fused family's step ([`ObserverPack::step_with`]) and, out of line, its right-hand side
+/// ([`Lanes::rhs`]: one copy for the stages of a step; inlined into each, the step's code
+/// outgrows the instruction cache), compiled with `$features`.
+macro_rules! fused_build {
+    ($step:ident, $rhs:ident, $features:literal, $avx512:literal) => {
+        /// [`ObserverPack::step_with`] of the fused family, compiled with the features named in
+        /// its `target_feature` attribute.
+        ///
+        /// # Safety
+        /// The CPU must support those features.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        unsafe fn $step<V: PsiLanes>(
+            pack: &mut ObserverPack<V>,
+            obs: &[&Observer],
+        ) -> [bool; MAX_LANES] {
+            pack.step_with::<Fma4, $avx512>(obs)
+        }
 
-/// [`ObserverPack::step_with`] of the fused family compiled for AVX-512F.
-///
-/// # Safety
-/// The CPU must support AVX-512F, AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn step_avx512<V: PsiLanes>(
-    pack: &mut ObserverPack<V>,
-    obs: &[&Observer],
-) -> [bool; MAX_LANES] {
-    pack.step_with::<Fma4>(obs)
+        /// [`Lanes::rhs`] of the fused family, compiled as the step above.
+        ///
+        /// # Safety
+        /// As the step above.
+        #[cfg(target_arch = "x86_64")]
+        #[target_feature(enable = $features)]
+        #[inline(never)]
+        unsafe fn $rhs<V: PsiLanes>(lanes: &Lanes<'_, V>, z: &[V], out: &mut [V], adt: &mut [V]) {
+            lanes.rhs::<Fma4>(z, out, adt);
+        }
+    };
 }
-
-/// [`Lanes::rhs`] of the fused family compiled for AVX2 and FMA: one out-of-line copy for the
-/// stages of a step (inlined into each, the step's code outgrows the instruction cache).
-///
-/// # Safety
-/// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-#[inline(never)]
-unsafe fn rhs_fma<V: PsiLanes>(lanes: &Lanes<'_, V>, z: &[V], out: &mut [V], adt: &mut [V]) {
-    lanes.rhs::<Fma4>(z, out, adt);
-}
-
-/// [`rhs_fma`] compiled for AVX-512F.
-///
-/// # Safety
-/// The CPU must support AVX-512F, AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-#[inline(never)]
-unsafe fn rhs_avx512<V: PsiLanes>(lanes: &Lanes<'_, V>, z: &[V], out: &mut [V], adt: &mut [V]) {
-    lanes.rhs::<Fma4>(z, out, adt);
-}
+fused_build!(step_fma, rhs_fma, "avx2,fma", false);
+fused_build!(step_avx512, rhs_avx512, "avx512f,avx2,fma", true);
 
 /// Struct-of-arrays buffers of a pack of observers (allocated once, reused every step).
 #[derive(Clone, Debug)]
@@ -326,7 +323,10 @@ impl<V: PsiLanes> ObserverPack<V> {
     }
 
     #[inline(always)]
-    fn step_with<M: PsiKernel>(&mut self, obs: &[&Observer]) -> [bool; MAX_LANES] {
+    fn step_with<M: PsiKernel, const AVX512: bool>(
+        &mut self,
+        obs: &[&Observer],
+    ) -> [bool; MAX_LANES] {
         let n = self.n;
         let consts = obs[0].psi_consts();
         let eta = obs[0].eta;
@@ -367,13 +367,13 @@ impl<V: PsiLanes> ObserverPack<V> {
                 *f &= v.lane(l).is_finite();
             }
         };
-        V::rhs::<M>(&lanes, x, k1, adt);
+        V::rhs::<M, AVX512>(&lanes, x, k1, adt);
         if obs[0].integrator == ObserverIntegrator::Heun {
             // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
             for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
                 *s = *x + dt * *d;
             }
-            V::rhs::<M>(&lanes, stage, k2, adt);
+            V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
             let mut finite = [true; MAX_LANES];
             for i in 0..3 * n {
                 let v = x[i] + half * (k1[i] + k2[i]);
@@ -385,15 +385,15 @@ impl<V: PsiLanes> ObserverPack<V> {
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
             *s = *x + half * *d;
         }
-        V::rhs::<M>(&lanes, stage, k2, adt);
+        V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k2.iter())) {
             *s = *x + half * *d;
         }
-        V::rhs::<M>(&lanes, stage, k3, adt);
+        V::rhs::<M, AVX512>(&lanes, stage, k3, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k3.iter())) {
             *s = *x + dt * *d;
         }
-        V::rhs::<M>(&lanes, stage, k4, adt);
+        V::rhs::<M, AVX512>(&lanes, stage, k4, adt);
         let h6 = dt / V::splat(6.0);
         let two = V::splat(2.0);
         let mut finite = [true; MAX_LANES];

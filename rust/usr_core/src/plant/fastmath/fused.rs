@@ -138,16 +138,9 @@ pub fn ln<V: Real>(x: V) -> V {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plant::fastmath::tests::ulps;
     use crate::plant::simd::{F64x1Fma, F64x4Fma, F64x8Fma};
     use proptest::prelude::*;
-
-    fn ulps(a: f64, b: f64) -> u64 {
-        if a == b {
-            return 0;
-        }
-        let (ia, ib) = (a.to_bits() as i64, b.to_bits() as i64);
-        ia.abs_diff(ib)
-    }
 
     /// One value at every width: the lanes of the 4- and 8-lane builds are the 1-lane bits.
     fn same_at_every_width(x: [f64; 8], f1: fn(F64x1Fma) -> F64x1Fma) -> [f64; 8] {
