@@ -14,6 +14,9 @@ ruff check usr_gym tests training scripts
 ruff format --check usr_gym tests training scripts
 echo "== rust tests"
 cargo test -p usr_core --release
+echo "== rust tests of the portable-only build (no x86-64 kernels, as on other architectures)"
+USR_GYM_PORTABLE_BUILD=1 cargo clippy -p usr_core --all-targets --target-dir target/portable-only -- -D warnings
+USR_GYM_PORTABLE_BUILD=1 cargo test -p usr_core --release --target-dir target/portable-only
 echo "== python tests"
 python -m pytest -q tests
 echo "== wheel: build once, README install commands, Python 3.10-3.13 smoke tests without Rust"

@@ -2,6 +2,7 @@
 the tolerance between paths."""
 
 import os
+import platform
 import subprocess
 import sys
 
@@ -29,7 +30,9 @@ def _state(k: int = 11, steps: int = 2000, threads: int = 2) -> np.ndarray:
 
 def test_info_names_the_active_and_runnable_paths():
     info = usr_gym.simd_info()
-    assert info["compiled"] == ["portable", "avx2", "avx2x8", "avx512"]
+    # every path on x86-64; elsewhere the build contains the portable path alone
+    x86 = platform.machine().lower() in ("x86_64", "amd64")
+    assert info["compiled"] == (["portable", "avx2", "avx2x8", "avx512"] if x86 else ["portable"])
     assert "portable" in info["available"]
     assert info["path"] in info["available"]
     assert info["fastest"] in info["available"]

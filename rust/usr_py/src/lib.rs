@@ -529,7 +529,13 @@ fn simd_info(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
             .map(SimdPath::name)
             .collect::<Vec<_>>(),
     )?;
-    d.set_item("compiled", SimdPath::ALL.map(SimdPath::name).to_vec())?;
+    d.set_item(
+        "compiled",
+        dispatch::compiled()
+            .into_iter()
+            .map(SimdPath::name)
+            .collect::<Vec<_>>(),
+    )?;
     d.set_item("fastest", SimdPath::fastest().name())?;
     d.set_item("env", std::env::var(dispatch::ENV_VAR).ok())?;
     d.set_item("env_error", dispatch::env_request().as_ref().err().cloned())?;

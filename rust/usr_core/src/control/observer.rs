@@ -29,9 +29,13 @@
 
 use crate::control::fixed_time::{sign, FtGains, LamInRule};
 use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
-use crate::plant::dispatch;
-use crate::plant::fastmath::{self, Avx2, Scalar};
+use crate::plant::fastmath::Scalar;
 use crate::plant::linalg::{adt_mul, ddt_mul};
+#[cfg(x86_simd)]
+use crate::plant::{
+    dispatch,
+    fastmath::{self, Avx2},
+};
 use serde::{Deserialize, Serialize};
 
 mod analysis;
@@ -347,7 +351,7 @@ macro_rules! rk4_stages_build {
         ///
         /// # Safety
         /// The CPU must support the features named in the `target_feature` attribute.
-        #[cfg(target_arch = "x86_64")]
+        #[cfg(x86_simd)]
         #[target_feature(enable = $features)]
         #[allow(clippy::too_many_arguments)]
         unsafe fn $name(
@@ -614,6 +618,7 @@ impl Observer {
             correct,
         };
         let [k1, k2, k3, k4] = &mut k;
+        #[cfg(x86_simd)]
         let finite = if dispatch::active().fma() {
             // SAFETY: an FMA path is active only where the CPU has AVX2 and FMA (`dispatch`).
             unsafe { self.rk4_stages_fma(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt) }
@@ -623,6 +628,9 @@ impl Observer {
         } else {
             self.rk4_stages::<Scalar>(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt)
         };
+        // only the portable path exists in this build (`dispatch`)
+        #[cfg(not(x86_simd))]
+        let finite = self.rk4_stages::<Scalar>(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt);
         if finite {
             self.x.copy_from_slice(&stage);
         } else {
@@ -744,6 +752,7 @@ impl Observer {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plant::dispatch;
 
     /// The test plant (17) with `v_t = 0.1`, `m = 1`, `c_n = 3`, `c_t = 0.5`, `l = 0.14`.
     fn model() -> JointModel {

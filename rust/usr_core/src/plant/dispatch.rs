@@ -10,7 +10,8 @@
 //!
 //! Every path is compiled on every x86-64 build (`#[target_feature]` instantiations of the one
 //! generic sources in [`crate::plant::model`] and `control/observer`); [`SimdPath::runnable`] says whether this CPU can run
-//! it. `portable` is the arithmetic of usr_core 0.2.0 (no fused multiply-add), whatever the CPU:
+//! it. Other architectures, and x86-64 builds with `USR_GYM_PORTABLE_BUILD` set, contain
+//! `portable` only ([`SimdPath::compiled`]; `cfg(x86_simd)`, set by `rust/usr_core/build.rs`). `portable` is the arithmetic of usr_core 0.2.0 (no fused multiply-add), whatever the CPU:
 //! its bits are the same on every machine. The three FMA paths perform the same IEEE operations
 //! lane for lane ([`crate::plant::simd`]), so they give the same bits as each other on every
 //! machine too; between `portable` and an FMA path the trajectories differ by rounding only
@@ -92,12 +93,32 @@ impl SimdPath {
         self != SimdPath::Portable
     }
 
-    /// Whether this CPU can run the path.
+    /// Whether this build contains the path: `portable` always, the others on x86-64 builds
+    /// (`cfg(x86_simd)`, see `rust/usr_core/build.rs`).
+    pub fn compiled(self) -> bool {
+        cfg!(x86_simd) || self == SimdPath::Portable
+    }
+
+    /// Whether this CPU can run the path (false for a path this build lacks).
     pub fn runnable(self) -> bool {
         match self {
             SimdPath::Portable => true,
             SimdPath::Avx2 | SimdPath::Avx2x8 => has_avx2_fma(),
             SimdPath::Avx512 => has_avx512(),
+        }
+    }
+
+    /// Why this process cannot run the path (`None`: it can), for error messages.
+    fn unavailable(self) -> Option<String> {
+        if !self.compiled() {
+            Some("is not compiled into this build (x86-64 builds only)".into())
+        } else if !self.runnable() {
+            Some(format!(
+                "needs the CPU features {}, which this CPU lacks",
+                self.needs()
+            ))
+        } else {
+            None
         }
     }
 
@@ -129,24 +150,38 @@ fn names() -> String {
     SimdPath::ALL.map(SimdPath::name).join(", ")
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 fn has_avx2_fma() -> bool {
     std::arch::is_x86_feature_detected!("avx2") && std::arch::is_x86_feature_detected!("fma")
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(not(x86_simd))]
 fn has_avx2_fma() -> bool {
     false
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 fn has_avx512() -> bool {
     std::arch::is_x86_feature_detected!("avx512f") && has_avx2_fma()
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(not(x86_simd))]
 fn has_avx512() -> bool {
     false
+}
+
+/// The runnable paths' names, comma-separated.
+fn runnable_names() -> String {
+    runnable()
+        .iter()
+        .map(|p| p.name())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// The paths this build contains, in [`SimdPath::ALL`] order.
+pub fn compiled() -> Vec<SimdPath> {
+    SimdPath::ALL.into_iter().filter(|p| p.compiled()).collect()
 }
 
 /// The paths this CPU runs, in [`SimdPath::ALL`] order.
@@ -167,20 +202,17 @@ pub fn env_request() -> &'static std::result::Result<Option<SimdPath>, String> {
     ENV.get_or_init(|| match std::env::var(ENV_VAR) {
         Err(_) => Ok(None),
         Ok(v) if v.trim().is_empty() || v.trim().eq_ignore_ascii_case("auto") => Ok(None),
-        Ok(v) => {
-            match SimdPath::parse(&v) {
-                Ok(p) if p.runnable() => Ok(Some(p)),
-                Ok(p) => {
-                    Err(format!(
-                "{ENV_VAR}={v}: this CPU cannot run the {} path (it needs {}); runnable: {}",
-                p.name(),
-                p.needs(),
-                runnable().iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
-            ))
-                }
-                Err(e) => Err(format!("{ENV_VAR}: {e}")),
-            }
-        }
+        Ok(v) => match SimdPath::parse(&v) {
+            Ok(p) => match p.unavailable() {
+                None => Ok(Some(p)),
+                Some(why) => Err(format!(
+                    "{ENV_VAR}={v}: the {} path {why}; runnable: {}",
+                    p.name(),
+                    runnable_names()
+                )),
+            },
+            Err(e) => Err(format!("{ENV_VAR}: {e}")),
+        },
     })
 }
 
@@ -216,21 +248,19 @@ pub fn active() -> SimdPath {
 /// Choose the process-wide path (`None`: back to `USR_GYM_SIMD` or the fastest). An error if
 /// this CPU cannot run it.
 pub fn set_path(path: Option<SimdPath>) -> Result<()> {
-    let code =
-        match path {
-            None => 0,
-            Some(p) => {
-                if !p.runnable() {
-                    return Err(Error::Invalid(format!(
-                    "simd path {:?} needs the CPU features {}, which this CPU lacks; runnable: {}",
+    let code = match path {
+        None => 0,
+        Some(p) => {
+            if let Some(why) = p.unavailable() {
+                return Err(Error::Invalid(format!(
+                    "simd path {:?} {why}; runnable: {}",
                     p.name(),
-                    p.needs(),
-                    runnable().iter().map(|p| p.name()).collect::<Vec<_>>().join(", ")
+                    runnable_names()
                 )));
-                }
-                SimdPath::ALL.iter().position(|&q| q == p).unwrap() as u8 + 1
             }
-        };
+            SimdPath::ALL.iter().position(|&q| q == p).unwrap() as u8 + 1
+        }
+    };
     CHOSEN.store(code, Ordering::Relaxed);
     Ok(())
 }
@@ -280,6 +310,24 @@ mod tests {
                     p.needs()
                 );
                 assert!(set_path(Some(p)).is_err());
+            }
+        }
+    }
+
+    #[test]
+    fn a_build_contains_every_path_on_x86_64_and_portable_alone_elsewhere() {
+        let want = if cfg!(x86_simd) {
+            SimdPath::ALL.to_vec()
+        } else {
+            vec![SimdPath::Portable]
+        };
+        assert_eq!(compiled(), want);
+        for p in SimdPath::ALL {
+            // a runnable path is a compiled one
+            assert!(!p.runnable() || p.compiled(), "{p:?}");
+            if !p.compiled() {
+                let e = set_path(Some(p)).unwrap_err().to_string();
+                assert!(e.contains("not compiled into this build"), "{e}");
             }
         }
     }

@@ -175,7 +175,7 @@ impl Lanes4 for Scalar {
 #[derive(Clone, Copy, Debug)]
 pub struct Avx2;
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 impl Lanes4 for Avx2 {
     #[inline(always)]
     fn exp4(x: [f64; 4]) -> [f64; 4] {
@@ -189,7 +189,7 @@ impl Lanes4 for Avx2 {
     }
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(not(x86_simd))]
 impl Lanes4 for Avx2 {
     fn exp4(x: [f64; 4]) -> [f64; 4] {
         Scalar::exp4(x)
@@ -203,7 +203,7 @@ impl Lanes4 for Avx2 {
 ///
 /// # Safety
 /// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2")]
 #[inline]
 pub unsafe fn avx2_exp4(x: [f64; 4]) -> [f64; 4] {
@@ -214,7 +214,7 @@ pub unsafe fn avx2_exp4(x: [f64; 4]) -> [f64; 4] {
 ///
 /// # Safety
 /// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2")]
 #[inline]
 pub unsafe fn avx2_ln4(x: [f64; 4]) -> [f64; 4] {
@@ -222,7 +222,7 @@ pub unsafe fn avx2_ln4(x: [f64; 4]) -> [f64; 4] {
 }
 
 /// AVX2 versions of [`exp`] and [`ln`]: the same IEEE operations in the same order.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[allow(clippy::cast_possible_wrap)]
 mod avx2 {
     use super::{EXP_C, INV_LN2, LG1, LG2, LG3, LG4, LG5, LG6, LG7, LN2_HI, LN2_LO, ROUND_MAGIC};
@@ -388,7 +388,7 @@ pub fn set_force_portable(on: bool) {
 /// [`set_force_portable`] is not on.
 #[must_use]
 pub fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
+    #[cfg(x86_simd)]
     {
         use std::sync::OnceLock;
         static AVX2: OnceLock<bool> = OnceLock::new();
@@ -398,7 +398,7 @@ pub fn avx2_available() -> bool {
         });
         detected && !FORCE_PORTABLE.load(std::sync::atomic::Ordering::Relaxed)
     }
-    #[cfg(not(target_arch = "x86_64"))]
+    #[cfg(not(x86_simd))]
     {
         false
     }

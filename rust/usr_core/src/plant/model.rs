@@ -28,6 +28,7 @@
 //! per SIMD path ([`crate::plant::dispatch`]), the link geometry and the checks.
 
 use crate::plant::dispatch::SimdPath;
+#[cfg(x86_simd)]
 use crate::plant::fastmath;
 use crate::plant::linalg::{adt_mul, adt_quad, ddt_mul, DdtSolver};
 use crate::plant::simd::{self, as_fused, as_fused_mut, F64x1Fma, Real, MAX_LANES};
@@ -427,7 +428,7 @@ unsafe fn rhs_base<V: Real>(
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2,fma")]
 #[inline(never)]
 unsafe fn rhs_fma<V: Real>(
@@ -446,7 +447,7 @@ unsafe fn rhs_fma<V: Real>(
 ///
 /// # Safety
 /// The CPU must support AVX-512F, AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx512f,avx2,fma")]
 #[inline(never)]
 unsafe fn rhs_avx512<V: Real>(
@@ -554,7 +555,7 @@ unsafe fn rk4_generic<V: Real>(
 ///
 /// # Safety
 /// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2")]
 unsafe fn rk4_avx2_unfused<V: Real>(
     p: &StepInputs<'_, V>,
@@ -570,7 +571,7 @@ unsafe fn rk4_avx2_unfused<V: Real>(
 ///
 /// # Safety
 /// The CPU must support AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn rk4_fma<V: Real>(
     p: &StepInputs<'_, V>,
@@ -586,7 +587,7 @@ unsafe fn rk4_fma<V: Real>(
 ///
 /// # Safety
 /// The CPU must support AVX-512F, AVX2 and FMA.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx512f,avx2,fma")]
 unsafe fn rk4_avx512<V: Real>(
     p: &StepInputs<'_, V>,
@@ -615,11 +616,11 @@ fn rk4_on<V: Real>(
     // the path is chosen; `avx2_available` at run time); the baseline build needs none.
     unsafe {
         match path {
-            #[cfg(target_arch = "x86_64")]
+            #[cfg(x86_simd)]
             SimdPath::Portable if fastmath::avx2_available() => rk4_avx2_unfused(p, x, u, d, s),
-            #[cfg(target_arch = "x86_64")]
+            #[cfg(x86_simd)]
             SimdPath::Avx2 | SimdPath::Avx2x8 => rk4_fma(p, x, u, d, s),
-            #[cfg(target_arch = "x86_64")]
+            #[cfg(x86_simd)]
             SimdPath::Avx512 => rk4_avx512(p, x, u, d, s),
             _ => rk4_generic(p, x, u, d, s, rhs_base::<V>),
         }

@@ -23,10 +23,14 @@
 use super::psi::{psi_fused, Fma4, Psi4Consts, PsiKernel};
 use super::{Observer, ObserverIntegrator, ObserverKind};
 use crate::control::fixed_time::sign;
-use crate::plant::dispatch::{self, SimdPath};
-use crate::plant::fastmath::{self, Avx2, Scalar};
+use crate::plant::fastmath::Scalar;
 use crate::plant::linalg::{adt_mul, ddt_mul};
 use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
+#[cfg(x86_simd)]
+use crate::plant::{
+    dispatch::{self, SimdPath},
+    fastmath::{self, Avx2},
+};
 
 /// The lane types an [`ObserverPack`] runs at: how `psi` (20) of two joints' errors is computed
 /// at that width, and under which CPU features the pack's step is compiled.
@@ -57,7 +61,7 @@ impl PsiLanes for F64x4 {
         M::psi4(e.0, k).map(F64x4)
     }
     fn step(pack: &mut ObserverPack<Self>, obs: &[&Observer]) -> [bool; MAX_LANES] {
-        #[cfg(target_arch = "x86_64")]
+        #[cfg(x86_simd)]
         if fastmath::avx2_available() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
             return unsafe { step_avx2(pack, obs) };
@@ -90,6 +94,7 @@ macro_rules! fused_lanes {
             fn step(pack: &mut ObserverPack<Self>, obs: &[&Observer]) -> [bool; MAX_LANES] {
                 // SAFETY: an FMA path is active only where the CPU runs it (`dispatch`); the
                 // fused types are used by the FMA paths only.
+                #[cfg(x86_simd)]
                 unsafe {
                     if dispatch::active() == SimdPath::Avx512 {
                         step_avx512(pack, obs)
@@ -97,6 +102,9 @@ macro_rules! fused_lanes {
                         step_fma(pack, obs)
                     }
                 }
+                // no FMA path exists in this build (`dispatch`): the same operations, unreached
+                #[cfg(not(x86_simd))]
+                pack.step_with::<Fma4, false>(obs)
             }
             #[inline(always)]
             fn rhs<M: PsiKernel, const AVX512: bool>(
@@ -107,6 +115,7 @@ macro_rules! fused_lanes {
             ) {
                 // SAFETY: `AVX512` is set by `step_avx512` only, the others run `step_fma`: the
                 // features of the step this is called from.
+                #[cfg(x86_simd)]
                 unsafe {
                     if AVX512 {
                         rhs_avx512(lanes, z, out, adt);
@@ -114,6 +123,8 @@ macro_rules! fused_lanes {
                         rhs_fma(lanes, z, out, adt);
                     }
                 }
+                #[cfg(not(x86_simd))]
+                lanes.rhs::<Fma4>(z, out, adt);
             }
         }
     };
@@ -125,7 +136,7 @@ fused_lanes!(F64x8Fma);
 ///
 /// # Safety
 /// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2")]
 unsafe fn step_avx2(pack: &mut ObserverPack<F64x4>, obs: &[&Observer]) -> [bool; MAX_LANES] {
     pack.step_with::<Avx2, false>(obs)
@@ -141,7 +152,7 @@ macro_rules! fused_build {
         ///
         /// # Safety
         /// The CPU must support those features.
-        #[cfg(target_arch = "x86_64")]
+        #[cfg(x86_simd)]
         #[target_feature(enable = $features)]
         unsafe fn $step<V: PsiLanes>(
             pack: &mut ObserverPack<V>,
@@ -154,7 +165,7 @@ macro_rules! fused_build {
         ///
         /// # Safety
         /// As the step above.
-        #[cfg(target_arch = "x86_64")]
+        #[cfg(x86_simd)]
         #[target_feature(enable = $features)]
         #[inline(never)]
         unsafe fn $rhs<V: PsiLanes>(lanes: &Lanes<'_, V>, z: &[V], out: &mut [V], adt: &mut [V]) {
@@ -229,10 +240,12 @@ impl<V: PsiLanes> Lanes<'_, V> {
         adt_mul(z1, adt);
         let (o1, rest) = out.split_at_mut(n);
         let (o2, o3) = rest.split_at_mut(n);
-        // joints two at a time (two independent kernel chains), the last one alone if n is odd
+        // at 4 lanes two joints at a time (two independent kernel chains), the last one alone
+        // if n is odd; at 8 lanes one joint at a time (each value is two 256-bit halves on
+        // `avx2x8`, two chains already: two joints spill the 16 vector registers)
         let mut j = 0;
         while j < n {
-            let pair = j + 1 < n;
+            let pair = V::LANES == 4 && j + 1 < n;
             let e0 = z1[j] - y[j];
             let (e, ps) = if pair {
                 let e = [e0, z1[j + 1] - y[j + 1]];
@@ -241,13 +254,14 @@ impl<V: PsiLanes> Lanes<'_, V> {
                 let z = V::splat(0.0);
                 ([e0, z], [V::psi1::<M>(e0, consts), [z; 3]])
             };
-            for (jj, (p, e)) in (j..n.min(j + 2)).zip(ps.iter().zip(e)) {
+            let step = if pair { 2 } else { 1 };
+            for (jj, (p, e)) in (j..j + step).zip(ps.iter().zip(e)) {
                 let model = neg_cn * z2[jj] + cp_vt * adt[jj] + bu[jj];
                 o1[jj] = z2[jj] - p[0];
                 o2[jj] = z3[jj] + model - p[1];
                 o3[jj] = V::from_fn(|l| -(p[2].lane(l) + eta * sign(e.lane(l))));
             }
-            j += 2;
+            j += step;
         }
     }
 }

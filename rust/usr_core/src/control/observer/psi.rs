@@ -7,7 +7,7 @@
 //! chain, `|e|^lam` from `|e|^q`): docs/model.md, fast numerics.
 
 use super::Channel;
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 use crate::plant::fastmath;
 use crate::plant::fastmath::{fused, Avx2, Lanes4, Scalar};
 use crate::plant::simd::{F64x4Fma, Real};
@@ -238,14 +238,14 @@ impl PsiKernel for Fma4 {
     }
 }
 
-#[cfg(not(target_arch = "x86_64"))]
+#[cfg(not(x86_simd))]
 impl PsiKernel for Avx2 {
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
         Scalar::psi4(e, k)
     }
 }
 
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 impl PsiKernel for Avx2 {
     #[inline(always)]
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
@@ -263,7 +263,7 @@ impl PsiKernel for Avx2 {
 ///
 /// # Safety
 /// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2")]
 #[inline]
 unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
@@ -276,7 +276,7 @@ unsafe fn psi4_avx2(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
 ///
 /// # Safety
 /// The CPU must support AVX2.
-#[cfg(target_arch = "x86_64")]
+#[cfg(x86_simd)]
 #[target_feature(enable = "avx2")]
 #[inline]
 unsafe fn psi_avx2_streams<const S: usize>(e: [[f64; 4]; S], k: &Psi4Consts) -> [[[f64; 4]; 3]; S] {
