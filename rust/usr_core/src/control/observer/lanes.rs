@@ -79,13 +79,29 @@ impl PsiLanes for F64x4 {
     }
 }
 
+/// `psi` of two joints' 4-lane errors as one 8-lane kernel call (lane-wise: the bits of two
+/// 4-lane calls). One call shares each constant's broadcast between the two 256-bit halves;
+/// two calls broadcast every constant twice, because the kernel's constants do not fit in the
+/// 16 vector registers beside its values.
+#[inline(always)]
+fn psi2_as_x8(e: [F64x4Fma; 2], k: &Psi4Consts) -> [[F64x4Fma; 3]; 2] {
+    let mut wide = F64x8Fma([0.0; 8]);
+    wide.0[..4].copy_from_slice(&e[0].0);
+    wide.0[4..].copy_from_slice(&e[1].0);
+    let p = psi_fused(wide, k);
+    let half = |v: &F64x8Fma, h: usize| F64x4Fma(std::array::from_fn(|l| v.0[4 * h + l]));
+    [
+        [half(&p[0], 0), half(&p[1], 0), half(&p[2], 0)],
+        [half(&p[0], 1), half(&p[1], 1), half(&p[2], 1)],
+    ]
+}
+
 macro_rules! fused_lanes {
-    ($t:ident) => {
+    ($t:ident, $psi2:expr) => {
         impl PsiLanes for $t {
             #[inline(always)]
             fn psi2<M: PsiKernel>(e: [Self; 2], k: &Psi4Consts) -> [[Self; 3]; 2] {
-                // not `e.map(..)`: a closure that is not inlined loses the target features
-                [psi_fused(e[0], k), psi_fused(e[1], k)]
+                $psi2(e, k)
             }
             #[inline(always)]
             fn psi1<M: PsiKernel>(e: Self, k: &Psi4Consts) -> [Self; 3] {
@@ -129,8 +145,13 @@ macro_rules! fused_lanes {
         }
     };
 }
-fused_lanes!(F64x4Fma);
-fused_lanes!(F64x8Fma);
+fused_lanes!(F64x4Fma, psi2_as_x8);
+// (unused: 8-lane packs take one joint at a time, `Lanes::rhs`); not `e.map(..)`: a closure
+// that is not inlined loses the target features
+fused_lanes!(F64x8Fma, |e: [F64x8Fma; 2], k| [
+    psi_fused(e[0], k),
+    psi_fused(e[1], k)
+]);
 
 /// [`ObserverPack::step_with`] compiled for AVX2 (the unfused kernel's AVX2 build).
 ///
