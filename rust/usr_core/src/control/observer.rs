@@ -513,18 +513,21 @@ impl Observer {
     /// The constants of the 4-lane `psi` kernel (fast path, `k_1 = 1`).
     #[inline(always)]
     fn psi_consts(&self) -> Psi4Consts {
+        let chain = homogeneous(&self.channels);
+        let lam = match self.xi.lam_in_rule {
+            LamInRule::FiveQMinusTwoOverK => LamShortcut::FiveQMinusTwo,
+            LamInRule::Q => LamShortcut::Same,
+            _ => LamShortcut::None,
+        };
         Psi4Consts {
             xi_c1: self.xi.c == 1.0,
             xa: self.xi.a,
             xb: self.xi.b,
             xc: self.xi.c,
             channels: self.channels,
-            chain: homogeneous(&self.channels),
-            lam: match self.xi.lam_in_rule {
-                LamInRule::FiveQMinusTwoOverK => LamShortcut::FiveQMinusTwo,
-                LamInRule::Q => LamShortcut::Same,
-                _ => LamShortcut::None,
-            },
+            chain,
+            lam,
+            inner_fast: psi::inner_fast(self.xi.b, &self.channels, chain, lam),
         }
     }
 

@@ -379,6 +379,7 @@ fn rhs_generic<V: Real>(
     // equal lengths, so that the loop has no bounds checks
     let (acc, d, w, du, sa) = (&mut acc[..n], &mut d[..n], &w[..n], &du[..n], &s.a[..n]);
     for j in 0..n {
+        simd::pack_loop_barrier();
         // f = -(c_n/m) v_phi + (c_p/m) v_t (A D^T) phi + (1/m) (D D^T) u, left to right
         let f = c
             .inv_m

@@ -60,6 +60,19 @@ pub trait Real:
     /// then the sum, `b + self * a` bit for bit.
     #[must_use]
     fn mul_add(self, a: Self, b: Self) -> Self;
+    /// Whether every lane lies in `[lo, hi]` (false for a NaN lane). The lanes' tests are
+    /// combined without branches, so that a pack compiles to two vector compares and one mask
+    /// test.
+    #[inline(always)]
+    #[allow(clippy::needless_bitwise_bool)] // `&`, not `&&`: no branch per lane
+    fn all_within(self, lo: f64, hi: f64) -> bool {
+        let mut ok = true;
+        for l in 0..Self::LANES {
+            let v = self.lane(l);
+            ok &= (v >= lo) & (v <= hi);
+        }
+        ok
+    }
 }
 
 impl Real for f64 {
@@ -240,6 +253,16 @@ pack_type!(
     /// Eight `f64` lanes with fused multiply-add (the `avx2x8` and `avx512` paths).
     F64x8Fma, 8, 64, true
 );
+
+/// An empty optimisation barrier for the body of a loop over pack values. Without it LLVM's
+/// loop vectoriser may widen such a loop across iterations, treating each lane as a scalar
+/// and transposing groups of four values through shuffles (about three times the instructions
+/// of the pack's own vector operations, which the barrier leaves to the later straight-line
+/// vectoriser). Emits no instruction.
+#[inline(always)]
+pub fn pack_loop_barrier() {
+    std::hint::black_box(());
+}
 
 /// `-0.0 + x_0 + x_1 + ...` left to right: the same bits as `Iterator::sum` of `f64`.
 #[inline(always)]

@@ -25,7 +25,7 @@ use super::{Observer, ObserverIntegrator, ObserverKind};
 use crate::control::fixed_time::sign;
 use crate::plant::fastmath::Scalar;
 use crate::plant::linalg::{adt_mul, ddt_mul};
-use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
+use crate::plant::simd::{pack_loop_barrier, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
 #[cfg(x86_simd)]
 use crate::plant::{
     dispatch::{self, SimdPath},
@@ -371,6 +371,7 @@ impl<V: PsiLanes> ObserverPack<V> {
         let inv_m = lanes(|o| o.model.inv_m);
         ddt_mul(&self.u, &mut self.bu);
         for b in &mut self.bu {
+            pack_loop_barrier();
             *b = *b * inv_m;
         }
         let neg_cn = -cn;
@@ -406,11 +407,13 @@ impl<V: PsiLanes> ObserverPack<V> {
         if obs[0].integrator == ObserverIntegrator::Heun {
             // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
             for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
+                pack_loop_barrier();
                 *s = *x + dt * *d;
             }
             V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
             let mut finite = [true; MAX_LANES];
             for i in 0..3 * n {
+                pack_loop_barrier();
                 let v = x[i] + half * (k1[i] + k2[i]);
                 finite_of(v, &mut finite);
                 stage[i] = v;
@@ -418,14 +421,17 @@ impl<V: PsiLanes> ObserverPack<V> {
             return finite;
         }
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
+            pack_loop_barrier();
             *s = *x + half * *d;
         }
         V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k2.iter())) {
+            pack_loop_barrier();
             *s = *x + half * *d;
         }
         V::rhs::<M, AVX512>(&lanes, stage, k3, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k3.iter())) {
+            pack_loop_barrier();
             *s = *x + dt * *d;
         }
         V::rhs::<M, AVX512>(&lanes, stage, k4, adt);
@@ -433,6 +439,7 @@ impl<V: PsiLanes> ObserverPack<V> {
         let two = V::splat(2.0);
         let mut finite = [true; MAX_LANES];
         for i in 0..3 * n {
+            pack_loop_barrier();
             let v = x[i] + h6 * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
             finite_of(v, &mut finite);
             stage[i] = v;

@@ -26,6 +26,27 @@ pub(crate) struct Psi4Consts {
     /// The exponents follow the homogeneous-weight rule ([`homogeneous`]): `|e|^(q_i)` and
     /// `|e|^(p_i k)` of channels 2 and 3 from channel 1's by multiplication, no `exp`.
     pub(super) chain: bool,
+    /// [`psi_fused`] may take its inner shortcut ([`inner_fast`]).
+    pub(super) inner_fast: bool,
+}
+
+/// The smallest `|e|` of [`psi_fused`]'s inner shortcut: below it the `lam` term vanishes
+/// ([`LamShortcut::FiveQMinusTwo`]).
+const INNER_LO: f64 = 1e-100;
+/// The largest `|e|` of the inner shortcut (the largest double below 1).
+const INNER_HI: f64 = 1.0 - f64::EPSILON / 2.0;
+
+/// Whether every argument of `exp` in [`psi_fused`] lies in [`fused::exp_in_range`]'s range
+/// when `1e-100 <= |e| < 1` (`ln |e|` in `[-230.3, 0)`): `|b_1| <= 708` for `xi_1`'s
+/// `exp(-b_1 |e|)`, and `|a| <= 3` for every exponent `a` of an `exp(a ln |e|)` (`q_i`; `lam_i`
+/// without a shortcut). Then that shortcut skips the clamps and special values of `exp` and
+/// `ln`, the outer branch of (20) and the zero tests (same bits).
+pub(super) fn inner_fast(xb: f64, channels: &[Channel; 3], chain: bool, lam: LamShortcut) -> bool {
+    let ok = |a: f64| a.abs() <= 3.0;
+    let used = if chain { 1 } else { 3 };
+    xb.abs() <= 708.0
+        && channels[..used].iter().all(|c| ok(c.q))
+        && (lam != LamShortcut::None || channels.iter().all(|c| ok(c.lam)))
 }
 
 /// Whether the channels' exponents are the homogeneous weights `q_i = i q_1 - (i - 1)` and
@@ -152,6 +173,57 @@ impl PsiKernel for Scalar {
 /// width). Only for code compiled with FMA (the FMA dispatch paths).
 #[inline(always)]
 pub(super) fn psi_fused<V: Real>(e: V, k: &Psi4Consts) -> [V; 3] {
+    let r = V::from_fn(|l| e.lane(l).abs());
+    if k.inner_fast && r.all_within(INNER_LO, INNER_HI) {
+        return psi_fused_inner(e, r, k);
+    }
+    psi_fused_general(e, r, k)
+}
+
+/// [`psi_fused`] where `1e-100 <= |e| < 1` in every lane and [`inner_fast`] holds: the inner
+/// branch of (20) alone, with the unclamped `exp` and `ln` ([`fused::exp_in_range`],
+/// [`fused::ln_normal`]). The same operations as [`psi_fused_general`] performs on such lanes
+/// (the selects and clamps it skips pass their lanes through), so the same bits (tested).
+#[inline(always)]
+fn psi_fused_inner<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
+    let s = V::splat;
+    let lr = fused::ln_normal(r);
+    let ex = fused::exp_in_range(s(-k.xb) * r);
+    let xi = ex.mul_add(s(1.0 - k.xa), s(k.xa));
+    let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+        s(1.0) / r
+    } else {
+        s(0.0)
+    };
+    let rinv2 = rinv * rinv;
+    let mut p = [s(0.0); 3];
+    let (mut g, mut prev) = (s(0.0), s(0.0));
+    for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
+        let t1 = if k.chain && i > 0 {
+            prev * g
+        } else {
+            let t = fused::exp_in_range(s(c.q) * lr);
+            g = t * rinv;
+            t
+        };
+        prev = t1;
+        let t2 = match k.lam {
+            LamShortcut::FiveQMinusTwo => {
+                let t12 = t1 * t1;
+                (t12 * t12) * t1 * rinv2
+            }
+            LamShortcut::Same => t1,
+            LamShortcut::None => fused::exp_in_range(s(c.lam) * lr),
+        };
+        let mag = xi * t1.mul_add(s(c.l_1), s(c.l_2) * t2);
+        *pc = V::from_fn(|l| mag.lane(l).copysign(e.lane(l)));
+    }
+    p
+}
+
+/// [`psi_fused`] for any lanes.
+#[inline(always)]
+fn psi_fused_general<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
     let s = V::splat;
     // lane-wise selects, each one compare and one blend: `a` where `r >= 1` (the outer branch
     // of (20)), and `0` where `r < tiny`
@@ -166,7 +238,6 @@ pub(super) fn psi_fused<V: Real>(e: V, k: &Psi4Consts) -> [V; 3] {
     };
     let zero_below =
         |r: V, tiny: f64, b: V| V::from_fn(|l| if r.lane(l) < tiny { 0.0 } else { b.lane(l) });
-    let r = V::from_fn(|l| e.lane(l).abs());
     let lr = fused::ln(r);
     let rc = if k.xi_c1 { r } else { fused::exp(s(k.xc) * lr) };
     let ex = fused::exp(s(-k.xb) * outer(r, rc, r));
@@ -378,4 +449,80 @@ unsafe fn psi_avx2_streams<const S: usize>(e: [[f64; 4]; S], k: &Psi4Consts) -> 
         }
     }
     p
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::fixed_time::LamInRule;
+    use crate::control::observer::{JointModel, Observer, ObserverParams};
+    use crate::plant::simd::F64x8Fma;
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The inner shortcut has the bits of the general kernel wherever it is taken, for the
+        /// three `lam` rules, with and without the exponent chain and for `c_1 != 1`; a lane
+        /// outside `[1e-100, 1)` sends the block to the general kernel.
+        #[test]
+        fn inner_shortcut_has_the_bits_of_the_general_kernel(
+            log_e in prop::array::uniform8(-99.9f64..-1e-9),
+            signs in prop::array::uniform8(proptest::bool::ANY),
+            rule in 0usize..3,
+            homogeneous_exponents in proptest::bool::ANY,
+            c_1 in proptest::sample::select(vec![1.0, 0.7]),
+        ) {
+            let lam_in_rule = [LamInRule::FiveQMinusTwoOverK, LamInRule::Q, LamInRule::Explicit][rule];
+            let (q, p) = if homogeneous_exponents {
+                ([0.95, 0.9, 0.85], [1.1, 1.2, 1.3])
+            } else {
+                ([0.95, 0.8, 0.9], [1.1, 1.5, 1.3])
+            };
+            let params = ObserverParams { c_1, lam_in_rule, lam_in: [1.5, 1.4, 1.3], q, p, ..ObserverParams::default() };
+            let obs = Observer::new(9, &params, JointModel::from_physical(1.0, 0.14, 0.5, 3.0)).unwrap();
+            let k = obs.psi_consts();
+            prop_assert!(k.inner_fast);
+            let e = F64x8Fma(std::array::from_fn(|l| {
+                let v = 10f64.powf(log_e[l]);
+                if signs[l] { v } else { -v }
+            }));
+            let r = F64x8Fma(e.0.map(f64::abs));
+            prop_assert!(r.all_within(INNER_LO, INNER_HI));
+            let bits = |p: [F64x8Fma; 3]| p.map(|v| v.0.map(f64::to_bits));
+            let general = bits(psi_fused_general(e, r, &k));
+            prop_assert_eq!(bits(psi_fused_inner(e, r, &k)), general);
+            prop_assert_eq!(bits(psi_fused(e, &k)), general);
+            // one lane at |e| >= 1 (or 0): the block takes the general kernel
+            for v in [1.0, 2.5, 0.0, 1e-101] {
+                let mut e2 = e;
+                e2.0[3] = v;
+                let r2 = F64x8Fma(e2.0.map(f64::abs));
+                prop_assert!(!r2.all_within(INNER_LO, INNER_HI));
+                prop_assert_eq!(bits(psi_fused(e2, &k)), bits(psi_fused_general(e2, r2, &k)));
+            }
+        }
+    }
+
+    #[test]
+    fn inner_shortcut_only_where_every_exp_argument_is_in_range() {
+        let ch = |q: f64, lam: f64| Channel {
+            l_1: 1.0,
+            l_2: 1.0,
+            outer_gain: 1.0,
+            pk: 1.1,
+            q,
+            lam,
+        };
+        let chs = [ch(0.95, 1.0), ch(0.9, 1.0), ch(0.85, 1.0)];
+        assert!(inner_fast(5.0, &chs, true, LamShortcut::FiveQMinusTwo));
+        assert!(!inner_fast(709.0, &chs, true, LamShortcut::FiveQMinusTwo));
+        let big_q = [ch(3.5, 1.0), ch(0.9, 1.0), ch(0.85, 1.0)];
+        assert!(!inner_fast(5.0, &big_q, true, LamShortcut::Same));
+        // without the chain every channel's q counts; without a lam shortcut every lam
+        let big_q3 = [ch(0.95, 1.0), ch(0.9, 1.0), ch(-3.5, 1.0)];
+        assert!(inner_fast(5.0, &big_q3, true, LamShortcut::Same));
+        assert!(!inner_fast(5.0, &big_q3, false, LamShortcut::Same));
+        let big_lam = [ch(0.95, 1.0), ch(0.9, 4.0), ch(0.85, 1.0)];
+        assert!(inner_fast(5.0, &big_lam, true, LamShortcut::Same));
+        assert!(!inner_fast(5.0, &big_lam, true, LamShortcut::None));
+    }
 }

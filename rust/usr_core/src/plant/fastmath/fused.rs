@@ -28,20 +28,37 @@ fn map2<V: Real>(a: V, b: V, f: impl Fn(f64, f64) -> f64) -> V {
     V::from_fn(|l| f(a.lane(l), b.lane(l)))
 }
 
+/// The largest argument [`exp_in_range`] takes.
+pub const EXP_IN_RANGE_HI: f64 = EXP_HI;
+/// The smallest argument [`exp_in_range`] takes.
+pub const EXP_IN_RANGE_LO: f64 = -708.0;
+
 /// `[e^x]` per lane, below 1 ulp of error; 0 for `x < -708`, `inf` above `ln(MAX)`, NaN kept.
 #[inline(always)]
 #[must_use]
 pub fn exp<V: Real>(x: V) -> V {
-    let s = V::splat;
     // each lane map below is one compare and one select (or plain bit arithmetic), so that it
     // compiles to vector blends; NaN lanes pass through the clamp and are restored at the end
     let xc = map(x, |v| if v < -708.0 { -708.0 } else { v });
     let xc = map(xc, |v| if v > EXP_HI { EXP_HI } else { v });
+    let v = exp_in_range(xc);
+    let v = map2(v, x, |v, x| if x < -708.0 { 0.0 } else { v });
+    let v = map2(v, x, |v, x| if x > EXP_HI { f64::INFINITY } else { v });
+    map2(v, x, |v, x| if x.is_nan() { x } else { v })
+}
+
+/// [`exp`] of lanes in `[EXP_IN_RANGE_LO, EXP_IN_RANGE_HI]` (no clamp and no special values):
+/// there the bits of [`exp`], which is this on its clamped argument.
+#[inline(always)]
+#[must_use]
+pub fn exp_in_range<V: Real>(xc: V) -> V {
+    let s = V::splat;
     let t = xc.mul_add(s(INV_LN2), s(ROUND_MAGIC));
     let k = t - s(ROUND_MAGIC);
     // Cody-Waite: xc - k ln2_hi is exact (ln2_hi has 32 trailing zero bits), then - k ln2_lo
-    let r = (-k).mul_add(s(LN2_HI), xc);
-    let r = (-k).mul_add(s(LN2_LO), r);
+    // (`k (-c)` is `(-k) c` exactly: no negation of `k`)
+    let r = k.mul_add(s(-LN2_HI), xc);
+    let r = k.mul_add(s(-LN2_LO), r);
     let r2 = r * r;
     let r4 = r2 * r2;
     // written out, not `[..].map(..)`: a closure that is not inlined loses the target features
@@ -61,17 +78,13 @@ pub fn exp<V: Real>(x: V) -> V {
         let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
         f64::from_bits((ki.wrapping_add(1022) as u64) << 52)
     });
-    let v = y * scale * s(2.0);
-    let v = map2(v, x, |v, x| if x < -708.0 { 0.0 } else { v });
-    let v = map2(v, x, |v, x| if x > EXP_HI { f64::INFINITY } else { v });
-    map2(v, x, |v, x| if x.is_nan() { x } else { v })
+    y * scale * s(2.0)
 }
 
 /// `[ln x]` per lane, below 1 ulp of error; `-inf` at 0, NaN below 0, subnormals exact.
 #[inline(always)]
 #[must_use]
 pub fn ln<V: Real>(x: V) -> V {
-    let s = V::splat;
     // subnormals: scale by 2^54 first; every lane map is one compare and one select or plain
     // bit arithmetic, so that it compiles to vector blends and integer lanes
     let xs = map(x, |v| {
@@ -81,10 +94,46 @@ pub fn ln<V: Real>(x: V) -> V {
             v
         }
     });
-    // the mantissa in [1, 2), then in [sqrt(1/2), sqrt(2))
-    let m1 = map(xs, |v| {
-        f64::from_bits((v.to_bits() & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000)
+    let m1 = mantissa(xs);
+    let sub = map(x, |v| {
+        if v < f64::MIN_POSITIVE {
+            1077.0
+        } else {
+            1023.0
+        }
     });
+    let v = ln_core(xs, m1, sub);
+    let v = map2(v, x, |v, x| if x == 0.0 { f64::NEG_INFINITY } else { v });
+    let v = map2(v, x, |v, x| if x == f64::INFINITY { x } else { v });
+    map2(
+        v,
+        x,
+        |v, x| if x < 0.0 || x.is_nan() { f64::NAN } else { v },
+    )
+}
+
+/// [`ln`] of normal, positive, finite lanes (`MIN_POSITIVE <= x < inf`; no subnormal scaling
+/// and no special values): there the bits of [`ln`].
+#[inline(always)]
+#[must_use]
+pub fn ln_normal<V: Real>(x: V) -> V {
+    ln_core(x, mantissa(x), V::splat(1023.0))
+}
+
+/// The mantissa of `x` in `[1, 2)`.
+#[inline(always)]
+fn mantissa<V: Real>(x: V) -> V {
+    map(x, |v| {
+        f64::from_bits((v.to_bits() & 0x000f_ffff_ffff_ffff) | 0x3ff0_0000_0000_0000)
+    })
+}
+
+/// [`ln`] of the normal `xs` (the input, scaled by `2^54` if it was subnormal) with mantissa
+/// `m1` ([`mantissa`]) and exponent bias `sub` (1023, or 1077 for a scaled lane).
+#[inline(always)]
+fn ln_core<V: Real>(xs: V, m1: V, sub: V) -> V {
+    let s = V::splat;
+    // the mantissa in [sqrt(1/2), sqrt(2))
     let m = map(m1, |m| {
         if m > std::f64::consts::SQRT_2 {
             m * 0.5
@@ -100,13 +149,6 @@ pub fn ln<V: Real>(x: V) -> V {
                 .to_bits()
                 .wrapping_add((v.to_bits() >> 52) & 0x7ff),
         ) - ROUND_MAGIC
-    });
-    let sub = map(x, |v| {
-        if v < f64::MIN_POSITIVE {
-            1077.0
-        } else {
-            1023.0
-        }
     });
     let big = map(m1, |m| {
         if m > std::f64::consts::SQRT_2 {
@@ -125,14 +167,7 @@ pub fn ln<V: Real>(x: V) -> V {
     let t2 = z * w.mul_add(w.mul_add(w.mul_add(s(LG7), s(LG5)), s(LG3)), s(LG1));
     let r = t2 + t1;
     let inner = sv.mul_add(hfsq + r, ef * s(LN2_LO));
-    let v = ef.mul_add(s(LN2_HI), -((hfsq - inner) - f));
-    let v = map2(v, x, |v, x| if x == 0.0 { f64::NEG_INFINITY } else { v });
-    let v = map2(v, x, |v, x| if x == f64::INFINITY { x } else { v });
-    map2(
-        v,
-        x,
-        |v, x| if x < 0.0 || x.is_nan() { f64::NAN } else { v },
-    )
+    ef.mul_add(s(LN2_HI), -((hfsq - inner) - f))
 }
 
 #[cfg(test)]
@@ -160,6 +195,24 @@ mod tests {
             assert_eq!(one[l].to_bits(), e4[l / 4].0[l % 4].to_bits(), "4 lanes");
         }
         one
+    }
+
+    #[test]
+    fn in_range_kernels_at_the_ends_of_their_ranges() {
+        let x = F64x4Fma([EXP_IN_RANGE_LO, EXP_IN_RANGE_HI, 0.0, -0.0]);
+        assert_eq!(exp_in_range(x), exp(x));
+        let y = F64x4Fma([f64::MIN_POSITIVE, f64::MAX, 1.0, 0.5]);
+        assert_eq!(ln_normal(y), ln(y));
+    }
+
+    #[test]
+    fn all_within_is_every_lane_and_rejects_nan() {
+        let v = F64x4Fma([0.5, 0.25, 1.0, 0.0]);
+        assert!(v.all_within(0.0, 1.0));
+        assert!(!v.all_within(0.1, 1.0));
+        assert!(!v.all_within(0.0, 0.75));
+        assert!(!F64x4Fma([0.5, f64::NAN, 0.5, 0.5]).all_within(0.0, 1.0));
+        assert!(F64x8Fma([2.0; 8]).all_within(2.0, 2.0));
     }
 
     #[test]
@@ -219,6 +272,20 @@ mod tests {
             let l = same_at_every_width(x, ln);
             for (v, x) in l.iter().zip(x) {
                 prop_assert!(ulps(*v, x.ln()) <= 1, "ln({x}) = {v} vs {}", x.ln());
+            }
+        }
+
+        #[test]
+        fn in_range_kernels_have_the_bits_of_the_general_ones(
+            x in prop::array::uniform8(-708.0f64..709.78),
+            y in prop::array::uniform8(-300.0f64..300.0),
+        ) {
+            let y = y.map(|v| 10f64.powf(v));
+            for (a, b) in exp_in_range(F64x8Fma(x)).0.iter().zip(exp(F64x8Fma(x)).0) {
+                prop_assert_eq!(a.to_bits(), b.to_bits());
+            }
+            for (a, b) in ln_normal(F64x8Fma(y)).0.iter().zip(ln(F64x8Fma(y)).0) {
+                prop_assert_eq!(a.to_bits(), b.to_bits());
             }
         }
 
