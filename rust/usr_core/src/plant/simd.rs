@@ -254,6 +254,20 @@ pack_type!(
     F64x8Fma, 8, 64, true
 );
 
+/// `out[l][i] = v[i].lane(l)` for every lane `l < N` (`N = V::LANES`) and entry `i`: each pack
+/// value loaded once and its lanes stored to the `N` destinations (each at least `v.len()`
+/// long), instead of a strided read per entry and lane.
+#[inline(always)]
+pub fn scatter_lanes<V: Real, const N: usize>(v: &[V], out: [&mut [f64]; N]) {
+    debug_assert_eq!(N, V::LANES);
+    let mut out = out.map(|o| &mut o[..v.len()]);
+    for (i, p) in v.iter().enumerate() {
+        for (l, o) in out.iter_mut().enumerate() {
+            o[i] = p.lane(l);
+        }
+    }
+}
+
 /// An empty optimisation barrier for the body of a loop over pack values. Without it LLVM's
 /// loop vectoriser may widen such a loop across iterations, treating each lane as a scalar
 /// and transposing groups of four values through shuffles (about three times the instructions

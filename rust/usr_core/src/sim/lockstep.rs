@@ -21,7 +21,7 @@ use crate::control::observer::{ObserverPack, PsiLanes};
 use crate::control::trigger::ObserverUpdate;
 use crate::plant::dispatch::{self, SimdPath};
 use crate::plant::model::{DivergenceParams, Model, ModelScratch, StateIndex};
-use crate::plant::simd::{F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
+use crate::plant::simd::{scatter_lanes, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
 use crate::sim::robot::Robot;
 use crate::world::faults::JointFailure;
 use std::any::Any;
@@ -165,6 +165,40 @@ fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [b
     fine
 }
 
+/// Lane `l` of the pack's plant state `x` and disturbance estimate `d` into robot `l`, for
+/// every lane ([`scatter_lanes`]).
+fn scatter_all<V: Real>(robots: &mut [Robot], x: &[V], d: &[V]) {
+    fn with_n<V: Real, const N: usize>(robots: &mut [Robot], x: &[V], d: &[V]) {
+        let mut rs = pack_robots::<N>(robots);
+        scatter_lanes(x, rs.each_mut().map(|r| &mut r.plant.x[..]));
+        scatter_lanes(d, rs.each_mut().map(|r| &mut r.plant.d[..]));
+    }
+    match V::LANES {
+        4 => with_n::<V, 4>(robots, x, d),
+        8 => with_n::<V, 8>(robots, x, d),
+        _ => unreachable!("packs have 4 or 8 lanes"),
+    }
+}
+
+/// Every lane's observer update into its robot's observer ([`ObserverPack::commit_all`]).
+fn commit_all<V: PsiLanes>(pack: &mut ObserverPack<V>, robots: &mut [Robot]) {
+    fn with_n<V: PsiLanes, const N: usize>(pack: &mut ObserverPack<V>, robots: &mut [Robot]) {
+        pack.commit_all(pack_robots::<N>(robots).map(|r| &mut r.observer));
+    }
+    match V::LANES {
+        4 => with_n::<V, 4>(pack, robots),
+        8 => with_n::<V, 8>(pack, robots),
+        _ => unreachable!("packs have 4 or 8 lanes"),
+    }
+}
+
+/// The `N` robots of a pack, each by itself.
+fn pack_robots<const N: usize>(robots: &mut [Robot]) -> [&mut Robot; N] {
+    robots
+        .get_disjoint_mut(std::array::from_fn(|i| i))
+        .expect("a pack holds V::LANES robots")
+}
+
 /// `n_steps` steps of exactly `V::LANES` robots whose models pack together.
 fn step_pack<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let lanes = V::LANES;
@@ -240,17 +274,22 @@ fn step_pack_with<V: PsiLanes>(
         // the divergence test of the plant state, for the whole pack at once
         let mut fine = plant_fine(&b.x, ix, &lims[..lanes]);
         // scatter, then each robot's fault handling
+        if ctx.iter().all(Option::is_some) {
+            scatter_all(robots, &b.x, &b.d);
+        }
         let mut obs_due = [false; MAX_LANES];
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
             let Some(c) = *c else {
                 fresh[l] = false;
                 continue;
             };
-            for (xv, xi) in r.plant.x.iter_mut().zip(&b.x) {
-                *xv = xi.lane(l);
-            }
-            for (dv, di) in r.plant.d.iter_mut().zip(&b.d) {
-                *dv = di.lane(l);
+            if ctx.iter().any(Option::is_none) {
+                for (xv, xi) in r.plant.x.iter_mut().zip(&b.x) {
+                    *xv = xi.lane(l);
+                }
+                for (dv, di) in r.plant.d.iter_mut().zip(&b.d) {
+                    *dv = di.lane(l);
+                }
             }
             // a locked joint is written into the robot's state after the plant step
             fresh[l] = c.failure != JointFailure::Lock;
@@ -275,8 +314,12 @@ fn step_pack_with<V: PsiLanes>(
             }
             let refs: [&_; MAX_LANES] = std::array::from_fn(|l| &robots[l.min(lanes - 1)].observer);
             let finite = obs.step(&refs[..lanes]);
-            for (l, r) in robots.iter_mut().enumerate() {
-                obs.commit(l, &mut r.observer, finite[l]);
+            if finite[..lanes].iter().all(|&f| f) {
+                commit_all(obs, robots);
+            } else {
+                for (l, r) in robots.iter_mut().enumerate() {
+                    obs.commit(l, &mut r.observer, finite[l]);
+                }
             }
         } else {
             for (r, (c, &due)) in robots.iter_mut().zip(ctx.iter().zip(&obs_due)) {

@@ -25,7 +25,9 @@ use super::{Observer, ObserverIntegrator, ObserverKind};
 use crate::control::fixed_time::sign;
 use crate::plant::fastmath::Scalar;
 use crate::plant::linalg::{adt_mul, ddt_mul};
-use crate::plant::simd::{pack_loop_barrier, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
+use crate::plant::simd::{
+    pack_loop_barrier, scatter_lanes, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES,
+};
 #[cfg(x86_simd)]
 use crate::plant::{
     dispatch::{self, SimdPath},
@@ -355,6 +357,15 @@ impl<V: PsiLanes> ObserverPack<V> {
         } else {
             obs.overflowed = true;
         }
+    }
+
+    /// [`ObserverPack::commit`] of every lane, all of whose updates are finite: the update
+    /// into each observer ([`scatter_lanes`]) and, by a swap of buffers, into the pack's copy.
+    /// `N` is `V::LANES`.
+    pub(crate) fn commit_all<const N: usize>(&mut self, obs: [&mut Observer; N]) {
+        scatter_lanes(&self.stage, obs.map(|o| &mut o.x[..]));
+        // `stage` is written before it is read in every step
+        std::mem::swap(&mut self.x, &mut self.stage);
     }
 
     #[inline(always)]
