@@ -131,14 +131,15 @@ impl SimdPath {
         }
     }
 
-    /// The default path of this CPU: `avx512` where AVX-512F exists, else `avx2` with AVX2
-    /// and FMA (on AMD Zen faster than `avx2x8`, whose eight lanes need twice the 16 vector
-    /// registers: docs/bench.md), else `portable`.
+    /// The default path of this CPU: `avx512` where AVX-512F exists, else `avx2x8` with AVX2
+    /// and FMA (on AMD Zen 2 it runs the PD workload and the full stack in fewer instructions
+    /// and less time than `avx2`: two 256-bit halves per value give two independent chains;
+    /// docs/bench.md), else `portable`.
     pub fn fastest() -> SimdPath {
         if SimdPath::Avx512.runnable() {
             SimdPath::Avx512
-        } else if SimdPath::Avx2.runnable() {
-            SimdPath::Avx2
+        } else if SimdPath::Avx2x8.runnable() {
+            SimdPath::Avx2x8
         } else {
             SimdPath::Portable
         }
