@@ -9,14 +9,16 @@
 //! | `avx512` | [`F64x8Fma`] | 8 | yes | AVX-512F + FMA | x86-64 with AVX-512F |
 //!
 //! Every path is compiled on every x86-64 build (`#[target_feature]` instantiations of the one
-//! generic sources in [`crate::plant::model`] and `control/observer`); [`SimdPath::runnable`] says whether this CPU can run
-//! it. Other architectures, and x86-64 builds with `USR_GYM_PORTABLE_BUILD` set, contain
-//! `portable` only ([`SimdPath::compiled`]; `cfg(x86_simd)`, set by `rust/usr_core/build.rs`). `portable` is the arithmetic of usr_core 0.2.0 (no fused multiply-add), whatever the CPU:
-//! its bits are the same on every machine. The three FMA paths perform the same IEEE operations
-//! lane for lane ([`crate::plant::simd`]), so they give the same bits as each other on every
-//! machine too; between `portable` and an FMA path the trajectories differ by rounding only
-//! (the tolerance is measured and tested in [`crate::sim::lockstep`], stated in docs/model.md).
-//! Within one path the bits do not depend on batch size or thread count.
+//! generic sources in [`crate::plant::model`] and `control/observer`); [`SimdPath::runnable`]
+//! says whether this CPU can run it. Other architectures, and x86-64 builds with
+//! `USR_GYM_PORTABLE_BUILD` set, contain `portable` only ([`SimdPath::compiled`];
+//! `cfg(x86_simd)`, set by `rust/usr_core/build.rs`). `portable` is the arithmetic of usr_core
+//! 0.2.0 (no fused multiply-add), whatever the CPU: its bits are the same on every machine.
+//! The three FMA paths perform the same IEEE operations lane for lane ([`crate::plant::simd`]),
+//! so they give the same bits as each other on every machine too; between `portable` and an
+//! FMA path the trajectories differ by rounding only (the tolerance is measured and tested in
+//! [`crate::sim::lockstep`], stated in docs/model.md). Within one path the bits do not depend
+//! on batch size or thread count.
 //!
 //! The active path is, in order: a thread's scoped override ([`with_path`], which the batch
 //! installs in its worker threads), else the process-wide choice ([`set_path`], Python's
