@@ -147,13 +147,16 @@ macro_rules! fused_lanes {
         }
     };
 }
+/// `psi` of two joints, one kernel call each (8-lane packs take one joint at a time,
+/// `Lanes::rhs`, so this is unused); a function, not a closure: a closure that is not inlined
+/// loses the target features of its caller.
+#[inline(always)]
+fn psi2_each<V: Real>(e: [V; 2], k: &Psi4Consts) -> [[V; 3]; 2] {
+    [psi_fused(e[0], k), psi_fused(e[1], k)]
+}
+
 fused_lanes!(F64x4Fma, psi2_as_x8);
-// (unused: 8-lane packs take one joint at a time, `Lanes::rhs`); not `e.map(..)`: a closure
-// that is not inlined loses the target features
-fused_lanes!(F64x8Fma, |e: [F64x8Fma; 2], k| [
-    psi_fused(e[0], k),
-    psi_fused(e[1], k)
-]);
+fused_lanes!(F64x8Fma, psi2_each);
 
 /// [`ObserverPack::step_with`] compiled for AVX2 (the unfused kernel's AVX2 build).
 ///
