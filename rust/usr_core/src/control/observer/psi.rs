@@ -190,12 +190,7 @@ fn psi_fused_inner<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
     let lr = fused::ln_normal(r);
     let ex = fused::exp_in_range(s(-k.xb) * r);
     let xi = ex.mul_add(s(1.0 - k.xa), s(k.xa));
-    let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
-        s(1.0) / r
-    } else {
-        s(0.0)
-    };
-    let rinv2 = rinv * rinv;
+    let (rinv, rinv2) = inverses(r, k);
     let mut p = [s(0.0); 3];
     let (mut g, mut prev) = (s(0.0), s(0.0));
     for (i, (c, pc)) in k.channels.iter().zip(p.iter_mut()).enumerate() {
@@ -221,6 +216,18 @@ fn psi_fused_inner<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
     p
 }
 
+/// `1 / |e|` and `1 / e^2` of the fused kernels, only where the `lam` shortcut or the exponent
+/// chain needs them (else zeros).
+#[inline(always)]
+fn inverses<V: Real>(r: V, k: &Psi4Consts) -> (V, V) {
+    let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
+        V::splat(1.0) / r
+    } else {
+        V::splat(0.0)
+    };
+    (rinv, rinv * rinv)
+}
+
 /// [`psi_fused`] for any lanes.
 #[inline(always)]
 fn psi_fused_general<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
@@ -242,13 +249,7 @@ fn psi_fused_general<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
     let rc = if k.xi_c1 { r } else { fused::exp(s(k.xc) * lr) };
     let ex = fused::exp(s(-k.xb) * outer(r, rc, r));
     let xi = ex.mul_add(s(1.0 - k.xa), s(k.xa));
-    // 1 / e and 1 / e^2, only where the lam shortcut or the exponent chain needs them
-    let rinv = if k.lam == LamShortcut::FiveQMinusTwo || k.chain {
-        s(1.0) / r
-    } else {
-        s(0.0)
-    };
-    let rinv2 = rinv * rinv;
+    let (rinv, rinv2) = inverses(r, k);
     let mut p = [s(0.0); 3];
     // the chain's factor |e|^(a_1 - 1) and the previous channel's power
     let (mut g, mut prev) = (s(0.0), s(0.0));
