@@ -344,6 +344,14 @@ struct Held<'a> {
     correct: bool,
 }
 
+/// The buffers of one step of [`Observer::rk4_stages`]: the stage slopes, the stage point (then
+/// the update) and the `A D^T` product.
+struct StageBufs<'a> {
+    k: [&'a mut [f64]; 4],
+    stage: &'a mut [f64],
+    adt: &'a mut [f64],
+}
+
 /// [`Observer::rk4_stages`] with kernel `$kernel`, compiled with `$features`.
 macro_rules! rk4_stages_build {
     ($(#[$doc:meta])* $name:ident, $features:literal, $kernel:ty) => {
@@ -353,19 +361,8 @@ macro_rules! rk4_stages_build {
         /// The CPU must support the features named in the `target_feature` attribute.
         #[cfg(x86_simd)]
         #[target_feature(enable = $features)]
-        #[allow(clippy::too_many_arguments)]
-        unsafe fn $name(
-            &self,
-            held: &Held,
-            dt: f64,
-            k1: &mut [f64],
-            k2: &mut [f64],
-            k3: &mut [f64],
-            k4: &mut [f64],
-            stage: &mut [f64],
-            adt: &mut [f64],
-        ) -> bool {
-            self.rk4_stages::<$kernel>(held, dt, k1, k2, k3, k4, stage, adt)
+        unsafe fn $name(&self, held: &Held, dt: f64, bufs: StageBufs) -> bool {
+            self.rk4_stages::<$kernel>(held, dt, bufs)
         }
     };
 }
@@ -620,20 +617,24 @@ impl Observer {
             v_t,
             correct,
         };
-        let [k1, k2, k3, k4] = &mut k;
+        let bufs = StageBufs {
+            k: k.each_mut().map(|v| &mut v[..]),
+            stage: &mut stage,
+            adt: &mut adt,
+        };
         #[cfg(x86_simd)]
         let finite = if dispatch::active().fma() {
             // SAFETY: an FMA path is active only where the CPU has AVX2 and FMA (`dispatch`).
-            unsafe { self.rk4_stages_fma(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt) }
+            unsafe { self.rk4_stages_fma(&held, dt, bufs) }
         } else if fastmath::avx2_available() {
             // SAFETY: the CPU supports AVX2 (checked at run time).
-            unsafe { self.rk4_stages_avx2(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt) }
+            unsafe { self.rk4_stages_avx2(&held, dt, bufs) }
         } else {
-            self.rk4_stages::<Scalar>(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt)
+            self.rk4_stages::<Scalar>(&held, dt, bufs)
         };
         // only the portable path exists in this build (`dispatch`)
         #[cfg(not(x86_simd))]
-        let finite = self.rk4_stages::<Scalar>(&held, dt, k1, k2, k3, k4, &mut stage, &mut adt);
+        let finite = self.rk4_stages::<Scalar>(&held, dt, bufs);
         if finite {
             self.x.copy_from_slice(&stage);
         } else {
@@ -702,18 +703,12 @@ impl Observer {
     /// [`ObserverIntegrator::Heun`]); writes the update into `stage` and returns whether it is
     /// finite.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn rk4_stages<M: PsiKernel>(
-        &self,
-        held: &Held,
-        dt: f64,
-        k1: &mut [f64],
-        k2: &mut [f64],
-        k3: &mut [f64],
-        k4: &mut [f64],
-        stage: &mut [f64],
-        adt: &mut [f64],
-    ) -> bool {
+    fn rk4_stages<M: PsiKernel>(&self, held: &Held, dt: f64, bufs: StageBufs) -> bool {
+        let StageBufs {
+            k: [k1, k2, k3, k4],
+            stage,
+            adt,
+        } = bufs;
         let n = self.n;
         self.rhs::<M>(&self.x, held, k1, adt);
         if self.integrator == ObserverIntegrator::Heun {

@@ -274,7 +274,8 @@ fn step_pack_with<V: PsiLanes>(
         // the divergence test of the plant state, for the whole pack at once
         let mut fine = plant_fine(&b.x, ix, &lims[..lanes]);
         // scatter, then each robot's fault handling
-        if ctx.iter().all(Option::is_some) {
+        let all_live = ctx.iter().all(Option::is_some);
+        if all_live {
             scatter_all(robots, &b.x, &b.d);
         }
         let mut obs_due = [false; MAX_LANES];
@@ -283,7 +284,7 @@ fn step_pack_with<V: PsiLanes>(
                 fresh[l] = false;
                 continue;
             };
-            if ctx.iter().any(Option::is_none) {
+            if !all_live {
                 for (xv, xi) in r.plant.x.iter_mut().zip(&b.x) {
                     *xv = xi.lane(l);
                 }
