@@ -12,6 +12,8 @@
 
 pub mod chen;
 pub mod ntsm;
+#[cfg(x86_simd)]
+mod ntsm_lanes;
 pub mod pd;
 pub mod tian;
 
@@ -216,6 +218,9 @@ pub struct Controller {
     /// Joints whose error lay inside the law's singularity patch or guard at the last
     /// evaluation ([`Controller::guard_share`]).
     guarded: usize,
+    /// `fast_math`: the proposed law four joints at a time with the fused kernels on the FMA
+    /// dispatch paths (`ntsm_lanes`); libm `powf` per joint otherwise.
+    fast_math: bool,
 }
 
 impl Controller {
@@ -225,6 +230,7 @@ impl Controller {
     #[must_use]
     pub fn with_fast_math(mut self, on: bool) -> Self {
         self.solver = self.solver.with_closed_form(on);
+        self.fast_math = on;
         self
     }
 
@@ -281,6 +287,7 @@ impl Controller {
             big_u: vec![0.0; n],
             s: vec![0.0; n],
             guarded: 0,
+            fast_math: true,
         })
     }
 
@@ -323,7 +330,20 @@ impl Controller {
         );
         adt_mul(inp.phi, &mut self.adt);
         self.guarded = match &mut self.law {
-            Law::Ntsm(l) => l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s),
+            Law::Ntsm(l) => {
+                let (adt, model) = (&self.adt, &self.model);
+                #[cfg(x86_simd)]
+                if self.fast_math && crate::plant::dispatch::active().fma() {
+                    // SAFETY: a thread runs an FMA path only where the CPU has AVX2 and FMA
+                    unsafe {
+                        ntsm_lanes::desired_fma(l, inp, adt, model, &mut self.big_u, &mut self.s)
+                    }
+                } else {
+                    l.desired(inp, adt, model, &mut self.big_u, &mut self.s)
+                }
+                #[cfg(not(x86_simd))]
+                l.desired(inp, adt, model, &mut self.big_u, &mut self.s)
+            }
             Law::Tian(l) => l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s),
             Law::Chen(l) => {
                 l.desired(inp, &self.adt, &self.model, &mut self.big_u, &mut self.s);

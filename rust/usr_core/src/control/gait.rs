@@ -151,6 +151,13 @@ pub struct Gait {
     /// `[dt, tau, a]`: the smoothing factor `a = 1 - exp(-dt / tau)` of the last
     /// [`Gait::advance`], reused while `dt` and `tau` are unchanged (bit for bit).
     smooth_a: [f64; 3],
+    /// Per joint `[W_j alpha, W_j alpha omega, -(W_j alpha omega) omega]` of the effective
+    /// values: the products of Eq. 28 that do not depend on the phase, refreshed by every
+    /// method that changes `weights_eff`, `alpha_eff` or `omega` ([`Gait::refresh_coefs`]).
+    /// [`Gait::reference`] multiplies them by the sines and cosines, which gives the bits of
+    /// the products written out (`w * alpha * omega * c` associates as `((w alpha) omega) c`,
+    /// and negation commutes with rounding).
+    coefs: Vec<[f64; 3]>,
 }
 
 impl Gait {
@@ -174,6 +181,7 @@ impl Gait {
             settled: true,
             beta_sc: [f64::NAN; 3],
             smooth_a: [f64::NAN; 3],
+            coefs: vec![[0.0; 3]; n_joints],
         };
         g.compute_weights();
         g.snap();
@@ -188,6 +196,16 @@ impl Gait {
         }
     }
 
+    /// Refresh [`Gait::coefs`] for the current effective weights, amplitude and `omega`.
+    fn refresh_coefs(&mut self) {
+        let (alpha, omega) = (self.alpha_eff, self.params.omega);
+        for (k, &w) in self.coefs.iter_mut().zip(&self.weights_eff) {
+            let wa = w * alpha;
+            let wao = wa * omega;
+            *k = [wa, wao, -(wao * omega)];
+        }
+    }
+
     /// Make the effective values equal the targets at once (used at a reset).
     pub fn snap(&mut self) {
         self.weights_eff.copy_from_slice(&self.weights);
@@ -195,6 +213,7 @@ impl Gait {
         self.beta_eff = self.params.beta;
         self.settled = true;
         self.cache_beta();
+        self.refresh_coefs();
     }
 
     /// Move the effective amplitude, phase shift and weights towards their targets over `dt` s
@@ -231,6 +250,7 @@ impl Gait {
         }
         self.settled = max_gap < 1e-12;
         self.cache_beta();
+        self.refresh_coefs();
     }
 
     /// The smoothing state (save/restore).
@@ -251,6 +271,7 @@ impl Gait {
         self.weights_eff.copy_from_slice(&s.weights_eff);
         self.settled = s.settled;
         self.cache_beta();
+        self.refresh_coefs();
     }
 
     /// The effective (smoothed) amplitude, rad.
@@ -272,6 +293,7 @@ impl Gait {
         if !same {
             self.compute_weights();
         }
+        self.refresh_coefs();
     }
 
     /// The target weights of Eq. 27 for the current suppression parameters.
@@ -324,11 +346,9 @@ impl Gait {
         pd_dot: &mut [f64],
         pd_ddot: &mut [f64],
     ) {
-        let n = self.weights.len();
-        debug_assert_eq!(pd.len(), n);
-        debug_assert_eq!(pd_dot.len(), n);
-        debug_assert_eq!(pd_ddot.len(), n);
-        let omega = self.params.omega;
+        let n = self.coefs.len();
+        let (pd, pd_dot, pd_ddot) = (&mut pd[..n], &mut pd_dot[..n], &mut pd_ddot[..n]);
+        let (coefs, weights) = (&self.coefs[..], &self.weights_eff[..n]);
         let (alpha, beta) = (self.alpha_eff, self.beta_eff);
         let (sb, cb) = if !self.fast_math {
             (0.0, 0.0)
@@ -339,7 +359,6 @@ impl Gait {
         };
         let (mut sj, mut cj) = psi.sin_cos();
         for j in 0..n {
-            let w = self.weights_eff[j];
             let (s, c) = if self.fast_math {
                 let sc = (sj, cj);
                 (sj, cj) = (sj * cb + cj * sb, cj * cb - sj * sb);
@@ -347,13 +366,15 @@ impl Gait {
             } else {
                 (psi + j as f64 * beta).sin_cos()
             };
+            let [wa, wao, wao2] = coefs[j];
+            // phi_d,j = W (alpha s + phi_0) with the offset suppressed, else (W alpha) s + phi_0
             pd[j] = if self.sup.suppress_offset {
-                w * (alpha * s + phi_0)
+                weights[j] * (alpha * s + phi_0)
             } else {
-                w * alpha * s + phi_0
+                wa * s + phi_0
             };
-            pd_dot[j] = w * alpha * omega * c;
-            pd_ddot[j] = -w * alpha * omega * omega * s;
+            pd_dot[j] = wao * c;
+            pd_ddot[j] = wao2 * s;
         }
     }
 }

@@ -128,25 +128,26 @@ fn with_buffers<V: PsiLanes + 'static>(
 /// check returns `None` for the robot of lane `l`; on `false` the robot's own check names the
 /// reason.
 fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [bool; MAX_LANES] {
-    let lanes = V::LANES;
-    let mut finite = [true; MAX_LANES];
+    let zero = V::splat(0.0);
+    // `v * 0` is +-0 in a finite lane and NaN in a lane that holds inf or NaN, and the sum
+    // keeps a NaN: a lane of `nan` is 0 exactly when all its entries are finite
+    let mut nan = zero;
     for v in x {
-        for (l, f) in finite.iter_mut().enumerate().take(lanes) {
-            *f &= v.lane(l).is_finite();
-        }
+        nan = nan + *v * zero;
     }
-    // max |.| over the entries (0 for none: every limit is positive)
+    // max |.| over the entries (0 for none: every limit is positive); `a > m ? a : m` per
+    // lane is one vector max (a NaN lane is caught by `nan`)
     let max_abs = |r: &[V]| {
-        let mut m = [0.0f64; MAX_LANES];
-        for v in r {
-            for (l, m) in m.iter_mut().enumerate().take(lanes) {
-                let a = v.lane(l).abs();
-                if a > *m {
-                    *m = a;
+        r.iter().fold(zero, |m, v| {
+            V::from_fn(|l| {
+                let (a, m) = (v.lane(l).abs(), m.lane(l));
+                if a > m {
+                    a
+                } else {
+                    m
                 }
-            }
-        }
-        m
+            })
+        })
     };
     let phi = max_abs(&x[ix.phi()]);
     let rate = max_abs(&x[ix.v_phi()]);
@@ -154,10 +155,10 @@ fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [b
     for (l, (f, lim)) in fine.iter_mut().zip(lims).enumerate() {
         let (vt, vn) = (x[ix.v_t()].lane(l), x[ix.v_n()].lane(l));
         let v_theta = x[ix.v_theta()].lane(l).abs();
-        *f = finite[l]
+        *f = nan.lane(l) == 0.0
             && vt * vt + vn * vn <= lim.max_speed * lim.max_speed
-            && phi[l] <= lim.max_joint_angle
-            && rate[l] <= lim.max_joint_rate
+            && phi.lane(l) <= lim.max_joint_angle
+            && rate.lane(l) <= lim.max_joint_rate
             && v_theta <= lim.max_joint_rate
             && x[ix.px()].lane(l).abs() <= lim.max_position
             && x[ix.py()].lane(l).abs() <= lim.max_position;

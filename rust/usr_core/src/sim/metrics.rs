@@ -305,24 +305,30 @@ impl Metrics {
         self.apply(s, &j);
     }
 
-    /// [`Metrics::record`] of the same step into two windows (`sa` into `a`, `sb` into `b`: the
-    /// samples differ only in their window time `t`), with one pass over the joints. Gives the
-    /// same bits as two `record` calls: both windows see the same previous torque.
-    pub fn record_both(a: &mut Metrics, sa: &Sample<'_>, b: &mut Metrics, sb: &Sample<'_>) {
-        let j = JointSums::new(sa, &mut a.prev_u);
+    /// [`Metrics::record`] of the same step into two windows: `s` into `a` with window time
+    /// `t_a` and into `b` with `t_b` (the windows start at different times; `s.t` is not
+    /// read), with one pass over the joints. Gives the same bits as two `record` calls: both
+    /// windows see the same previous torque.
+    pub fn record_both(a: &mut Metrics, t_a: f64, b: &mut Metrics, t_b: f64, s: &Sample<'_>) {
+        let j = JointSums::new(s, &mut a.prev_u);
         b.prev_u.copy_from_slice(&a.prev_u);
-        a.apply(sa, &j);
-        b.apply(sb, &j);
+        a.apply_at(s, t_a, &j);
+        b.apply_at(s, t_b, &j);
     }
 
     fn apply(&mut self, s: &Sample<'_>, j: &JointSums) {
+        self.apply_at(s, s.t, j);
+    }
+
+    /// Add one step with window time `t` (s).
+    fn apply_at(&mut self, s: &Sample<'_>, t: f64, j: &JointSums) {
         self.n += 1;
-        self.t = s.t;
+        self.t = t;
         let ae = s.e_s.abs();
         self.sum_e2 += s.e_s * s.e_s;
         self.max_e = self.max_e.max(ae);
         if ae > self.threshold {
-            self.last_exceed_t = s.t;
+            self.last_exceed_t = t;
             self.exceeded_at_end = true;
             self.max_since_exceed = 0.0;
         } else {

@@ -92,6 +92,11 @@ impl PatchedSurface {
         (self.xi, self.psi)
     }
 
+    /// The gains of the profile `F_2` outside the patch.
+    pub fn gains(&self) -> FtGains {
+        self.gains
+    }
+
     /// The patch radius `upsilon`, rad.
     pub fn upsilon(&self) -> f64 {
         self.upsilon
@@ -147,24 +152,38 @@ impl Ntsm {
         big_u: &mut [f64],
         s: &mut [f64],
     ) -> usize {
-        let m = model.m;
         let mut inside = 0;
         for i in 0..big_u.len() {
-            let e = inp.phi[i] - inp.phi_d[i];
-            let ed = inp.v_phi[i] - inp.phi_d_dot[i];
-            let (h, hp) = self.surface.value_slope(e);
-            inside += usize::from(self.surface.in_patch(e));
-            let si = ed + h;
-            // (35): v = phi_d'' - d/dt h(e) = phi_d'' - h'(e) e'
-            let v = inp.phi_d_ddot[i] - hp * ed;
-            big_u[i] = m * v + cancel_terms(model, inp, adt, i)
-                - m * inp.d_hat[i]
-                - m * self.reaching.form_apply(si, self.form)
-                - self.eta * switching(si, self.boundary_layer)
-                - model.c_n * si;
+            let (b, si, ins) = self.joint(inp, adt, model, i);
+            big_u[i] = b;
             s[i] = si;
+            inside += usize::from(ins);
         }
         inside
+    }
+
+    /// Joint `i` of [`Ntsm::desired`]: `(U_i, s_i, |e_i| < upsilon)`.
+    #[inline]
+    pub(super) fn joint(
+        &self,
+        inp: &ControlInput,
+        adt: &[f64],
+        model: &JointModel,
+        i: usize,
+    ) -> (f64, f64, bool) {
+        let m = model.m;
+        let e = inp.phi[i] - inp.phi_d[i];
+        let ed = inp.v_phi[i] - inp.phi_d_dot[i];
+        let (h, hp) = self.surface.value_slope(e);
+        let si = ed + h;
+        // (35): v = phi_d'' - d/dt h(e) = phi_d'' - h'(e) e'
+        let v = inp.phi_d_ddot[i] - hp * ed;
+        let big_u = m * v + cancel_terms(model, inp, adt, i)
+            - m * inp.d_hat[i]
+            - m * self.reaching.form_apply(si, self.form)
+            - self.eta * switching(si, self.boundary_layer)
+            - model.c_n * si;
+        (big_u, si, self.surface.in_patch(e))
     }
 }
 

@@ -4,7 +4,7 @@
 //! `e'' + k_d e' + k_p e = d`, so a disturbance leaves a steady error of about `d / k_p`.
 //! The reported "sliding variable" is `e' + (k_p/k_d) e` (rad/s), the PD's composite error.
 
-use super::{cancel_terms, ControlInput, JointModel};
+use super::{ControlInput, JointModel};
 
 /// The PD law (no dynamic state).
 #[derive(Clone, Debug)]
@@ -26,11 +26,18 @@ impl Pd {
         s: &mut [f64],
     ) {
         let ratio = self.kp / self.kd;
-        for i in 0..big_u.len() {
-            let e = inp.phi[i] - inp.phi_d[i];
-            let ed = inp.v_phi[i] - inp.phi_d_dot[i];
-            big_u[i] = model.m * (inp.phi_d_ddot[i] - self.kd * ed - self.kp * e)
-                + cancel_terms(model, inp, adt, i);
+        let n = big_u.len();
+        // every slice cut to n, so the loop indexes without bounds checks
+        let (phi, v_phi, adt, s) = (&inp.phi[..n], &inp.v_phi[..n], &adt[..n], &mut s[..n]);
+        let (phi_d, phi_d_dot) = (&inp.phi_d[..n], &inp.phi_d_dot[..n]);
+        let phi_d_ddot = &inp.phi_d_ddot[..n];
+        let c_p_v_t = model.c_p * inp.v_t;
+        for i in 0..n {
+            let e = phi[i] - phi_d[i];
+            let ed = v_phi[i] - phi_d_dot[i];
+            // + cancel_terms (super): c_n v_phi - (c_p v_t) (A D^T phi), the same operations
+            big_u[i] = model.m * (phi_d_ddot[i] - self.kd * ed - self.kp * e)
+                + (model.c_n * v_phi[i] - c_p_v_t * adt[i]);
             s[i] = ed + ratio * e;
         }
     }

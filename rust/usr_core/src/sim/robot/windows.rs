@@ -60,11 +60,8 @@ impl Robot {
             guard: self.controller.guard_share(),
             head_osc,
         };
-        let interval = Sample {
-            t: self.clock.t - w.interval_t0,
-            ..sample
-        };
-        Metrics::record_both(&mut w.metrics, &sample, &mut w.interval, &interval);
+        let (t_a, t_b) = (sample.t, self.clock.t - w.interval_t0);
+        Metrics::record_both(&mut w.metrics, t_a, &mut w.interval, t_b, &sample);
     }
 
     /// Start a new metrics window (also clears the trigger's event statistics).
