@@ -927,7 +927,7 @@ impl Model {
     pub fn check_divergence(&self, x: &[f64], lim: &DivergenceParams) -> Option<&'static str> {
         let ix = self.index();
         // one branch-free pass (the common case: nothing is wrong)
-        if !x.iter().fold(true, |ok, v| ok & v.is_finite()) {
+        if !crate::plant::simd::all_finite(x) {
             return Some("non-finite state");
         }
         // |(v_t, v_n)| > max_speed, squared (no libm hypot; the state is finite here, and an

@@ -288,10 +288,48 @@ pub fn sum<V: Real>(x: &[V]) -> V {
     acc
 }
 
+/// Whether every entry of `v` is finite, in four independent lanes: `x * 0` is +-0 for a
+/// finite `x` and NaN for inf or NaN, and a sum keeps a NaN, so each lane's sum is 0 exactly
+/// when its entries are finite. Vector multiplies and adds instead of a compare and a branch
+/// or mask per entry.
+#[inline]
+#[must_use]
+pub fn all_finite(v: &[f64]) -> bool {
+    let (chunks, rest) = v.as_chunks::<4>();
+    let mut acc = [0.0f64; 4];
+    for c in chunks {
+        acc = std::array::from_fn(|k| acc[k] + c[k] * 0.0);
+    }
+    for (k, x) in rest.iter().enumerate() {
+        acc[k] += *x * 0.0;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    proptest! {
+        /// Any length, any position of an inf or NaN: the iterator's answer.
+        #[test]
+        fn all_finite_is_every_entry_finite(
+            v in prop::collection::vec(
+                prop_oneof![
+                    20 => -1e300f64..1e300,
+                    1 => Just(f64::NAN),
+                    1 => Just(f64::INFINITY),
+                    1 => Just(f64::NEG_INFINITY),
+                    1 => Just(f64::MAX),
+                    1 => Just(-0.0),
+                ],
+                0..40,
+            ),
+        ) {
+            prop_assert_eq!(all_finite(&v), v.iter().all(|x| x.is_finite()));
+        }
+    }
 
     proptest! {
         #[test]

@@ -151,7 +151,14 @@ impl HeadOscillation {
         let k = self.steps;
         self.steps += 1;
         let m = self.buf.len();
-        if m == 0 || !k.is_multiple_of(self.stride) {
+        // a power-of-two stride (the default's 4) by a mask: no integer division per step
+        let stride = self.stride;
+        let sampled = if stride.is_power_of_two() {
+            k & (stride - 1) == 0
+        } else {
+            k.is_multiple_of(stride)
+        };
+        if m == 0 || !sampled {
             return None;
         }
         if self.filled == m {
@@ -175,7 +182,11 @@ impl HeadOscillation {
         if centre_step < self.skip_steps {
             return None;
         }
-        let centre = (self.next + half) % m;
+        // (next + half) mod m with next, half < m
+        let centre = match self.next + half {
+            c if c >= m => c - m,
+            c => c,
+        };
         Some(self.buf[centre] - self.sum / m as f64)
     }
 }

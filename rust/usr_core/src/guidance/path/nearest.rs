@@ -55,10 +55,17 @@ impl Path {
         }
         let step = |i: usize, dir: isize| -> Option<usize> {
             if self.closed {
+                // (i +- 1) mod n for i < n, without an integer division
                 Some(if dir > 0 {
-                    (i + 1) % n
+                    if i + 1 == n {
+                        0
+                    } else {
+                        i + 1
+                    }
+                } else if i == 0 {
+                    n - 1
                 } else {
-                    (i + n - 1) % n
+                    i - 1
                 })
             } else if dir > 0 {
                 (i < n).then_some(i + 1)

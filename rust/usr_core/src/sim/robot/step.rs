@@ -8,6 +8,7 @@ use crate::control::controller::ControlInput;
 use crate::control::observer::ObserverKind;
 use crate::control::trigger::ObserverUpdate;
 use crate::guidance::path::rem_euclid_fast;
+use crate::plant::simd::all_finite;
 use crate::world::faults::JointFailure;
 use std::f64::consts::TAU;
 
@@ -207,7 +208,6 @@ impl Robot {
         };
         let reason = plant.or_else(|| {
             // branch-free passes (the common case: everything is finite)
-            let all_finite = |v: &[f64]| v.iter().fold(true, |ok, x| ok & x.is_finite());
             let o = &self.observer;
             let finite = all_finite(&self.plant.u)
                 & o.is_finite()
