@@ -141,6 +141,13 @@ def test_quick_bench_writes_every_section(tmp_path):
         assert _positive(r["max_over_min"])
     for r in res["robot_steps"]["speedup"]:
         assert _positive(r["speedup"])
+    # the full-stack / PD target comes from the back-to-back pairs, not from the table's rows
+    paired = res["robot_steps"]["paired"]
+    assert len(paired["ratios"]) == 1 and all(_positive(r) for r in paired["ratios"])
+    assert paired["ratios"][0] == paired["rates"]["full"][0] / paired["rates"]["pd"][0]
+    target = next(t for t in res["targets"] if t["key"] == "full_over_pd")
+    assert target["measured"] == paired["median"]
+    assert "timed back to back" in md
     ppo = res["ppo"]
     for f in ("wall_s", "env_s", "env_share", "steps_per_s"):
         assert _positive(ppo[f]), (f, ppo[f])

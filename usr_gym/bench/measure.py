@@ -7,11 +7,12 @@ from __future__ import annotations
 import importlib.util
 import itertools
 import math
+import statistics
 import sys
 import time
 import warnings
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -58,6 +59,9 @@ class Settings:
     loop_k: int = 16
     ppo_timesteps: int = 8192
     ppo_overrides: dict[str, Any] = field(default_factory=dict)
+    ratio_pairs: int = 5
+    """Pairs of back-to-back timed calls (PD workload, then full stack) behind the
+    full-stack / PD ratio (``robot_steps``'s ``paired``)."""
     env_ks: tuple[int, ...] = (16, 64)
     """K of the env-step overhead section (``env_step``); the targets read K = 64."""
     env_intervals_ms: tuple[float, ...] = (1.0, 10.0, 100.0, 500.0)
@@ -85,6 +89,7 @@ class Settings:
             vec_ks=(1, 2),
             loop_k=2,
             ppo_timesteps=64,
+            ratio_pairs=1,
             ppo_overrides={"n_envs": 4, "n_steps": 16, "batch_size": 32, "n_epochs": 2},
             env_ks=(4,),
             env_intervals_ms=(1.0, 10.0),
@@ -249,6 +254,40 @@ def section_robot_steps(s: Settings) -> dict[str, Any]:
         "linearity": linearity,
         "linearity_limit": LINEARITY_LIMIT,
         "speedup": speedup,
+        "paired": _paired_ratio(s),
+    }
+
+
+def _paired_ratio(s: Settings) -> dict[str, Any]:
+    """The full stack's rate over the PD workload's at K = ``s.main_k`` on the most threads,
+    from ``s.ratio_pairs`` pairs of timed calls made back to back (PD, then full stack; each
+    call about ``s.seconds``, the steps per call calibrated once per workload as in
+    :func:`measure`). The rows above time the two workloads tens of seconds apart, so their
+    ratio carries any drift of the machine's speed in between; a pair's two calls share the
+    machine's state. Reported: every pair's ratio and their median."""
+    k, t = s.main_k, max(s.threads)
+    sims, steps = {}, {}
+    for wl, cfg in WORKLOADS.items():
+        sim = usr_gym.BatchSimulator(cfg, num_envs=k, seed=0, num_threads=t)
+        sim.step(s.warmup_steps)
+        sims[wl] = sim
+        steps[wl] = measure(sim.step, replace(s, repeats=1, max_extra_repeats=0))["n"]
+    ratios, rates = [], {wl: [] for wl in WORKLOADS}
+    for _ in range(s.ratio_pairs):
+        for wl, sim in sims.items():
+            wall, _ = _timed(sim.step, steps[wl])
+            rates[wl].append(k * steps[wl] / wall)
+        ratios.append(rates["full"][-1] / rates["pd"][-1])
+    diverged = {wl: sum(r is not None for r in sim.diverged_reasons()) for wl, sim in sims.items()}
+    _log(f"robot_steps paired full/pd K={k} T={t}: {statistics.median(ratios):.3f}")
+    return {
+        "K": k,
+        "threads": t,
+        "steps_per_call": steps,
+        "rates": rates,
+        "ratios": ratios,
+        "median": statistics.median(ratios),
+        "diverged": diverged,
     }
 
 

@@ -101,6 +101,16 @@ def to_markdown(res: Mapping[str, Any]) -> str:
             "load on the machine), and the 2-thread rate and speed-up are understated.",
             "",
         ]
+        pr = rs.get("paired")
+        if pr:
+            out += [
+                f"Full stack / PD workload, K = {pr['K']}, {pr['threads']} threads, timed back to "
+                f"back ({len(pr['ratios'])} pairs of one call each, PD first): "
+                + ", ".join(f"{r:.3f}" for r in pr["ratios"])
+                + f"; median {pr['median']:.3f} (the `full_over_pd` target; the table's rows, "
+                "timed apart, carry the machine's drift between them).",
+                "",
+            ]
         out += ["Cost per robot-step across K (linearity):", ""]
         body = [
             [

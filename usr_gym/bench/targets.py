@@ -113,14 +113,18 @@ def compute_targets(res: Mapping[str, Any], s: Settings) -> list[dict[str, Any]]
         "x",
         f"K={mk}, {t_hi} threads" + quick_note,
     )
+    paired = rs.get("paired") if rs else None
     add(
         "full_over_pd",
-        f"full stack / PD workload robot-steps/s, K = {mk}, {t_hi} threads",
-        ratio(rust("full", mk, t_hi), rust("pd", mk, t_hi)),
+        f"full stack / PD workload robot-steps/s, K = {mk}, {t_hi} threads (median of "
+        "back-to-back pairs)",
+        paired["median"] if paired else ratio(rust("full", mk, t_hi), rust("pd", mk, t_hi)),
         ">=",
         0.6,
         "x",
-        f"K={mk}, {t_hi} threads" + quick_note,
+        f"K={mk}, {t_hi} threads"
+        + (f", {len(paired['ratios'])} pairs" if paired else ", rows of the table")
+        + quick_note,
     )
     lin = None
     if rs:
