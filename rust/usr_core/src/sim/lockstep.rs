@@ -753,6 +753,41 @@ mod tests {
         });
     }
 
+    /// A lane whose torques overflow (PD gain 1e300; the observers still pack) makes its
+    /// observer's update non-finite inside the observer pack: that lane is frozen and flagged
+    /// as its robot alone would be, the other lanes step on, the same bits as alone.
+    #[test]
+    fn an_overflowing_observer_lane_is_caught_in_the_pack() {
+        let mut bad = Config::default();
+        bad.controller.kind = ControllerKind::Pd;
+        bad.controller.kp = 1e300;
+        let mut cfgs = vec![Config::default(); MAX_LANES];
+        cfgs[2] = bad;
+        each_path(|_| {
+            let mut packed = robots(&cfgs, 4);
+            let mut alone = robots(&cfgs, 4);
+            step_robots(&mut packed, 200);
+            for r in &mut alone {
+                r.step_n(200);
+            }
+            assert!(packed[2].diverged().is_some());
+            assert!(packed
+                .iter()
+                .enumerate()
+                .all(|(l, r)| l == 2 || r.diverged().is_none()));
+            for r in &packed {
+                let z = r.estimates();
+                assert!(z
+                    .zhat_1
+                    .iter()
+                    .chain(z.zhat_2)
+                    .chain(z.zhat_3)
+                    .all(|v| v.is_finite()));
+            }
+            assert_same(&alone, &packed);
+        });
+    }
+
     #[test]
     fn a_diverging_lane_leaves_the_others_untouched() {
         // beta = 0 puts every joint in phase, far beyond the valid region (the test `divergence_is_flagged_and_state_stays_finite`)

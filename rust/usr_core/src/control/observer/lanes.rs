@@ -412,10 +412,12 @@ impl<V: PsiLanes> ObserverPack<V> {
         };
         let [k1, k2, k3, k4] = k;
         let half = V::splat(0.5) * dt;
-        let finite_of = |v: V, finite: &mut [bool; MAX_LANES]| {
-            for (l, f) in finite.iter_mut().enumerate().take(V::LANES) {
-                *f &= v.lane(l).is_finite();
-            }
+        // `v * 0` is +-0 in a finite lane and NaN otherwise, and a sum keeps a NaN: a lane of
+        // the sum is 0 exactly when all its values are finite (vector operations, no test per
+        // lane and value)
+        let zero = V::splat(0.0);
+        let lanes_finite = |nan: V| -> [bool; MAX_LANES] {
+            std::array::from_fn(|l| l >= V::LANES || nan.lane(l) == 0.0)
         };
         V::rhs::<M, AVX512>(&lanes, x, k1, adt);
         if obs[0].integrator == ObserverIntegrator::Heun {
@@ -425,14 +427,14 @@ impl<V: PsiLanes> ObserverPack<V> {
                 *s = *x + dt * *d;
             }
             V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
-            let mut finite = [true; MAX_LANES];
+            let mut nan = zero;
             for i in 0..3 * n {
                 pack_loop_barrier();
                 let v = x[i] + half * (k1[i] + k2[i]);
-                finite_of(v, &mut finite);
+                nan = nan + v * zero;
                 stage[i] = v;
             }
-            return finite;
+            return lanes_finite(nan);
         }
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
             pack_loop_barrier();
@@ -451,13 +453,13 @@ impl<V: PsiLanes> ObserverPack<V> {
         V::rhs::<M, AVX512>(&lanes, stage, k4, adt);
         let h6 = dt / V::splat(6.0);
         let two = V::splat(2.0);
-        let mut finite = [true; MAX_LANES];
+        let mut nan = zero;
         for i in 0..3 * n {
             pack_loop_barrier();
             let v = x[i] + h6 * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
-            finite_of(v, &mut finite);
+            nan = nan + v * zero;
             stage[i] = v;
         }
-        finite
+        lanes_finite(nan)
     }
 }
