@@ -416,6 +416,50 @@ mod tests {
         }
     }
 
+    /// The kept per-joint products follow every change: right after `set_params` (the
+    /// effective amplitude still the old one, `omega` the new) and after the smoothing has
+    /// settled, the reference has the bits of a fresh gait in the same effective state.
+    #[test]
+    fn kept_products_follow_parameter_changes() {
+        let bits = |r: (Vec<f64>, Vec<f64>, Vec<f64>)| {
+            [r.0, r.1, r.2].map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+        };
+        let sup = SuppressionParams::default();
+        let g0 = GaitParams::default();
+        let g1 = GaitParams {
+            omega: 2.5,
+            alpha: 0.2,
+            smoothing_tau: 0.5,
+            ..g0.clone()
+        };
+        let mut g = Gait::new(9, &g0, &sup);
+        g.set_params(&g1, &sup);
+        // before any advance: alpha is still g0's, omega is g1's
+        let same_state = Gait::new(
+            9,
+            &GaitParams {
+                alpha: g0.alpha,
+                ..g1.clone()
+            },
+            &sup,
+        );
+        assert_eq!(
+            bits(refs(&g, 0.7, 0.01)),
+            bits(refs(&same_state, 0.7, 0.01))
+        );
+        // midway through the smoothing the amplitude differs from both ends
+        g.advance(0.1);
+        let mid = refs(&g, 0.7, 0.01);
+        assert_ne!(bits(mid.clone()), bits(refs(&same_state, 0.7, 0.01)));
+        for _ in 0..20_000 {
+            g.advance(0.01);
+        }
+        assert_eq!(
+            bits(refs(&g, 0.7, 0.01)),
+            bits(refs(&Gait::new(9, &g1, &sup), 0.7, 0.01))
+        );
+    }
+
     #[test]
     fn suppression_shape() {
         // well before kappa ~ 0, well after ~ 1, exactly 1 - 1/e at kappa
