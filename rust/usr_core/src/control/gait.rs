@@ -449,8 +449,10 @@ mod tests {
         );
         // midway through the smoothing the amplitude differs from both ends
         g.advance(0.1);
-        let mid = refs(&g, 0.7, 0.01);
-        assert_ne!(bits(mid.clone()), bits(refs(&same_state, 0.7, 0.01)));
+        assert_ne!(
+            bits(refs(&g, 0.7, 0.01)),
+            bits(refs(&same_state, 0.7, 0.01))
+        );
         for _ in 0..20_000 {
             g.advance(0.01);
         }

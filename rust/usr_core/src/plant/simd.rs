@@ -288,22 +288,35 @@ pub fn sum<V: Real>(x: &[V]) -> V {
     acc
 }
 
-/// Whether every entry of `v` is finite, in four independent lanes: `x * 0` is +-0 for a
-/// finite `x` and NaN for inf or NaN, and a sum keeps a NaN, so each lane's sum is 0 exactly
-/// when its entries are finite. Vector multiplies and adds instead of a compare and a branch
-/// or mask per entry.
+/// One value into a finiteness test: `acc + v * 0`. `v * 0` is +-0 in a finite lane and NaN
+/// in a lane that holds inf or NaN, and a sum keeps a NaN, so after every value has gone in, a
+/// lane of `acc` (started at 0) is 0 exactly when all its values were finite
+/// ([`finite_lanes`]): vector multiplies and adds instead of a compare per lane and value.
+#[inline(always)]
+#[must_use]
+pub fn finite_acc<V: Real>(acc: V, v: V) -> V {
+    acc + v * V::splat(0.0)
+}
+
+/// Per lane, whether the values accumulated by [`finite_acc`] into `acc` were all finite
+/// (`true` for the lanes beyond `V::LANES`).
+#[inline(always)]
+#[must_use]
+pub fn finite_lanes<V: Real>(acc: V) -> [bool; MAX_LANES] {
+    std::array::from_fn(|l| l >= V::LANES || acc.lane(l) == 0.0)
+}
+
+/// Whether every entry of `v` is finite: [`finite_acc`] over four independent lanes.
 #[inline]
 #[must_use]
 pub fn all_finite(v: &[f64]) -> bool {
     let (chunks, rest) = v.as_chunks::<4>();
-    let mut acc = [0.0f64; 4];
-    for c in chunks {
-        acc = std::array::from_fn(|k| acc[k] + c[k] * 0.0);
-    }
-    for (k, x) in rest.iter().enumerate() {
-        acc[k] += *x * 0.0;
-    }
-    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
+    let acc = chunks
+        .iter()
+        .fold(F64x4([0.0; 4]), |acc, c| finite_acc(acc, F64x4(*c)));
+    let tail = rest.iter().fold(0.0, |acc, &x| finite_acc(acc, x));
+    let a = acc.0;
+    (a[0] + a[1]) + (a[2] + a[3]) + tail == 0.0
 }
 
 #[cfg(test)]

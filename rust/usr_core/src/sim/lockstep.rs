@@ -21,7 +21,9 @@ use crate::control::observer::{ObserverPack, PsiLanes};
 use crate::control::trigger::ObserverUpdate;
 use crate::plant::dispatch::{self, SimdPath};
 use crate::plant::model::{DivergenceParams, Model, ModelScratch, StateIndex};
-use crate::plant::simd::{scatter_lanes, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES};
+use crate::plant::simd::{
+    finite_acc, finite_lanes, scatter_lanes, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES,
+};
 use crate::sim::robot::Robot;
 use crate::world::faults::JointFailure;
 use std::any::Any;
@@ -129,14 +131,9 @@ fn with_buffers<V: PsiLanes + 'static>(
 /// reason.
 fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [bool; MAX_LANES] {
     let zero = V::splat(0.0);
-    // `v * 0` is +-0 in a finite lane and NaN in a lane that holds inf or NaN, and the sum
-    // keeps a NaN: a lane of `nan` is 0 exactly when all its entries are finite
-    let mut nan = zero;
-    for v in x {
-        nan = nan + *v * zero;
-    }
+    let finite = finite_lanes(x.iter().fold(zero, |acc, &v| finite_acc(acc, v)));
     // max |.| over the entries (0 for none: every limit is positive); `a > m ? a : m` per
-    // lane is one vector max (a NaN lane is caught by `nan`)
+    // lane is one vector max (a NaN lane is caught by `finite`)
     let max_abs = |r: &[V]| {
         r.iter().fold(zero, |m, v| {
             V::from_fn(|l| {
@@ -155,7 +152,7 @@ fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [b
     for (l, (f, lim)) in fine.iter_mut().zip(lims).enumerate() {
         let (vt, vn) = (x[ix.v_t()].lane(l), x[ix.v_n()].lane(l));
         let v_theta = x[ix.v_theta()].lane(l).abs();
-        *f = nan.lane(l) == 0.0
+        *f = finite[l]
             && vt * vt + vn * vn <= lim.max_speed * lim.max_speed
             && phi.lane(l) <= lim.max_joint_angle
             && rate.lane(l) <= lim.max_joint_rate

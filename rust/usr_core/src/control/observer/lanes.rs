@@ -26,7 +26,8 @@ use crate::control::fixed_time::sign;
 use crate::plant::fastmath::Scalar;
 use crate::plant::linalg::{adt_mul, ddt_mul};
 use crate::plant::simd::{
-    pack_loop_barrier, scatter_lanes, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES,
+    finite_acc, finite_lanes, pack_loop_barrier, scatter_lanes, F64x4, F64x4Fma, F64x8Fma, Real,
+    MAX_LANES,
 };
 #[cfg(x86_simd)]
 use crate::plant::{
@@ -412,13 +413,8 @@ impl<V: PsiLanes> ObserverPack<V> {
         };
         let [k1, k2, k3, k4] = k;
         let half = V::splat(0.5) * dt;
-        // `v * 0` is +-0 in a finite lane and NaN otherwise, and a sum keeps a NaN: a lane of
-        // the sum is 0 exactly when all its values are finite (vector operations, no test per
-        // lane and value)
+        // the update's finiteness per lane (`finite_acc`)
         let zero = V::splat(0.0);
-        let lanes_finite = |nan: V| -> [bool; MAX_LANES] {
-            std::array::from_fn(|l| l >= V::LANES || nan.lane(l) == 0.0)
-        };
         V::rhs::<M, AVX512>(&lanes, x, k1, adt);
         if obs[0].integrator == ObserverIntegrator::Heun {
             // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
@@ -431,10 +427,10 @@ impl<V: PsiLanes> ObserverPack<V> {
             for i in 0..3 * n {
                 pack_loop_barrier();
                 let v = x[i] + half * (k1[i] + k2[i]);
-                nan = nan + v * zero;
+                nan = finite_acc(nan, v);
                 stage[i] = v;
             }
-            return lanes_finite(nan);
+            return finite_lanes(nan);
         }
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
             pack_loop_barrier();
@@ -457,9 +453,9 @@ impl<V: PsiLanes> ObserverPack<V> {
         for i in 0..3 * n {
             pack_loop_barrier();
             let v = x[i] + h6 * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
-            nan = nan + v * zero;
+            nan = finite_acc(nan, v);
             stage[i] = v;
         }
-        lanes_finite(nan)
+        finite_lanes(nan)
     }
 }
