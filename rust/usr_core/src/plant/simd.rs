@@ -306,17 +306,20 @@ pub fn finite_lanes<V: Real>(acc: V) -> [bool; MAX_LANES] {
     std::array::from_fn(|l| l >= V::LANES || acc.lane(l) == 0.0)
 }
 
-/// Whether every entry of `v` is finite: [`finite_acc`] over four independent lanes.
+/// Whether every entry of `v` is finite: the test of [`finite_acc`] in four independent lanes
+/// of plain arrays (which compile to fewer instructions here than the pack type's operations).
 #[inline]
 #[must_use]
 pub fn all_finite(v: &[f64]) -> bool {
     let (chunks, rest) = v.as_chunks::<4>();
-    let acc = chunks
-        .iter()
-        .fold(F64x4([0.0; 4]), |acc, c| finite_acc(acc, F64x4(*c)));
-    let tail = rest.iter().fold(0.0, |acc, &x| finite_acc(acc, x));
-    let a = acc.0;
-    (a[0] + a[1]) + (a[2] + a[3]) + tail == 0.0
+    let mut acc = [0.0f64; 4];
+    for c in chunks {
+        acc = std::array::from_fn(|k| acc[k] + c[k] * 0.0);
+    }
+    for (k, x) in rest.iter().enumerate() {
+        acc[k] += *x * 0.0;
+    }
+    (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
 }
 
 #[cfg(test)]
