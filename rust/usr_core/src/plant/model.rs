@@ -45,13 +45,52 @@ pub use params::{CurrentParams, DivergenceParams, RobotParams};
 /// `dt theta'` (about 1e-4 rad).
 #[inline]
 fn small_angle_add((s, c): (f64, f64), delta: f64) -> Option<(f64, f64)> {
-    if delta.abs() > 1e-3 || !delta.is_finite() {
+    if delta.abs() > SMALL_ANGLE || !delta.is_finite() {
         return None;
     }
     let d2 = delta * delta;
     let sd = delta * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0));
     let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
     Some((s * cd + c * sd, c * cd - s * sd))
+}
+
+/// rad, the largest offset [`small_angle_add`] takes.
+const SMALL_ANGLE: f64 = 1e-3;
+
+/// [`small_angle_add`] of every lane, all of whose offsets lie in
+/// `[-SMALL_ANGLE, SMALL_ANGLE]`: the same operations lane by lane (no fused multiply-add),
+/// so the same bits.
+#[inline(always)]
+fn small_angle_add_lanes<V: Real>((s, c): (V, V), delta: V) -> (V, V) {
+    let k = V::splat;
+    let d2 = delta * delta;
+    let sd = delta * (k(1.0) - d2 / k(6.0) * (k(1.0) - d2 / k(20.0)));
+    let cd = k(1.0) - d2 / k(2.0) * (k(1.0) - d2 / k(12.0) * (k(1.0) - d2 / k(30.0)));
+    (s * cd + c * sd, c * cd - s * sd)
+}
+
+/// `sin_cos` of an RK4 stage heading `theta` (per lane), `delta` past the step's heading whose
+/// `sin_cos` is `sc0`: libm, or (`fast`) [`small_angle_add`], for all lanes at once when every
+/// lane's offset is small (the common case).
+#[inline(always)]
+fn stage_sin_cos<V: Real>(fast: bool, sc0: (V, V), theta: V, delta: V) -> (V, V) {
+    if fast && delta.all_within(-SMALL_ANGLE, SMALL_ANGLE) {
+        return small_angle_add_lanes(sc0, delta);
+    }
+    let z = V::splat(0.0);
+    let mut out = (z, z);
+    for l in 0..V::LANES {
+        let th = theta.lane(l);
+        let (sn, cs) = if fast {
+            small_angle_add((sc0.0.lane(l), sc0.1.lane(l)), delta.lane(l))
+                .unwrap_or_else(|| libm_sin_cos(th))
+        } else {
+            libm_sin_cos(th)
+        };
+        out.0.set_lane(l, sn);
+        out.1.set_lane(l, cs);
+    }
+    out
 }
 
 /// libm `sin_cos` of an RK4 stage heading, out of line: inlined, LLVM speculates the pure
@@ -500,22 +539,8 @@ unsafe fn rk4_generic<V: Real>(
         sc0.0.set_lane(l, sn);
         sc0.1.set_lane(l, cs);
     }
-    // sin_cos of the stage heading: libm, or (fast_math) by adding the small stage offset
-    let stage_sc = |xt: &[V], delta: V| {
-        let mut out = (z, z);
-        for l in 0..V::LANES {
-            let th = xt[it].lane(l);
-            let (sn, cs) = if fast {
-                small_angle_add((sc0.0.lane(l), sc0.1.lane(l)), delta.lane(l))
-                    .unwrap_or_else(|| libm_sin_cos(th))
-            } else {
-                libm_sin_cos(th)
-            };
-            out.0.set_lane(l, sn);
-            out.1.set_lane(l, cs);
-        }
-        out
-    };
+    // sin_cos of the stage heading (a function, not a closure: it keeps the target features)
+    let stage_sc = |xt: &[V], delta: V| stage_sin_cos(fast, sc0, xt[it], delta);
     let half_dt = V::splat(0.5) * dt;
     // SAFETY (the four calls): the caller's CPU runs `rhs_fn`'s features.
     // the stages `x + c dt k` as `(c dt) k + x`: the same bits unfused, one rounding fused
@@ -1106,6 +1131,52 @@ mod tests {
                 }
                 None => prop_assert!(delta.abs() > 1e-3),
             }
+        }
+
+        /// The stage headings of a pack: the lanes' `sin_cos` have the bits of each lane's own
+        /// [`stage_sin_cos`], whether all lanes take the small-angle addition at once or one is
+        /// past its range (`|delta| > 1e-3` or non-finite) and every lane goes alone.
+        #[test]
+        fn stage_headings_of_a_pack_are_each_lanes_own(
+            theta in proptest::array::uniform8(-10.0f64..10.0),
+            delta in proptest::array::uniform8(-1e-3f64..=1e-3),
+            odd in 0usize..10,
+            big in prop_oneof![Just(2e-3), Just(-1.5e-3), Just(f64::NAN), Just(f64::INFINITY)],
+        ) {
+            use crate::plant::simd::{F64x1Fma, F64x4, F64x8Fma};
+            let mut delta = delta;
+            if odd < 8 {
+                delta[odd] = big;
+            }
+            let sc = theta.map(f64::sin_cos);
+            let bits = |v: &[(f64, f64)]| v.iter().map(|(s, c)| (s.to_bits(), c.to_bits())).collect::<Vec<_>>();
+            // each lane alone, as the scalar step computes it
+            let one: [(f64, f64); 8] = std::array::from_fn(|l| {
+                small_angle_add(sc[l], delta[l]).unwrap_or_else(|| (theta[l] + delta[l]).sin_cos())
+            });
+            let (s1, c1) = stage_sin_cos(
+                true,
+                (F64x1Fma(sc[0].0), F64x1Fma(sc[0].1)),
+                F64x1Fma(theta[0] + delta[0]),
+                F64x1Fma(delta[0]),
+            );
+            prop_assert_eq!(bits(&[(s1.0, c1.0)]), bits(&one[..1]));
+            let (s8, c8) = stage_sin_cos(
+                true,
+                (F64x8Fma(sc.map(|v| v.0)), F64x8Fma(sc.map(|v| v.1))),
+                F64x8Fma(std::array::from_fn(|l| theta[l] + delta[l])),
+                F64x8Fma(delta),
+            );
+            let eight: Vec<_> = (0..8).map(|l| (s8.0[l], c8.0[l])).collect();
+            prop_assert_eq!(bits(&eight), bits(&one));
+            let (s4, c4) = stage_sin_cos(
+                true,
+                (F64x4(std::array::from_fn(|l| sc[l].0)), F64x4(std::array::from_fn(|l| sc[l].1))),
+                F64x4(std::array::from_fn(|l| theta[l] + delta[l])),
+                F64x4(std::array::from_fn(|l| delta[l])),
+            );
+            let four: Vec<_> = (0..4).map(|l| (s4.0[l], c4.0[l])).collect();
+            prop_assert_eq!(bits(&four), bits(&one[..4]));
         }
 
         #[test]
