@@ -321,6 +321,19 @@ impl Gait {
         &self.weights
     }
 
+    /// `sin_cos(psi)` of the reference: with `fast_math` on the FMA paths the fused kernel
+    /// ([`crate::plant::fastmath::fused::sin_cos`], within 2 ulp of libm), else libm.
+    #[inline]
+    #[cfg_attr(not(x86_simd), allow(clippy::unused_self))] // only the FMA paths read it
+    fn phase_sin_cos(&self, psi: f64) -> (f64, f64) {
+        #[cfg(x86_simd)]
+        if self.fast_math && crate::plant::dispatch::active().fma() {
+            // SAFETY: a thread runs an FMA path only where the CPU has AVX2 and FMA
+            return unsafe { crate::plant::fastmath::fused::sin_cos_fma(psi) };
+        }
+        psi.sin_cos()
+    }
+
     /// Eq. 28 with the integrated gait phase `psi` (rad; the robot integrates `psi' = omega`, so
     /// `omega` may change without a jump in the reference):
     ///
@@ -333,7 +346,8 @@ impl Gait {
     /// derivatives are taken as zero, and so is `omega'`. All outputs have length n, in rad,
     /// rad/s and rad/s^2.
     ///
-    /// With `fast_math` the sines come from one `sin_cos(psi)` and one `sin_cos(beta)` by the
+    /// With `fast_math` the sines come from one `sin_cos(psi)` (the fused kernel on the FMA
+    /// paths) and one `sin_cos(beta)` by the
     /// angle-addition recurrence `s_(j+1) = s_j cos beta + c_j sin beta`,
     /// `c_(j+1) = c_j cos beta - s_j sin beta`: its rounding error grows by about 1e-15 per
     /// joint (tested against libm, whose own argument `psi + j beta` is rounded to the same
@@ -357,7 +371,7 @@ impl Gait {
         } else {
             beta.sin_cos()
         };
-        let (mut sj, mut cj) = psi.sin_cos();
+        let (mut sj, mut cj) = self.phase_sin_cos(psi);
         for j in 0..n {
             let (s, c) = if self.fast_math {
                 let sc = (sj, cj);

@@ -533,11 +533,17 @@ unsafe fn rk4_generic<V: Real>(
     let du = &*du;
     let it = ix.theta();
     let z = V::splat(0.0);
+    // sin_cos of the step's heading: with fast_math on the FMA paths (the fused lane types) all
+    // lanes at once by the fused kernel, else libm per lane
     let mut sc0 = (z, z);
-    for l in 0..V::LANES {
-        let (sn, cs) = x[it].lane(l).sin_cos();
-        sc0.0.set_lane(l, sn);
-        sc0.1.set_lane(l, cs);
+    if fast && V::FUSED {
+        sc0 = crate::plant::fastmath::fused::sin_cos(x[it]);
+    } else {
+        for l in 0..V::LANES {
+            let (sn, cs) = x[it].lane(l).sin_cos();
+            sc0.0.set_lane(l, sn);
+            sc0.1.set_lane(l, cs);
+        }
     }
     // sin_cos of the stage heading (a function, not a closure: it keeps the target features)
     let stage_sc = |xt: &[V], delta: V| stage_sin_cos(fast, sc0, xt[it], delta);

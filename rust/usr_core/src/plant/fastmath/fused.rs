@@ -1,4 +1,4 @@
-//! `exp` and `ln` of the fused family ([`crate::plant::simd`]): the algorithms of the parent
+//! `exp`, `ln` and `sin_cos` (in [`sin_cos`](mod@sin_cos)) of the fused family ([`crate::plant::simd`]): the algorithms of the parent
 //! module ([`super::exp`], [`super::ln`]) with every multiply-add of the reduction and the
 //! polynomials fused ([`Real::mul_add`]), written once over [`Real`] so that one source gives
 //! one robot ([`F64x1Fma`](crate::plant::simd::F64x1Fma)), four lanes
@@ -12,6 +12,11 @@
 
 use super::{EXP_C, INV_LN2, LG1, LG2, LG3, LG4, LG5, LG6, LG7, LN2_HI, LN2_LO, ROUND_MAGIC};
 use crate::plant::simd::Real;
+
+mod sin_cos;
+#[cfg(x86_simd)]
+pub use sin_cos::sin_cos_fma;
+pub use sin_cos::{sin_cos, SIN_COS_MAX};
 
 /// `exp` overflows to `inf` above this.
 const EXP_HI: f64 = 709.782_712_893_384;
