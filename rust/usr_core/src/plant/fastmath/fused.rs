@@ -1,5 +1,6 @@
-//! `exp`, `ln` and `sin_cos` (in [`sin_cos`](mod@sin_cos)) of the fused family ([`crate::plant::simd`]): the algorithms of the parent
-//! module ([`super::exp`], [`super::ln`]) with every multiply-add of the reduction and the
+//! `exp` and `ln` of the fused family ([`crate::plant::simd`]), and its `sin_cos` (in
+//! `fused/sin_cos.rs`): the algorithms of the parent module ([`super::exp`], [`super::ln`])
+//! with every multiply-add of the reduction and the
 //! polynomials fused ([`Real::mul_add`]), written once over [`Real`] so that one source gives
 //! one robot ([`F64x1Fma`](crate::plant::simd::F64x1Fma)), four lanes
 //! ([`F64x4Fma`](crate::plant::simd::F64x4Fma)) and eight

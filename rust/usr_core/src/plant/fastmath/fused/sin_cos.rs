@@ -2,8 +2,9 @@
 //! multiply-adds, then fdlibm's kernel polynomials (`k_sin.c`, `k_cos.c`: degree 13 and 14 on
 //! `[-pi/4, pi/4]`, error below `2^-58`) and the quadrant's swap and signs, all lane-wise.
 //! Lanes whose `|x|` is above `SIN_COS_MAX` or below the smallest normal (zeros, subnormals),
-//! and non-finite lanes, take libm's `sin_cos`, so a lane's bits never depend on the other lanes. Error: within 2 ulp of libm
-//! (tested). Only call it from code compiled with FMA (see the parent module).
+//! and non-finite lanes, take libm's `sin_cos`, so a lane's bits never depend on the other
+//! lanes. Error: within 2 ulp of libm (tested). Only call it from code compiled with FMA (see
+//! the parent module).
 
 use super::map;
 use crate::plant::simd::Real;
