@@ -1139,9 +1139,10 @@ mod tests {
             }
         }
 
-        /// The stage headings of a pack: the lanes' `sin_cos` have the bits of each lane's own
-        /// [`stage_sin_cos`], whether all lanes take the small-angle addition at once or one is
-        /// past its range (`|delta| > 1e-3` or non-finite) and every lane goes alone.
+        /// The stage headings of a pack ([`stage_sin_cos`]): every lane has the bits of that lane
+        /// computed alone (`small_angle_add`, or libm past its range), whether all lanes take
+        /// the small-angle addition at once or one is past its range (`|delta| > 1e-3` or
+        /// non-finite) and every lane goes alone.
         #[test]
         fn stage_headings_of_a_pack_are_each_lanes_own(
             theta in proptest::array::uniform8(-10.0f64..10.0),
