@@ -471,6 +471,11 @@ impl Observer {
         self.y_pred.copy_from_slice(w);
     }
 
+    /// `zhat_1`, `zhat_2` and `zhat_3` one after the other (rad, rad/s, rad/s^2).
+    pub(crate) fn estimates(&self) -> &[f64] {
+        &self.x
+    }
+
     /// `zhat_1`, the joint-angle estimate (rad).
     pub fn zhat_1(&self) -> &[f64] {
         &self.x[..self.n]

@@ -403,7 +403,12 @@ fn rhs_generic<V: Real>(
     let vn = x[ix.v_n()];
 
     // kinematics
-    dx[ix.phi()].copy_from_slice(vphi);
+    // `phi' = v_phi` value by value: a `copy_from_slice` of nine pack values is a call of
+    // `memcpy` that runs twice the instructions of the inline loads and stores
+    for (d, &v) in dx[ix.phi()].iter_mut().zip(vphi) {
+        simd::pack_loop_barrier();
+        *d = v;
+    }
     dx[ix.theta()] = vth;
     dx[ix.px()] = vt * cs - vn * sn + c.u_x;
     dx[ix.py()] = vt * sn + vn * cs + c.u_y;

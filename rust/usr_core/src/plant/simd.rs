@@ -311,14 +311,29 @@ pub fn finite_lanes<V: Real>(acc: V) -> [bool; MAX_LANES] {
 #[inline]
 #[must_use]
 pub fn all_finite(v: &[f64]) -> bool {
+    finite4(finite_acc4([0.0; 4], v))
+}
+
+/// `acc` with the entries of `v` accumulated as [`finite_acc`] does, in four independent
+/// lanes of a plain array ([`finite4`] then tests them); several slices into one accumulator
+/// cost one final test instead of one per slice.
+#[inline]
+#[must_use]
+pub fn finite_acc4(mut acc: [f64; 4], v: &[f64]) -> [f64; 4] {
     let (chunks, rest) = v.as_chunks::<4>();
-    let mut acc = [0.0f64; 4];
     for c in chunks {
         acc = std::array::from_fn(|k| acc[k] + c[k] * 0.0);
     }
     for (k, x) in rest.iter().enumerate() {
         acc[k] += *x * 0.0;
     }
+    acc
+}
+
+/// Whether every value accumulated into `acc` by [`finite_acc4`] was finite.
+#[inline]
+#[must_use]
+pub fn finite4(acc: [f64; 4]) -> bool {
     (acc[0] + acc[1]) + (acc[2] + acc[3]) == 0.0
 }
 

@@ -164,10 +164,15 @@ fn plant_fine<V: Real>(x: &[V], ix: StateIndex, lims: &[DivergenceParams]) -> [b
 }
 
 /// Lane `l` of the pack's plant state `x` and disturbance estimate `d` into robot `l`, for
-/// every lane ([`scatter_lanes`]).
+/// every lane ([`scatter_lanes`]), the robot's state before it into its `x_prev`.
 fn scatter_all<V: Real>(robots: &mut [Robot], x: &[V], d: &[V]) {
     fn with_n<V: Real, const N: usize>(robots: &mut [Robot], x: &[V], d: &[V]) {
         let mut rs = pack_robots::<N>(robots);
+        // the step's start into `x_prev` (`Robot::step_begin`) by a swap: all of `x` is
+        // written next
+        for r in &mut rs {
+            std::mem::swap(&mut r.plant.x, &mut r.plant.x_prev);
+        }
         scatter_lanes(x, rs.each_mut().map(|r| &mut r.plant.x[..]));
         scatter_lanes(d, rs.each_mut().map(|r| &mut r.plant.d[..]));
     }
@@ -250,9 +255,10 @@ fn step_pack_with<V: PsiLanes>(
                     xi.set_lane(l, v);
                 }
             }
-            for j in 0..nj {
-                b.u[j].set_lane(l, r.plant.u[j]);
-                b.w[j].set_lane(l, r.plant.w[j]);
+            let (u, w) = (&r.plant.u[..nj], &r.plant.w[..nj]);
+            for ((bu, bw), (&u, &w)) in b.u.iter_mut().zip(&mut b.w).zip(u.iter().zip(w)) {
+                bu.set_lane(l, u);
+                bw.set_lane(l, w);
             }
             dt.set_lane(l, r.cfg.dt);
         }
@@ -283,6 +289,7 @@ fn step_pack_with<V: PsiLanes>(
                 continue;
             };
             if !all_live {
+                std::mem::swap(&mut r.plant.x, &mut r.plant.x_prev);
                 for (xv, xi) in r.plant.x.iter_mut().zip(&b.x) {
                     *xv = xi.lane(l);
                 }
@@ -304,6 +311,8 @@ fn step_pack_with<V: PsiLanes>(
         // the pack's estimates are the observers' own after a packed step (nothing else writes
         // a fixed-time observer's estimates inside this loop)
         let obs_fresh = std::mem::replace(&mut obs_was_packed, pack_obs);
+        // whether lane l's observer estimates are known finite (set by a packed step)
+        let mut obs_fine = [false; MAX_LANES];
         if pack_obs {
             let obs = b.obs.get_or_insert_with(|| ObserverPack::new(nj));
             for (l, (r, c)) in robots.iter().zip(ctx).enumerate() {
@@ -313,6 +322,9 @@ fn step_pack_with<V: PsiLanes>(
             }
             let refs: [&_; MAX_LANES] = std::array::from_fn(|l| &robots[l.min(lanes - 1)].observer);
             let finite = obs.step(&refs[..lanes]);
+            // a committed update is finite, and an observer that was flagged before has
+            // diverged its robot (a live robot's observer is not flagged)
+            obs_fine = finite;
             if finite[..lanes].iter().all(|&f| f) {
                 commit_all(obs, robots);
             } else {
@@ -329,7 +341,7 @@ fn step_pack_with<V: PsiLanes>(
         }
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
             if let Some(c) = *c {
-                r.step_finish_checked(c, fine[l]);
+                r.step_finish_checked(c, fine[l], obs_fine[l]);
                 // divergence restores the state of the step's start
                 fresh[l] &= r.diverged().is_none();
             }

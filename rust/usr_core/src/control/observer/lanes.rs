@@ -331,9 +331,9 @@ impl<V: PsiLanes> ObserverPack<V> {
                 xi.set_lane(l, v);
             }
         }
-        for j in 0..self.n {
-            self.y[j].set_lane(l, y[j]);
-            self.u[j].set_lane(l, u[j]);
+        for ((py, pu), (&y, &u)) in self.y.iter_mut().zip(&mut self.u).zip(y.iter().zip(u)) {
+            py.set_lane(l, y);
+            pu.set_lane(l, u);
         }
         self.v_t.set_lane(l, v_t);
         self.dt.set_lane(l, dt);

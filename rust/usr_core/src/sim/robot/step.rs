@@ -8,7 +8,7 @@ use crate::control::controller::ControlInput;
 use crate::control::observer::ObserverKind;
 use crate::control::trigger::ObserverUpdate;
 use crate::guidance::path::rem_euclid_fast;
-use crate::plant::simd::all_finite;
+use crate::plant::simd::{finite4, finite_acc4};
 use crate::world::faults::JointFailure;
 use std::f64::consts::TAU;
 
@@ -41,6 +41,7 @@ impl Robot {
     pub fn step(&mut self) {
         if let Some(ctx) = self.step_begin() {
             let p = &mut self.plant;
+            p.x_prev.copy_from_slice(&p.x);
             self.model.rk4_step(
                 &mut p.x,
                 &p.u,
@@ -55,8 +56,9 @@ impl Robot {
     }
 
     /// Everything of [`Robot::step`] before the plant's RK4 step; `None` (and nothing done)
-    /// for a diverged robot. Leaves the held torques `u`, the disturbance `w`, `lin` and
-    /// `x_prev = x` ready for the plant.
+    /// for a diverged robot. Leaves the held torques `u`, the disturbance `w` and `lin` ready
+    /// for the plant; the caller keeps the step's start in `x_prev` (a copy before the plant
+    /// step, or, in a pack, which overwrites all of `x`, a swap of the two buffers).
     #[inline]
     pub(crate) fn step_begin(&mut self) -> Option<StepCtx> {
         if self.book.diverged.is_some() {
@@ -127,7 +129,6 @@ impl Robot {
         // 5: disturbance (Table 2; the plant follows, then the observer in `step_end`)
         let p = &mut self.plant;
         p.lin = self.disturbance.sample(t, &mut p.w);
-        p.x_prev.copy_from_slice(&p.x);
         Some(StepCtx {
             v_t,
             event,
@@ -185,14 +186,21 @@ impl Robot {
     /// metrics.
     #[inline]
     pub(crate) fn step_finish(&mut self, ctx: StepCtx) {
-        self.step_finish_checked(ctx, false);
+        self.step_finish_checked(ctx, false, false);
     }
 
     /// [`Robot::step_finish`]; `plant_fine` says that the plant state is already known to pass
     /// [`crate::plant::model::Model::check_divergence`] (a pack tests all its lanes at once),
-    /// so only the controller and observer state remain to be tested.
+    /// `observer_fine` that the observer's estimates are known to be finite and not flagged
+    /// (an observer pack tests its lanes' updates before it commits them), so that only the
+    /// rest of the controller and observer state remains to be tested.
     #[inline]
-    pub(crate) fn step_finish_checked(&mut self, ctx: StepCtx, plant_fine: bool) {
+    pub(crate) fn step_finish_checked(
+        &mut self,
+        ctx: StepCtx,
+        plant_fine: bool,
+        observer_fine: bool,
+    ) {
         let StepCtx { v_t, .. } = ctx;
         let dt = self.cfg.dt;
         self.clock.t += dt;
@@ -209,11 +217,13 @@ impl Robot {
         let reason = plant.or_else(|| {
             // branch-free passes (the common case: everything is finite)
             let o = &self.observer;
-            let finite = all_finite(&self.plant.u)
-                & o.is_finite()
-                & all_finite(o.zhat_1())
-                & all_finite(o.zhat_2())
-                & all_finite(o.zhat_3());
+            let mut acc = finite_acc4([0.0; 4], &self.plant.u);
+            let mut flagged = false;
+            if !observer_fine {
+                acc = finite_acc4(acc, o.estimates());
+                flagged = !o.is_finite();
+            }
+            let finite = !flagged && finite4(acc);
             (!finite).then_some("non-finite controller or observer state")
         });
         if let Some(r) = reason {
