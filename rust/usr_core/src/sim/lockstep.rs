@@ -24,7 +24,7 @@ use crate::plant::model::{DivergenceParams, Model, ModelScratch, StateIndex};
 use crate::plant::simd::{
     finite_acc, finite_lanes, scatter_lanes, F64x4, F64x4Fma, F64x8Fma, Real, MAX_LANES,
 };
-use crate::sim::robot::Robot;
+use crate::sim::robot::{PackChecks, Robot};
 use crate::world::faults::JointFailure;
 use std::any::Any;
 use std::cell::RefCell;
@@ -183,10 +183,10 @@ fn scatter_all<V: Real>(robots: &mut [Robot], x: &[V], d: &[V]) {
     }
 }
 
-/// Every lane's observer update into its robot's observer ([`ObserverPack::commit_all`]).
-fn commit_all<V: PsiLanes>(pack: &mut ObserverPack<V>, robots: &mut [Robot]) {
-    fn with_n<V: PsiLanes, const N: usize>(pack: &mut ObserverPack<V>, robots: &mut [Robot]) {
-        pack.commit_all(pack_robots::<N>(robots).map(|r| &mut r.observer));
+/// The observer pack's estimates into every lane's robot ([`ObserverPack::write_back`]).
+fn write_back<V: PsiLanes>(pack: &ObserverPack<V>, robots: &mut [Robot]) {
+    fn with_n<V: PsiLanes, const N: usize>(pack: &ObserverPack<V>, robots: &mut [Robot]) {
+        pack.write_back(pack_robots::<N>(robots).map(|r| &mut r.observer));
     }
     match V::LANES {
         4 => with_n::<V, 4>(pack, robots),
@@ -215,6 +215,13 @@ fn step_pack<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_step
 }
 
 /// [`step_pack`] with the pack's buffers.
+///
+/// While the observers step as one pack, their estimates stay in it (`obs_held`): a robot's
+/// observer gets its lane's estimates back only where the robot reads them within the call (a
+/// control evaluation at an event, the metrics of a lane whose plant state the pack does not
+/// hold), and every lane's at the end of the call or before a step that does not pack the
+/// observers. The metrics' observer errors are summed in the pack
+/// ([`ObserverPack::error_sums`]), and the divergence test of the estimates is the pack's.
 fn step_pack_with<V: PsiLanes>(
     path: SimdPath,
     robots: &mut [Robot],
@@ -237,14 +244,22 @@ fn step_pack_with<V: PsiLanes>(
     let mut fresh = [false; MAX_LANES];
     // whether the last step packed the observers (the pack's copy is then current)
     let mut obs_was_packed = false;
+    // whether the observer pack's estimates are newer than the robots' own
+    let mut obs_held = false;
     for _ in 0..n_steps {
         let mut ctx = [None; MAX_LANES];
-        for (c, r) in ctx.iter_mut().zip(robots.iter_mut()) {
-            *c = r.step_begin();
+        let held = if obs_held { b.obs.as_ref() } else { None };
+        for (l, (c, r)) in ctx.iter_mut().zip(robots.iter_mut()).enumerate() {
+            // the controller reads the estimates at an event
+            *c = r.step_begin_with(|o| {
+                if let Some(obs) = held {
+                    obs.refresh(l, o);
+                }
+            });
         }
         let ctx = &ctx[..lanes];
         if ctx.iter().all(Option::is_none) {
-            return; // all diverged
+            break; // all diverged
         }
         // gather (a diverged robot's lane integrates its frozen, finite state and is dropped);
         // the plant state only where the pack's copy is not the robot's already
@@ -311,28 +326,46 @@ fn step_pack_with<V: PsiLanes>(
         // the pack's estimates are the observers' own after a packed step (nothing else writes
         // a fixed-time observer's estimates inside this loop)
         let obs_fresh = std::mem::replace(&mut obs_was_packed, pack_obs);
-        // whether lane l's observer estimates are known finite (set by a packed step)
-        let mut obs_fine = [false; MAX_LANES];
+        // the metrics' observer errors of every lane, where the pack summed them
+        let mut obs_err: Option<[V; 3]> = None;
         if pack_obs {
             let obs = b.obs.get_or_insert_with(|| ObserverPack::new(nj));
             for (l, (r, c)) in robots.iter().zip(ctx).enumerate() {
                 let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
                 let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
+                // with `obs_held` the last step packed them too, and the pack's are current
                 obs.gather(l, &r.observer, !obs_fresh, y, &r.plant.u, v_t, dt);
             }
             let refs: [&_; MAX_LANES] = std::array::from_fn(|l| &robots[l.min(lanes - 1)].observer);
             let finite = obs.step(&refs[..lanes]);
-            // a committed update is finite, and an observer that was flagged before has
-            // diverged its robot (a live robot's observer is not flagged)
-            obs_fine = finite;
             if finite[..lanes].iter().all(|&f| f) {
-                commit_all(obs, robots);
+                // the update stays in the pack; the metrics' observer errors from it where
+                // the pack holds the robot's plant state
+                obs.keep_all();
+                obs_held = true;
+                obs_err = Some(obs.error_sums(&b.x[ix.phi()], &b.x[ix.v_phi()], &b.d));
+                for (l, r) in robots.iter_mut().enumerate() {
+                    if !fresh[l] {
+                        // the robot's plant state is not the pack's: its own metrics
+                        obs.refresh(l, &mut r.observer);
+                    }
+                }
             } else {
+                if obs_held {
+                    write_back(obs, robots);
+                    obs_held = false;
+                }
                 for (l, r) in robots.iter_mut().enumerate() {
                     obs.commit(l, &mut r.observer, finite[l]);
                 }
             }
         } else {
+            if obs_held {
+                if let Some(obs) = &b.obs {
+                    write_back(obs, robots);
+                }
+                obs_held = false;
+            }
             for (r, (c, &due)) in robots.iter_mut().zip(ctx.iter().zip(&obs_due)) {
                 if let (Some(c), true) = (c, due) {
                     r.step_observer(*c);
@@ -341,10 +374,22 @@ fn step_pack_with<V: PsiLanes>(
         }
         for (l, (r, c)) in robots.iter_mut().zip(ctx).enumerate() {
             if let Some(c) = *c {
-                r.step_finish_checked(c, fine[l], obs_fine[l]);
+                // a kept update is finite, and a live robot's observer is not flagged (a
+                // flagged one has diverged its robot)
+                let checks = PackChecks {
+                    plant_fine: fine[l],
+                    observer_fine: obs_err.is_some(),
+                    obs_err: obs_err.filter(|_| fresh[l]).map(|e| e.map(|v| v.lane(l))),
+                };
+                r.step_finish_checked(c, checks);
                 // divergence restores the state of the step's start
                 fresh[l] &= r.diverged().is_none();
             }
+        }
+    }
+    if obs_held {
+        if let Some(obs) = &b.obs {
+            write_back(obs, robots);
         }
     }
 }

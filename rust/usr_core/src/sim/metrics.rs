@@ -217,6 +217,11 @@ pub struct Sample<'a> {
     /// observer errors.
     pub obs_phi: &'a [f64],
     pub obs_vphi: &'a [f64],
+    /// The observer errors' sums over the joints, `sum (obs_phi - zhat_1)^2`,
+    /// `sum (obs_vphi - zhat_2)^2` and `sum (d - zhat_3)^2` (rad^2, rad^2/s^2, rad^2/s^4),
+    /// where they are already known (an observer pack sums its lanes' at once, in the same
+    /// order); then `zhat_*`, `obs_phi` and `obs_vphi` are not read.
+    pub obs_err: Option<[f64; 3]>,
     /// Whether `|e^T phi|` was beyond the valid region.
     pub invalid: bool,
     /// Share of joints inside the joint law's singularity patch or guard at the evaluation
@@ -476,6 +481,17 @@ impl JointSums {
         // every slice cut to the joint count: no bounds checks in the loop
         let n = s.phi.len();
         let (phi, phi_d, u, prev_u) = (&s.phi[..n], &s.phi_d[..n], &s.u[..n], &mut prev_u[..n]);
+        if let Some([o1, o2, o3]) = s.obs_err {
+            for i in 0..n {
+                let e = phi[i] - phi_d[i];
+                j.je += e * e;
+                j.u2 += u[i] * u[i];
+                j.tv += (u[i] - prev_u[i]).abs();
+            }
+            (j.o1, j.o2, j.o3) = (o1, o2, o3);
+            prev_u.copy_from_slice(u);
+            return j;
+        }
         let (obs_phi, obs_vphi, d) = (&s.obs_phi[..n], &s.obs_vphi[..n], &s.d[..n]);
         let (z1, z2, z3) = (&s.zhat_1[..n], &s.zhat_2[..n], &s.zhat_3[..n]);
         for i in 0..n {
@@ -518,6 +534,7 @@ mod tests {
             zhat_3: &z,
             obs_phi: &z,
             obs_vphi: &z,
+            obs_err: None,
             invalid: false,
             guard: if e_s > 0.1 { 1.0 } else { 0.5 },
             head_osc: None,
@@ -682,6 +699,7 @@ mod tests {
                 zhat_3: &z,
                 obs_phi: &z,
                 obs_vphi: &z,
+                obs_err: None,
                 invalid: false,
                 guard: 0.0,
                 head_osc: h,

@@ -40,6 +40,7 @@ mod build;
 mod runtime_params;
 mod snapshot;
 mod step;
+pub(crate) use step::PackChecks;
 mod windows;
 pub use runtime_params::{ParamChange, SETTABLE_SECTIONS};
 pub use snapshot::RobotSnapshot;

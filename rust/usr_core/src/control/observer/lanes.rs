@@ -363,13 +363,49 @@ impl<V: PsiLanes> ObserverPack<V> {
         }
     }
 
-    /// [`ObserverPack::commit`] of every lane, all of whose updates are finite: the update
-    /// into each observer ([`scatter_lanes`]) and, by a swap of buffers, into the pack's copy.
-    /// `N` is `V::LANES`.
-    pub(crate) fn commit_all<const N: usize>(&mut self, obs: [&mut Observer; N]) {
-        scatter_lanes(&self.stage, obs.map(|o| &mut o.x[..]));
-        // `stage` is written before it is read in every step
+    /// [`ObserverPack::commit`] of every lane into the pack's copy only, all of whose updates
+    /// are finite (a swap of buffers: `stage` is written before it is read in every step). The
+    /// pack's copy is then newer than the observers' own estimates until
+    /// [`ObserverPack::write_back`] or [`ObserverPack::refresh`].
+    pub(crate) fn keep_all(&mut self) {
         std::mem::swap(&mut self.x, &mut self.stage);
+    }
+
+    /// The pack's copy of the estimates into every lane's observer ([`scatter_lanes`]; `N` is
+    /// `V::LANES`).
+    pub(crate) fn write_back<const N: usize>(&self, obs: [&mut Observer; N]) {
+        scatter_lanes(&self.x, obs.map(|o| &mut o.x[..]));
+    }
+
+    /// The pack's copy of lane `l`'s estimates into its observer `obs`.
+    pub(crate) fn refresh(&self, l: usize, obs: &mut Observer) {
+        for (o, x) in obs.x.iter_mut().zip(&self.x) {
+            *o = x.lane(l);
+        }
+    }
+
+    /// Per lane, the sums over the joints of the squared observer errors of the metrics
+    /// ([`crate::sim::metrics`]: `obs_err_phi`, `obs_err_vphi`, `obs_err_d`) against the pack's
+    /// copy of the estimates: `phi`, `v_phi` and `d` are the true joint angles, rates and
+    /// disturbance of the lanes (struct of arrays, `n` values each). Summed in joint order, as
+    /// the metrics sum one robot's, so the same bits.
+    pub(crate) fn error_sums(&self, phi: &[V], v_phi: &[V], d: &[V]) -> [V; 3] {
+        let n = self.n;
+        let (z1, rest) = self.x.split_at(n);
+        let (z2, z3) = rest.split_at(n);
+        let zero = V::splat(0.0);
+        let mut acc = [zero; 3];
+        for (truth, (z, a)) in [phi, v_phi, d]
+            .into_iter()
+            .zip([z1, z2, z3].into_iter().zip(&mut acc))
+        {
+            for (&t, &z) in truth[..n].iter().zip(z) {
+                pack_loop_barrier();
+                let e = t - z;
+                *a = *a + e * e;
+            }
+        }
+        acc
     }
 
     #[inline(always)]

@@ -5,7 +5,7 @@
 
 use super::Robot;
 use crate::control::controller::ControlInput;
-use crate::control::observer::ObserverKind;
+use crate::control::observer::{Observer, ObserverKind};
 use crate::control::trigger::ObserverUpdate;
 use crate::guidance::path::rem_euclid_fast;
 use crate::plant::simd::{finite4, finite_acc4};
@@ -19,6 +19,19 @@ pub(crate) struct StepCtx {
     event: bool,
     ideal: bool,
     pub(crate) failure: JointFailure,
+}
+
+/// What a pack already knows of a robot's step when it finishes it
+/// ([`Robot::step_finish_checked`]).
+#[derive(Clone, Copy, Debug, Default)]
+pub(crate) struct PackChecks {
+    /// The plant state passes [`crate::plant::model::Model::check_divergence`].
+    pub(crate) plant_fine: bool,
+    /// The observer's estimates are finite and not flagged (an observer pack tests its lanes'
+    /// updates).
+    pub(crate) observer_fine: bool,
+    /// The observer errors' sums of the metrics ([`crate::sim::metrics::Sample::obs_err`]).
+    pub(crate) obs_err: Option<[f64; 3]>,
 }
 
 impl Robot {
@@ -61,6 +74,16 @@ impl Robot {
     /// step, or, in a pack, which overwrites all of `x`, a swap of the two buffers).
     #[inline]
     pub(crate) fn step_begin(&mut self) -> Option<StepCtx> {
+        self.step_begin_with(|_| {})
+    }
+
+    /// [`Robot::step_begin`]; at an event, `before_control` gets the observer before the
+    /// controller reads its estimates (a pack that holds newer ones writes them back there).
+    #[inline]
+    pub(crate) fn step_begin_with(
+        &mut self,
+        before_control: impl FnOnce(&mut Observer),
+    ) -> Option<StepCtx> {
         if self.book.diverged.is_some() {
             return None;
         }
@@ -90,6 +113,9 @@ impl Robot {
         let event = self.trigger.check(&self.plant.x[i.phi()], t, dt);
         self.windows.last_event = event;
         self.windows.events_total += u64::from(event);
+        if event {
+            before_control(&mut self.observer);
+        }
 
         // 4: control evaluation on events only (Eq. 36, 45, 48 or PD)
         let ideal = self.observer.kind() == ObserverKind::None;
@@ -186,21 +212,19 @@ impl Robot {
     /// metrics.
     #[inline]
     pub(crate) fn step_finish(&mut self, ctx: StepCtx) {
-        self.step_finish_checked(ctx, false, false);
+        self.step_finish_checked(ctx, PackChecks::default());
     }
 
-    /// [`Robot::step_finish`]; `plant_fine` says that the plant state is already known to pass
-    /// [`crate::plant::model::Model::check_divergence`] (a pack tests all its lanes at once),
-    /// `observer_fine` that the observer's estimates are known to be finite and not flagged
-    /// (an observer pack tests its lanes' updates before it commits them), so that only the
-    /// rest of the controller and observer state remains to be tested.
+    /// [`Robot::step_finish`] with what a pack already knows of the step ([`PackChecks`]): the
+    /// tests and sums it names are not repeated. With `observer_fine` or `obs_err` the
+    /// observer's own estimates are not read (a pack may hold newer ones).
     #[inline]
-    pub(crate) fn step_finish_checked(
-        &mut self,
-        ctx: StepCtx,
-        plant_fine: bool,
-        observer_fine: bool,
-    ) {
+    pub(crate) fn step_finish_checked(&mut self, ctx: StepCtx, checks: PackChecks) {
+        let PackChecks {
+            plant_fine,
+            observer_fine,
+            obs_err,
+        } = checks;
         let StepCtx { v_t, .. } = ctx;
         let dt = self.cfg.dt;
         self.clock.t += dt;
@@ -241,7 +265,7 @@ impl Robot {
         }
 
         // 7: metrics of the state at the start of the step (time t - dt)
-        self.record_step(v_t);
+        self.record_step(v_t, obs_err);
     }
 }
 

@@ -21,9 +21,10 @@ pub struct WindowCounts {
 
 impl Robot {
     /// Step 7 of [`Robot::step`]: both windows record the state at the start of the step (time
-    /// `t - dt`), and the path progress advances.
+    /// `t - dt`), and the path progress advances. `obs_err`: the observer errors' sums of the
+    /// step where a pack computed them ([`Sample::obs_err`]).
     #[inline]
-    pub(super) fn record_step(&mut self, v_t: f64) {
+    pub(super) fn record_step(&mut self, v_t: f64, obs_err: Option<[f64; 3]>) {
         let i = self.idx;
         let guid = &self.reference.guid;
         let mut ds = guid.s - self.book.prev_s;
@@ -56,6 +57,7 @@ impl Robot {
             zhat_3: self.observer.zhat_3(),
             obs_phi: &p.x[i.phi()],
             obs_vphi: &p.x[i.v_phi()],
+            obs_err,
             invalid,
             guard: self.controller.guard_share(),
             head_osc,
