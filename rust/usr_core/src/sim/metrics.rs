@@ -338,25 +338,31 @@ impl Metrics {
 
     /// Add one step with window time `t` (s).
     fn apply_at(&mut self, s: &Sample<'_>, t: f64, j: &JointSums) {
+        // `m.max(v)` and `m.min(v)` as one comparison each: the same value while the running
+        // extreme `m` is not NaN (it starts at 0 or an infinity and takes only a `v` that
+        // compares), NaN samples included; for two zeros of opposite sign `m` is kept, where
+        // `f64::max` and `f64::min` may return either
+        let max = |m: f64, v: f64| if v > m { v } else { m };
+        let min = |m: f64, v: f64| if v < m { v } else { m };
         self.n += 1;
         self.t = t;
         let ae = s.e_s.abs();
         self.sum_e2 += s.e_s * s.e_s;
-        self.max_e = self.max_e.max(ae);
+        self.max_e = max(self.max_e, ae);
         if ae > self.threshold {
             self.last_exceed_t = t;
             self.exceeded_at_end = true;
             self.max_since_exceed = 0.0;
         } else {
             self.exceeded_at_end = false;
-            self.max_since_exceed = self.max_since_exceed.max(ae);
+            self.max_since_exceed = max(self.max_since_exceed, ae);
         }
         self.progress += s.ds;
         self.sum_vt += s.v_t;
         self.sum_head += s.head_rel;
         self.sum_head2 += s.head_rel * s.head_rel;
-        self.min_head = self.min_head.min(s.head_rel);
-        self.max_head = self.max_head.max(s.head_rel);
+        self.min_head = min(self.min_head, s.head_rel);
+        self.max_head = max(self.max_head, s.head_rel);
         if self.have_prev_u {
             self.tv_u += j.tv;
         }
