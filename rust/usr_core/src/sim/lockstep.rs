@@ -331,11 +331,15 @@ fn step_pack_with<V: PsiLanes>(
         if pack_obs {
             let obs = b.obs.get_or_insert_with(|| ObserverPack::new(nj));
             for (l, (r, c)) in robots.iter().zip(ctx).enumerate() {
-                let v_t = c.as_ref().map_or(0.0, |c| c.v_t);
-                let (y, dt) = (r.trigger.transmitted(), r.cfg.dt);
-                // with `obs_held` the last step packed them too, and the pack's are current
-                obs.gather(l, &r.observer, !obs_fresh, y, &r.plant.u, v_t, dt);
+                let (v_t, event) = c.as_ref().map_or((0.0, true), |c| (c.v_t, c.event));
+                // the measurement where the trigger transmitted (or the last step did not
+                // pack the observers); with `obs_held` the last step packed them too, and the
+                // pack's estimates are current
+                let y = (event || !obs_fresh).then(|| r.trigger.transmitted());
+                obs.gather(l, &r.observer, !obs_fresh, y, v_t, r.cfg.dt);
             }
+            // the torques the plant pack gathered this step (no step since changed them)
+            obs.set_torques(&b.u);
             let refs: [&_; MAX_LANES] = std::array::from_fn(|l| &robots[l.min(lanes - 1)].observer);
             let finite = obs.step(&refs[..lanes]);
             if finite[..lanes].iter().all(|&f| f) {
@@ -643,13 +647,14 @@ mod tests {
                 l,
                 &r.observer,
                 true,
-                r.trigger.transmitted(),
-                r.torques(),
+                Some(r.trigger.transmitted()),
                 v_t,
                 r.cfg.dt,
             );
             solo[l].step(r.trigger.transmitted(), r.torques(), v_t, r.cfg.dt, true);
         }
+        let u: Vec<V> = (0..n).map(|j| V::from_fn(|l| rs[l].torques()[j])).collect();
+        pack.set_torques(&u);
         let refs: Vec<_> = rs.iter().map(|r| &r.observer).collect();
         let finite = pack.step(&refs);
         assert_eq!(finite, [true; MAX_LANES]);

@@ -311,32 +311,39 @@ impl<V: PsiLanes> ObserverPack<V> {
         }
     }
 
-    /// Load lane `l`: the step's inputs (as [`Observer::step`]) and, with `estimates`, the
-    /// observer's estimates (without: the pack's copy from the last [`ObserverPack::commit`],
-    /// which is the observer's own when nothing else changed it since).
-    #[allow(clippy::too_many_arguments)]
+    /// Load lane `l`: the step's inputs (as [`Observer::step`]) but the torques
+    /// ([`ObserverPack::set_torques`]), with `estimates` the observer's estimates (without: the
+    /// pack's copy from the last step, which is the observer's own when nothing else changed it
+    /// since) and with `y` the transmitted measurement (without: the pack's copy from the last
+    /// `gather` that had one, for a trigger that has not transmitted since).
     pub(crate) fn gather(
         &mut self,
         l: usize,
         obs: &Observer,
         estimates: bool,
-        y: &[f64],
-        u: &[f64],
+        y: Option<&[f64]>,
         v_t: f64,
         dt: f64,
     ) {
-        assert!(obs.n == self.n && y.len() == self.n && u.len() == self.n);
+        assert_eq!(obs.n, self.n, "observer pack: joint count");
         if estimates {
             for (xi, &v) in self.x.iter_mut().zip(&obs.x) {
                 xi.set_lane(l, v);
             }
         }
-        for ((py, pu), (&y, &u)) in self.y.iter_mut().zip(&mut self.u).zip(y.iter().zip(u)) {
-            py.set_lane(l, y);
-            pu.set_lane(l, u);
+        if let Some(y) = y {
+            assert_eq!(y.len(), self.n, "observer pack: measurement length");
+            for (py, &y) in self.y.iter_mut().zip(y) {
+                py.set_lane(l, y);
+            }
         }
         self.v_t.set_lane(l, v_t);
         self.dt.set_lane(l, dt);
+    }
+
+    /// The held torques of every lane (pack values, one per joint: the plant pack's).
+    pub(crate) fn set_torques(&mut self, u: &[V]) {
+        self.u.copy_from_slice(&u[..self.n]);
     }
 
     /// One correcting RK4 step of the `V::LANES` lanes; `obs` (one per lane) supply the

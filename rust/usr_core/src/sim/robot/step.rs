@@ -16,7 +16,7 @@ use std::f64::consts::TAU;
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct StepCtx {
     pub(crate) v_t: f64,
-    event: bool,
+    pub(crate) event: bool,
     ideal: bool,
     pub(crate) failure: JointFailure,
 }
