@@ -231,6 +231,9 @@ pub struct Guidance {
     /// from step to step along straight stretches (every step on a line), so its `sin_cos` is
     /// kept and reused when `gamma` has the same bits (a cache: it never changes a result).
     gamma_sc: [f64; 3],
+    /// The `tanh` of Eq. 25 by the fused kernel on the FMA paths
+    /// ([`crate::plant::fastmath::fused::tanh_nonneg`], within 4 ulp of libm), else libm.
+    fast_math: bool,
 }
 
 impl Guidance {
@@ -255,9 +258,30 @@ impl Guidance {
             s_star: 0.0,
             y_int: 0.0,
             gamma_sc: [f64::NAN; 3],
+            fast_math: false,
         };
         out.set_heading(h);
         out
+    }
+
+    /// The same guidance with `fast_math` set (default off: libm's `tanh`).
+    #[must_use]
+    pub fn with_fast_math(mut self, on: bool) -> Self {
+        self.fast_math = on;
+        self
+    }
+
+    /// `tanh x` for `x = K e_s^2 >= 0`: the fused kernel with `fast_math` on the FMA paths.
+    #[inline]
+    fn tanh(&self, x: f64) -> f64 {
+        #[cfg(x86_simd)]
+        if self.fast_math && crate::plant::dispatch::active().fma() {
+            // SAFETY: a thread runs an FMA path only where the CPU has AVX2 and FMA
+            return unsafe { crate::plant::fastmath::fused::tanh_nonneg_fma(x) };
+        }
+        #[cfg(not(x86_simd))]
+        let _ = self.fast_math; // a build without FMA paths
+        x.tanh()
     }
 
     /// Start a run: the particle at the globally nearest path point, `y_int = 0`.
@@ -272,7 +296,7 @@ impl Guidance {
         match self.g.lookahead {
             LookaheadKind::Fixed => self.delta_fixed,
             LookaheadKind::Variable => {
-                let t = (self.g.k_delta * e_s * e_s).tanh();
+                let t = self.tanh(self.g.k_delta * e_s * e_s);
                 let t = if self.g.tanh_exponent == 1.0 {
                     t
                 } else {

@@ -367,12 +367,11 @@ impl Metrics {
             self.tv_u += j.tv;
         }
         self.have_prev_u = true;
-        let nj = s.phi.len().max(1) as f64;
-        self.sum_joint_e2 += j.je / nj;
-        self.sum_u2 += j.u2 / nj;
-        self.sum_obs_phi += j.o1 / nj;
-        self.sum_obs_vphi += j.o2 / nj;
-        self.sum_obs_d += j.o3 / nj;
+        self.sum_joint_e2 += j.je;
+        self.sum_u2 += j.u2;
+        self.sum_obs_phi += j.o1;
+        self.sum_obs_vphi += j.o2;
+        self.sum_obs_d += j.o3;
         if s.invalid {
             self.invalid_steps += 1;
         }
@@ -460,7 +459,9 @@ impl Metrics {
     }
 }
 
-/// The per-joint sums of one step's sample (shared by the metric windows).
+/// The joint terms of one step's sample (shared by the metric windows): the means over the
+/// joints of the squared errors and torques (`je`, `u2`, `o1`-`o3`), and the sum of the torque
+/// changes (`tv`). Each mean is the sum divided by the joint count, once per step.
 struct JointSums {
     je: f64,
     u2: f64,
@@ -471,7 +472,7 @@ struct JointSums {
 }
 
 impl JointSums {
-    /// Sums over the joints; `prev_u` (the previous step's torques) is read for the total
+    /// The terms of one sample; `prev_u` (the previous step's torques) is read for the total
     /// variation and then set to this step's torques.
     #[inline]
     #[allow(clippy::needless_range_loop)] // eight slices indexed together
@@ -496,7 +497,7 @@ impl JointSums {
             }
             (j.o1, j.o2, j.o3) = (o1, o2, o3);
             prev_u.copy_from_slice(u);
-            return j;
+            return j.means(n);
         }
         let (obs_phi, obs_vphi, d) = (&s.obs_phi[..n], &s.obs_vphi[..n], &s.d[..n]);
         let (z1, z2, z3) = (&s.zhat_1[..n], &s.zhat_2[..n], &s.zhat_3[..n]);
@@ -513,7 +514,21 @@ impl JointSums {
             j.o3 += c * c;
         }
         prev_u.copy_from_slice(u);
-        j
+        j.means(n)
+    }
+
+    /// The sums of `n` joints as means over the joints (`tv` stays a sum).
+    #[inline]
+    fn means(self, n: usize) -> JointSums {
+        let nj = n.max(1) as f64;
+        JointSums {
+            je: self.je / nj,
+            u2: self.u2 / nj,
+            tv: self.tv,
+            o1: self.o1 / nj,
+            o2: self.o2 / nj,
+            o3: self.o3 / nj,
+        }
     }
 }
 

@@ -51,7 +51,8 @@ impl Robot {
             c.robot.n_links,
             c.robot.l,
             c.robot.phi0_max_liljeback(),
-        );
+        )
+        .with_fast_math(c.fast_math);
         let mut r = Robot {
             scratch: ModelScratch::new(c.robot.n_links),
             gait: Gait::new(n, &c.gait, &c.suppression).with_fast_math(c.fast_math),
