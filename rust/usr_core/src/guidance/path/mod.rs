@@ -330,7 +330,11 @@ impl Path {
 
     /// The point at fraction `t` of interval `k` (linear interpolation of the table).
     fn point_in(&self, k: usize, t: f64) -> PathPoint {
-        let lerp = |v: &[f64]| v[k] + t * (v[k + 1] - v[k]);
+        // one bounds check per table
+        let lerp = |v: &[f64]| {
+            let v = &v[k..k + 2];
+            v[0] + t * (v[1] - v[0])
+        };
         let mut s = (k as f64 + t) * self.ds;
         if self.closed && s >= self.length {
             s -= self.length;

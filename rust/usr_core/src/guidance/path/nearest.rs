@@ -13,8 +13,10 @@ impl Path {
         let n = self.intervals();
         let mut best: Option<(f64, usize, f64)> = None;
         let mut consider = |k: usize| {
-            let (ax, ay) = (self.x[k], self.y[k]);
-            let (bx, by) = (self.x[k + 1] - ax, self.y[k + 1] - ay);
+            // one bounds check per table
+            let (x, y) = (&self.x[k..k + 2], &self.y[k..k + 2]);
+            let (ax, ay) = (x[0], y[0]);
+            let (bx, by) = (x[1] - ax, y[1] - ay);
             let l2 = bx * bx + by * by;
             let t = if l2 > 0.0 {
                 (((px - ax) * bx + (py - ay) * by) / l2).clamp(0.0, 1.0)
@@ -49,7 +51,7 @@ impl Path {
     pub fn nearest(&self, px: f64, py: f64, s_guess: f64) -> PathPoint {
         let n = self.intervals();
         let s0 = self.normalise(s_guess);
-        let mut i = ((s0 / self.ds).round() as usize).min(n);
+        let mut i = round_index(s0 / self.ds).min(n);
         if self.closed && i == n {
             i = 0;
         }
@@ -120,6 +122,16 @@ impl Path {
     }
 }
 
+/// `q.round() as usize` for `0 <= q <= n` (`n` a table's interval count, far below 2^52), without
+/// libm's `round`: the truncation `t` and the fraction `q - t` are exact there, and `round`
+/// rounds half away from zero, so it is `t + 1` exactly when the fraction is at least 1/2.
+#[inline]
+fn round_index(q: f64) -> usize {
+    debug_assert!((0.0..4.0e15).contains(&q), "{q}");
+    let t = q as usize;
+    t + usize::from(q - t as f64 >= 0.5)
+}
+
 /// Eq. 22: cross-track error `e_s = -(px - S_x) sin(gamma) + (py - S_y) cos(gamma)` (m) of the
 /// point `(px, py)` relative to the path point `p`; positive when the point is to the left of
 /// the path direction.
@@ -127,4 +139,35 @@ impl Path {
 pub fn cross_track(px: f64, py: f64, p: &PathPoint) -> f64 {
     let (sg, cg) = p.gamma.sin_cos();
     -(px - p.x) * sg + (py - p.y) * cg
+}
+
+#[cfg(test)]
+mod tests {
+    use super::round_index;
+    use proptest::prelude::*;
+
+    #[test]
+    fn round_index_at_the_halves() {
+        for (q, i) in [
+            (0.0, 0),
+            (0.49999999999999994, 0),
+            (0.5, 1),
+            (1.5, 2),
+            (2.5, 3),
+        ] {
+            assert_eq!(round_index(q), i, "{q}");
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn round_index_is_round(q in 0.0f64..1e7, k in 0usize..100_000) {
+            prop_assert_eq!(round_index(q), q.round() as usize);
+            // the halves and their neighbours
+            let h = k as f64 + 0.5;
+            for v in [h, h.next_down(), h.next_up()] {
+                prop_assert_eq!(round_index(v), v.round() as usize, "{}", v);
+            }
+        }
+    }
 }
