@@ -318,6 +318,9 @@ pub struct Trigger {
     fresh: bool,
     abs_step: u64,
     stats: TriggerStats,
+    /// The `exp` of (42) by the fused kernel on the FMA paths
+    /// ([`crate::plant::fastmath::fused::exp`], within 1 ulp of libm), else libm.
+    fast_math: bool,
 }
 
 /// Relative tolerance on the `max_interval` comparison, against accumulated rounding of `t`.
@@ -341,9 +344,17 @@ impl Trigger {
             fresh: true,
             abs_step: 0,
             stats: TriggerStats::default(),
+            fast_math: false,
         };
         tr.reset();
         Ok(tr)
+    }
+
+    /// The same trigger with `fast_math` set (default off: libm's `exp` in (42)).
+    #[must_use]
+    pub fn with_fast_math(mut self, on: bool) -> Self {
+        self.fast_math = on;
+        self
     }
 
     /// Number of measured joints.
@@ -403,7 +414,7 @@ impl Trigger {
         self.last_error_sq = err_sq;
 
         // 2. the rule
-        let sigma = p.sigma(t);
+        let sigma = self.sigma(t);
         let rule = match p.kind {
             TriggerKind::Time => true,
             TriggerKind::Static => err_sq >= p.eps * sigma,
@@ -459,8 +470,19 @@ impl Trigger {
         self.eta
     }
 
-    /// `sigma(t)` (42), rad^2.
+    /// `sigma(t)` (42), rad^2: [`TriggerParams::sigma`], with the fused `exp` where
+    /// `fast_math` is set on an FMA path (the value the rule compares with).
+    #[inline]
     pub fn sigma(&self, t: f64) -> f64 {
+        #[cfg(x86_simd)]
+        if self.fast_math && crate::plant::dispatch::active().fma() {
+            let p = &self.params;
+            // SAFETY: a thread runs an FMA path only where the CPU has AVX2 and FMA
+            let e = unsafe { crate::plant::fastmath::fused::exp_fma(-p.lambda_e * t) };
+            return p.sigma_0 + p.sigma_1 * e;
+        }
+        #[cfg(not(x86_simd))]
+        let _ = self.fast_math; // a build without FMA paths
         self.params.sigma(t)
     }
 
@@ -470,8 +492,8 @@ impl Trigger {
         let p = &self.params;
         match p.kind {
             TriggerKind::Time => 0.0,
-            TriggerKind::Static => p.eps * p.sigma(t),
-            TriggerKind::Dynamic => p.eps * p.sigma(t) + p.k_1 * self.eta,
+            TriggerKind::Static => p.eps * self.sigma(t),
+            TriggerKind::Dynamic => p.eps * self.sigma(t) + p.k_1 * self.eta,
         }
     }
 

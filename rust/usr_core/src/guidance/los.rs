@@ -231,8 +231,9 @@ pub struct Guidance {
     /// from step to step along straight stretches (every step on a line), so its `sin_cos` is
     /// kept and reused when `gamma` has the same bits (a cache: it never changes a result).
     gamma_sc: [f64; 3],
-    /// The `tanh` of Eq. 25 by the fused kernel on the FMA paths
-    /// ([`crate::plant::fastmath::fused::tanh_nonneg`], within 4 ulp of libm), else libm.
+    /// The `tanh` of Eq. 25 and the `atan` of the LOS angle by the fused kernels on the FMA
+    /// paths ([`crate::plant::fastmath::fused::tanh_nonneg`], within 4 ulp of libm, and
+    /// [`crate::plant::fastmath::fused::atan`], within 1), else libm.
     fast_math: bool,
 }
 
@@ -264,24 +265,48 @@ impl Guidance {
         out
     }
 
-    /// The same guidance with `fast_math` set (default off: libm's `tanh`).
+    /// The same guidance with `fast_math` set (default off: libm's `tanh` and `atan`).
     #[must_use]
     pub fn with_fast_math(mut self, on: bool) -> Self {
         self.fast_math = on;
         self
     }
 
+    /// Whether the fused kernels run: `fast_math` on an FMA path.
+    #[inline]
+    fn fused(&self) -> bool {
+        let on = self.fast_math;
+        #[cfg(x86_simd)]
+        let on = on && crate::plant::dispatch::active().fma();
+        #[cfg(not(x86_simd))]
+        let on = {
+            let _ = on; // a build without FMA paths: never
+            false
+        };
+        on
+    }
+
     /// `tanh x` for `x = K e_s^2 >= 0`: the fused kernel with `fast_math` on the FMA paths.
     #[inline]
     fn tanh(&self, x: f64) -> f64 {
-        #[cfg(x86_simd)]
-        if self.fast_math && crate::plant::dispatch::active().fma() {
+        if self.fused() {
             // SAFETY: a thread runs an FMA path only where the CPU has AVX2 and FMA
+            #[cfg(x86_simd)]
             return unsafe { crate::plant::fastmath::fused::tanh_nonneg_fma(x) };
         }
-        #[cfg(not(x86_simd))]
-        let _ = self.fast_math; // a build without FMA paths
         x.tanh()
+    }
+
+    /// `atan x` of the LOS angle: the fused kernel with `fast_math` on the FMA paths (within
+    /// 1 ulp of libm).
+    #[inline]
+    fn atan(&self, x: f64) -> f64 {
+        if self.fused() {
+            // SAFETY: as in `tanh`
+            #[cfg(x86_simd)]
+            return unsafe { crate::plant::fastmath::fused::atan_fma(x) };
+        }
+        x.atan()
     }
 
     /// Start a run: the particle at the globally nearest path point, `y_int = 0`.
@@ -340,7 +365,7 @@ impl Guidance {
         let delta = self.delta(e_s);
         let y = self.y_int;
         let lead = e_s + self.g.sigma_1 * y;
-        let theta_ref = wrap_angle(sp.gamma - (lead / delta).atan());
+        let theta_ref = wrap_angle(sp.gamma - self.atan(lead / delta));
         let e_theta = wrap_angle(theta - theta_ref);
         let phi_0 = self.heading_law(e_theta, e_s);
         let ydot = delta * e_s / (lead * lead + delta * delta); // Eq. 24

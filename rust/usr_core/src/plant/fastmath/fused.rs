@@ -1,12 +1,12 @@
-//! `exp` and `ln` of the fused family ([`crate::plant::simd`]), and its `sin_cos` (in
-//! `fused/sin_cos.rs`): the algorithms of the parent module ([`super::exp`], [`super::ln`])
-//! with every multiply-add of the reduction and the
-//! polynomials fused ([`Real::mul_add`]), written once over [`Real`] so that one source gives
-//! one robot ([`F64x1Fma`](crate::plant::simd::F64x1Fma)), four lanes
+//! The kernels of the fused family ([`crate::plant::simd`]): `exp`, `ln` and `tanh` here,
+//! `sin_cos` in `fused/sin_cos.rs` and a scalar `atan` in `fused/atan.rs`. `exp` and `ln` are
+//! the algorithms of the parent module ([`super::exp`], [`super::ln`]) with every multiply-add
+//! of the reduction and the polynomials fused ([`Real::mul_add`]), written once over [`Real`]
+//! so that one source gives one robot ([`F64x1Fma`](crate::plant::simd::F64x1Fma)), four lanes
 //! ([`F64x4Fma`](crate::plant::simd::F64x4Fma)) and eight
 //! ([`F64x8Fma`](crate::plant::simd::F64x8Fma)). Every operation is lane-wise, so lane `l` has
-//! the same bits at every width. Error: below 1 ulp against libm for both (tested), the same
-//! special values as the parent module.
+//! the same bits at every width. Error against libm (tested): below 1 ulp for `exp` and `ln`,
+//! with the same special values as the parent module; within 4 ulp for `tanh`.
 //!
 //! Only call these from code compiled with FMA enabled (the FMA dispatch paths,
 //! [`crate::plant::dispatch`]): elsewhere `f64::mul_add` is libm's software `fma`.
@@ -14,7 +14,11 @@
 use super::{EXP_C, INV_LN2, LG1, LG2, LG3, LG4, LG5, LG6, LG7, LN2_HI, LN2_LO, ROUND_MAGIC};
 use crate::plant::simd::Real;
 
+mod atan;
 mod sin_cos;
+pub use atan::atan;
+#[cfg(x86_simd)]
+pub use atan::atan_fma;
 #[cfg(x86_simd)]
 pub use sin_cos::sin_cos_fma;
 pub use sin_cos::{sin_cos, SIN_COS_MAX};
@@ -115,6 +119,23 @@ pub fn tanh_nonneg<V: Real>(x: V) -> V {
     let t = m / (m + s(2.0));
     let t = map2(t, x, |t, x| if x > 20.0 { 1.0 } else { t });
     map2(t, x, |t, x| if x < TINY { x } else { t })
+}
+
+/// `e^x` of one value, compiled for AVX2 + FMA, for scalar code on the FMA paths:
+/// [`exp_in_range`] inside its range (below 1 ulp of libm), libm's `exp` outside it (NaN, the
+/// subnormal results below -708, overflow).
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(x86_simd)]
+#[target_feature(enable = "avx2,fma")]
+#[must_use]
+pub unsafe fn exp_fma(x: f64) -> f64 {
+    if (EXP_IN_RANGE_LO..=EXP_IN_RANGE_HI).contains(&x) {
+        exp_in_range(crate::plant::simd::F64x1Fma(x)).0
+    } else {
+        x.exp()
+    }
 }
 
 /// [`tanh_nonneg`] of one value, compiled for AVX2 + FMA: for scalar code on the FMA paths.
@@ -302,6 +323,38 @@ mod tests {
             (7, 2f64.ln()),
         ] {
             assert!(ulps(l[i], want) <= 1, "ln({}) = {} vs {want}", y[i], l[i]);
+        }
+    }
+
+    /// The scalar entry points compiled with FMA give the bits of the generic kernels (whose
+    /// `mul_add` is libm's exact software `fma` here), and `exp_fma` is libm outside the range.
+    #[cfg(x86_simd)]
+    #[test]
+    fn scalar_fma_builds_have_the_generic_bits() {
+        if !crate::plant::dispatch::SimdPath::Avx2.runnable() {
+            eprintln!("skipped: this CPU lacks AVX2 + FMA");
+            return;
+        }
+        let mut x = -800.0f64;
+        while x < 800.0 {
+            for v in [x, x * 1e-9, -x * 1e-9] {
+                // SAFETY: the CPU has AVX2 and FMA (checked above)
+                let (e, t, a) =
+                    unsafe { (exp_fma(v), tanh_nonneg_fma(v.abs()), atan::atan_fma(v)) };
+                let e_want = if (EXP_IN_RANGE_LO..=EXP_IN_RANGE_HI).contains(&v) {
+                    exp_in_range(F64x1Fma(v)).0
+                } else {
+                    v.exp()
+                };
+                assert_eq!(e.to_bits(), e_want.to_bits(), "exp({v})");
+                assert_eq!(
+                    t.to_bits(),
+                    tanh_nonneg(F64x1Fma(v.abs())).0.to_bits(),
+                    "tanh({v})"
+                );
+                assert_eq!(a.to_bits(), atan(v).to_bits(), "atan({v})");
+            }
+            x += 0.37;
         }
     }
 

@@ -44,7 +44,7 @@ impl Robot {
             },
         )?
         .with_fast_math(c.fast_math);
-        let trigger = Trigger::new(n, &c.trigger)?;
+        let trigger = Trigger::new(n, &c.trigger)?.with_fast_math(c.fast_math);
         let guidance = Guidance::new(
             &c.guidance,
             &c.heading,
