@@ -195,6 +195,20 @@ fn write_back<V: PsiLanes>(pack: &ObserverPack<V>, robots: &mut [Robot]) {
     }
 }
 
+/// [`write_back`] where the pack's estimates are newer than the robots' own (`held`), which
+/// then no longer holds.
+fn write_back_held<V: PsiLanes>(
+    held: &mut bool,
+    pack: Option<&ObserverPack<V>>,
+    robots: &mut [Robot],
+) {
+    if std::mem::take(held) {
+        if let Some(pack) = pack {
+            write_back(pack, robots);
+        }
+    }
+}
+
 /// The `N` robots of a pack, each by itself.
 fn pack_robots<const N: usize>(robots: &mut [Robot]) -> [&mut Robot; N] {
     robots
@@ -355,21 +369,13 @@ fn step_pack_with<V: PsiLanes>(
                     }
                 }
             } else {
-                if obs_held {
-                    write_back(obs, robots);
-                    obs_held = false;
-                }
+                write_back_held(&mut obs_held, Some(obs), robots);
                 for (l, r) in robots.iter_mut().enumerate() {
                     obs.commit(l, &mut r.observer, finite[l]);
                 }
             }
         } else {
-            if obs_held {
-                if let Some(obs) = &b.obs {
-                    write_back(obs, robots);
-                }
-                obs_held = false;
-            }
+            write_back_held(&mut obs_held, b.obs.as_ref(), robots);
             for (r, (c, &due)) in robots.iter_mut().zip(ctx.iter().zip(&obs_due)) {
                 if let (Some(c), true) = (c, due) {
                     r.step_observer(*c);
@@ -391,11 +397,7 @@ fn step_pack_with<V: PsiLanes>(
             }
         }
     }
-    if obs_held {
-        if let Some(obs) = &b.obs {
-            write_back(obs, robots);
-        }
-    }
+    write_back_held(&mut obs_held, b.obs.as_ref(), robots);
 }
 
 #[cfg(test)]
