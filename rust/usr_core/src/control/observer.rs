@@ -715,36 +715,43 @@ impl Observer {
             adt,
         } = bufs;
         let n = self.n;
+        // `a b + c`, one rounding with a fused kernel (the pack's `Real::mul_add`); unfused the
+        // product then the sum, the bits of `c + a b`
+        let ma = |a: f64, b: f64, c: f64| if M::FUSED { a.mul_add(b, c) } else { a * b + c };
+        let half = 0.5 * dt;
         self.rhs::<M>(&self.x, held, k1, adt);
         if self.integrator == ObserverIntegrator::Heun {
             for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
-                *s = x + dt * d;
+                *s = ma(dt, *d, *x);
             }
             self.rhs::<M>(stage, held, k2, adt);
             let mut finite = true;
             for i in 0..3 * n {
-                let v = self.x[i] + 0.5 * dt * (k1[i] + k2[i]);
+                let v = ma(half, k1[i] + k2[i], self.x[i]);
                 finite &= v.is_finite();
                 stage[i] = v;
             }
             return finite;
         }
         for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
-            *s = x + 0.5 * dt * d;
+            *s = ma(half, *d, *x);
         }
         self.rhs::<M>(stage, held, k2, adt);
         for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k2.iter())) {
-            *s = x + 0.5 * dt * d;
+            *s = ma(half, *d, *x);
         }
         self.rhs::<M>(stage, held, k3, adt);
         for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k3.iter())) {
-            *s = x + dt * d;
+            *s = ma(dt, *d, *x);
         }
         self.rhs::<M>(stage, held, k4, adt);
         // commit only a finite update: an overflow leaves the last finite estimates in place
         let mut finite = true;
+        let h6 = dt / 6.0;
         for i in 0..3 * n {
-            let v = self.x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
+            // (k1 + 2 k2 + 2 k3 + k4) left to right, each doubled term a multiply-add
+            let sum = ma(2.0, k3[i], ma(2.0, k2[i], k1[i])) + k4[i];
+            let v = ma(h6, sum, self.x[i]);
             finite &= v.is_finite();
             stage[i] = v;
         }

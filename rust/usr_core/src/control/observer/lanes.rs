@@ -463,31 +463,33 @@ impl<V: PsiLanes> ObserverPack<V> {
             // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
             for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
                 pack_loop_barrier();
-                *s = *x + dt * *d;
+                *s = dt.mul_add(*d, *x);
             }
             V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
             let mut nan = zero;
             for i in 0..3 * n {
                 pack_loop_barrier();
-                let v = x[i] + half * (k1[i] + k2[i]);
+                let v = half.mul_add(k1[i] + k2[i], x[i]);
                 nan = finite_acc(nan, v);
                 stage[i] = v;
             }
             return finite_lanes(nan);
         }
+        // each update `x + h d` as `h.mul_add(d, x)`: one rounding on the fused types, the bits
+        // of `x + h d` on the unfused
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k1.iter())) {
             pack_loop_barrier();
-            *s = *x + half * *d;
+            *s = half.mul_add(*d, *x);
         }
         V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k2.iter())) {
             pack_loop_barrier();
-            *s = *x + half * *d;
+            *s = half.mul_add(*d, *x);
         }
         V::rhs::<M, AVX512>(&lanes, stage, k3, adt);
         for (s, (x, d)) in stage.iter_mut().zip(x.iter().zip(k3.iter())) {
             pack_loop_barrier();
-            *s = *x + dt * *d;
+            *s = dt.mul_add(*d, *x);
         }
         V::rhs::<M, AVX512>(&lanes, stage, k4, adt);
         let h6 = dt / V::splat(6.0);
@@ -495,7 +497,8 @@ impl<V: PsiLanes> ObserverPack<V> {
         let mut nan = zero;
         for i in 0..3 * n {
             pack_loop_barrier();
-            let v = x[i] + h6 * (k1[i] + two * k2[i] + two * k3[i] + k4[i]);
+            let sum = two.mul_add(k3[i], two.mul_add(k2[i], k1[i])) + k4[i];
+            let v = h6.mul_add(sum, x[i]);
             nan = finite_acc(nan, v);
             stage[i] = v;
         }

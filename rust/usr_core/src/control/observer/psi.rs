@@ -82,6 +82,9 @@ pub(super) enum LamShortcut {
 /// portable ([`Scalar`]) and the AVX2 ([`Avx2`]) implementation perform the same IEEE
 /// operations in the same order (identical bits, tested).
 pub(crate) trait PsiKernel: Lanes4 {
+    /// The kernel is compiled with FMA, and the observer's RK4 updates fuse their
+    /// multiply-adds with it (the bits of the pack's fused lane types).
+    const FUSED: bool = false;
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3];
     /// Two independent blocks (same bits as two [`PsiKernel::psi4`] calls).
     #[inline(always)]
@@ -304,6 +307,7 @@ impl Lanes4 for Fma4 {
 }
 
 impl PsiKernel for Fma4 {
+    const FUSED: bool = true;
     #[inline(always)]
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
         psi_fused(F64x4Fma(e), k).map(|v| v.0)
