@@ -320,6 +320,7 @@ pub struct Trigger {
     stats: TriggerStats,
     /// The `exp` of (42) by the fused kernel on the FMA paths
     /// ([`crate::plant::fastmath::fused::exp`], within 1 ulp of libm), else libm.
+    #[cfg_attr(not(x86_simd), allow(dead_code))] // a build without FMA paths never reads it
     fast_math: bool,
 }
 
@@ -481,8 +482,6 @@ impl Trigger {
             let e = unsafe { crate::plant::fastmath::fused::exp_fma(-p.lambda_e * t) };
             return p.sigma_0 + p.sigma_1 * e;
         }
-        #[cfg(not(x86_simd))]
-        let _ = self.fast_math; // a build without FMA paths
         self.params.sigma(t)
     }
 

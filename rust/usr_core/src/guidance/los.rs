@@ -234,6 +234,7 @@ pub struct Guidance {
     /// The `tanh` of Eq. 25 and the `atan` of the LOS angle by the fused kernels on the FMA
     /// paths ([`crate::plant::fastmath::fused::tanh_nonneg`], within 4 ulp of libm, and
     /// [`crate::plant::fastmath::fused::atan`], within 1), else libm.
+    #[cfg_attr(not(x86_simd), allow(dead_code))] // a build without FMA paths never reads it
     fast_math: bool,
 }
 
@@ -273,25 +274,19 @@ impl Guidance {
     }
 
     /// Whether the fused kernels run: `fast_math` on an FMA path.
+    #[cfg(x86_simd)]
     #[inline]
     fn fused(&self) -> bool {
-        let on = self.fast_math;
-        #[cfg(x86_simd)]
-        let on = on && crate::plant::dispatch::active().fma();
-        #[cfg(not(x86_simd))]
-        let on = {
-            let _ = on; // a build without FMA paths: never
-            false
-        };
-        on
+        self.fast_math && crate::plant::dispatch::active().fma()
     }
 
     /// `tanh x` for `x = K e_s^2 >= 0`: the fused kernel with `fast_math` on the FMA paths.
     #[inline]
+    #[cfg_attr(not(x86_simd), allow(clippy::unused_self))] // only the FMA paths read it
     fn tanh(&self, x: f64) -> f64 {
+        #[cfg(x86_simd)]
         if self.fused() {
             // SAFETY: a thread runs an FMA path only where the CPU has AVX2 and FMA
-            #[cfg(x86_simd)]
             return unsafe { crate::plant::fastmath::fused::tanh_nonneg_fma(x) };
         }
         x.tanh()
@@ -300,10 +295,11 @@ impl Guidance {
     /// `atan x` of the LOS angle: the fused kernel with `fast_math` on the FMA paths (within
     /// 1 ulp of libm).
     #[inline]
+    #[cfg_attr(not(x86_simd), allow(clippy::unused_self))] // only the FMA paths read it
     fn atan(&self, x: f64) -> f64 {
+        #[cfg(x86_simd)]
         if self.fused() {
             // SAFETY: as in `tanh`
-            #[cfg(x86_simd)]
             return unsafe { crate::plant::fastmath::fused::atan_fma(x) };
         }
         x.atan()
