@@ -29,6 +29,20 @@ def test_shapes_and_finiteness():
     assert sim.num_envs == 5 and sim.n_joints == 9 and sim.dt == 0.002
 
 
+@pytest.mark.parametrize("disturbance", ["none", "composite"])
+def test_ideal_observer_reports_no_observer_error(disturbance):
+    # 9 robots: a pack of 8 and one alone, on the machine's default SIMD path
+    cfg = {**FAST, "observer": {"kind": "none"}, "disturbance": {"kind": disturbance}}
+    sim = usr_gym.BatchSimulator(cfg, num_envs=9, seed=1)
+    sim.step(500)
+    m = sim.metrics()
+    for k in ("obs_err_phi", "obs_err_vphi", "obs_err_d"):
+        np.testing.assert_array_equal(m[k], np.zeros(9), err_msg=k)
+    real = usr_gym.BatchSimulator(FAST, num_envs=9, seed=1)
+    real.step(500)
+    assert np.all(real.metrics()["obs_err_vphi"] > 0)
+
+
 def test_bit_identical_for_thread_counts_and_batch_sizes():
     runs = []
     for k, threads in [(64, 1), (64, 2), (3, 2), (1, 1)]:

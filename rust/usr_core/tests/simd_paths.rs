@@ -2,9 +2,10 @@
 //!
 //! `portable` keeps the arithmetic of 0.2.0 bit for bit: the hashes below were recorded from
 //! 0.2.0 (`Batch::new(cfg, 9, 7, Some(1))`, 3000 steps; state, torques, estimates and metrics of
-//! all nine robots). Every FMA path this CPU runs stays within [`CROSS_PATH_TOL`] of
-//! `portable` after 10 s of closed loop (the measured worst case is in docs/model.md; measure it
-//! with `cargo run -p usr_core --release --example simd_paths -- 10 64`).
+//! all nine robots; the ideal observer's observer errors, 0 since, not hashed). Every FMA path
+//! this CPU runs stays within [`CROSS_PATH_TOL`] of `portable` after 10 s of closed loop (the
+//! measured worst case is in docs/model.md; measure it with
+//! `cargo run -p usr_core --release --example simd_paths -- 10 64`).
 use usr_core::control::controller::ControllerKind;
 use usr_core::control::observer::ObserverKind;
 use usr_core::control::trigger::TriggerKind;
@@ -20,6 +21,10 @@ const CROSS_PATH_TOL: f64 = 1e-8;
 
 /// Metrics the core reports beyond 0.2.0's.
 const ADDED_METRICS: [&str; 1] = ["head_osc_rms"];
+
+/// Metrics defined differently since 0.2.0 for the ideal observer (`observer.kind = "none"`,
+/// case 1): 0, where 0.2.0 compared the true state at the step's start with it at its end.
+const IDEAL_OBSERVER_METRICS: [&str; 3] = ["obs_err_phi", "obs_err_vphi", "obs_err_d"];
 
 fn fnv(h: &mut u64, v: f64) {
     for b in v.to_bits().to_le_bytes() {
@@ -43,7 +48,7 @@ fn case(i: usize) -> Config {
     c
 }
 
-fn hash(b: &Batch) -> u64 {
+fn hash(b: &Batch, ideal: bool) -> u64 {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
     for r in b.robots() {
         for &v in r.state() {
@@ -58,7 +63,9 @@ fn hash(b: &Batch) -> u64 {
         }
         // the metrics of 0.2.0 (metrics added since are not in the recorded hashes)
         for (name, v) in METRIC_NAMES.iter().zip(r.metrics().values()) {
-            if !ADDED_METRICS.contains(name) {
+            if ideal && IDEAL_OBSERVER_METRICS.contains(name) {
+                assert_eq!(v, 0.0, "{name} of the ideal observer");
+            } else if !ADDED_METRICS.contains(name) {
                 fnv(&mut h, v);
             }
         }
@@ -70,7 +77,9 @@ fn hash(b: &Batch) -> u64 {
 fn portable_path_gives_the_bits_of_0_2_0() {
     let want = [
         0x4a7b_e13b_02aa_e569_u64,
-        0xfb08_766f_672b_82a3,
+        // without the ideal observer's errors (the code that gave 0.2.0's 0xfb08_766f_672b_82a3
+        // with them gives this without them)
+        0xaf43_b3c8_524c_06f5,
         0x2083_8e1b_688a_1e23,
     ];
     for (i, &w) in want.iter().enumerate() {
@@ -78,7 +87,7 @@ fn portable_path_gives_the_bits_of_0_2_0() {
             let h = dispatch::with_path(SimdPath::Portable, || {
                 let mut b = Batch::new(case(i), 9, 7, Some(threads)).unwrap();
                 b.step(3000);
-                hash(&b)
+                hash(&b, i == 1)
             });
             assert_eq!(h, w, "case {i}, {threads} threads: {h:#018x}");
         }

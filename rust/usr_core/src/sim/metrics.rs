@@ -16,7 +16,8 @@
 //!   over joints and steps, N·m.
 //! - `obs_err_phi`, `obs_err_vphi`, `obs_err_d`: RMS observer errors `phi - zhat_1` (rad),
 //!   (estimates and true state both at the end of each step; `d` is the disturbance of the step)
-//!   `phi' - zhat_2` (rad/s), `d - zhat_3` (rad/s^2).
+//!   `phi' - zhat_2` (rad/s), `d - zhat_3` (rad/s^2). 0 for the ideal observer
+//!   (`observer.kind = "none"`), whose estimates are the true state the controller reads.
 //! - `invalid_fraction`: share of steps with `|e^T phi|` beyond the model's valid region.
 //! - `patch_share`: time share, in [0, 1], of the joint torques computed inside the joint law's
 //!   singularity patch or guard, averaged over joints: per step the share of joints whose held

@@ -264,7 +264,9 @@ impl Robot {
             return;
         }
 
-        // 7: metrics of the state at the start of the step (time t - dt)
+        // 7: metrics of the state at the start of the step (time t - dt); the ideal observer's
+        // estimates are the true state the controller read, so its errors are 0 by definition
+        let obs_err = if ctx.ideal { Some([0.0; 3]) } else { obs_err };
         self.record_step(v_t, obs_err);
     }
 }
@@ -432,6 +434,31 @@ mod tests {
         }
         assert_eq!(counts[0], 20000);
         assert!(counts[0] > counts[1] && counts[1] > counts[2], "{counts:?}");
+    }
+
+    /// The ideal observer (`observer.kind = "none"`) reports observer errors of 0 (its estimates
+    /// are the true state the controller reads), with the default disturbance and without;
+    /// a real observer's errors stay positive.
+    #[test]
+    fn the_ideal_observer_has_no_observer_error() {
+        use crate::sim::metrics::METRIC_NAMES;
+        use crate::world::disturbance::DisturbanceKind;
+        let errs = |r: &Robot| {
+            let m = r.windows.metrics.values();
+            ["obs_err_phi", "obs_err_vphi", "obs_err_d"]
+                .map(|n| m[METRIC_NAMES.iter().position(|k| *k == n).unwrap()])
+        };
+        for dist in [DisturbanceKind::None, DisturbanceKind::Composite] {
+            let mut c = Config::default();
+            c.observer.kind = ObserverKind::None;
+            c.disturbance.kind = dist;
+            let r = run(c, 2.0);
+            assert!(r.book.diverged.is_none());
+            assert_eq!(errs(&r), [0.0; 3], "{dist:?}");
+            assert!(r.windows.metrics.values().iter().all(|v| v.is_finite()));
+        }
+        let r = run(Config::default(), 2.0);
+        assert!(errs(&r).iter().all(|&e| e > 0.0), "{:?}", errs(&r));
     }
 
     /// `trigger.observer_update` in closed loop (default scenario, composite disturbance, 20 s):
