@@ -179,8 +179,12 @@ pub fn read_params(r: &Robot) -> [f64; 8] {
 }
 
 /// The parameter changes that set the `columns` of robot `r` to `values` (the sections
-/// touched, each once, so that applying them equals setting the keys one by one). Each touched
-/// section is validated unless every value lies in `amap`'s (construction-checked) ranges.
+/// touched, each once, so that applying them equals setting the keys one by one). A section
+/// whose controlled values all equal the robot's current ones (bit for bit) is left out:
+/// setting a parameter to its own value changes nothing (the gait's smoothing moves nothing
+/// towards an unchanged target and recomputes the same coefficients; the trigger copies its
+/// parameters). Each touched section is validated unless every value lies in `amap`'s
+/// (construction-checked) ranges.
 pub fn prepare(r: &Robot, amap: &ActionMap, values: &[f64; 8]) -> Result<[Option<ParamChange>; 3]> {
     let (g0, s0) = r.gait_params();
     let t0 = r.trigger_params();
@@ -189,6 +193,16 @@ pub fn prepare(r: &Robot, amap: &ActionMap, values: &[f64; 8]) -> Result<[Option
         Option<SuppressionParams>,
         Option<TriggerParams>,
     ) = (None, None, None);
+    let current = [
+        g0.alpha,
+        g0.omega,
+        g0.beta,
+        s0.varsigma,
+        s0.kappa,
+        t0.eps,
+        t0.sigma_0,
+        t0.k_1,
+    ];
     let mut checked = true;
     for &c in &amap.columns {
         let v = values[c];
@@ -197,6 +211,10 @@ pub fn prepare(r: &Robot, amap: &ActionMap, values: &[f64; 8]) -> Result<[Option
                 PARAMS[c],
                 format!("must be a finite number, got {v}"),
             ));
+        }
+        if v.to_bits() == current[c].to_bits() {
+            // the robot's own (valid) value: nothing to set
+            continue;
         }
         checked &= amap.in_range(c, v);
         match c {
@@ -286,6 +304,56 @@ mod tests {
             let back = m.normalise(j, m.to_physical(j, a));
             proptest::prop_assert!((back - a).abs() < 1e-9);
         }
+    }
+
+    fn robot() -> Robot {
+        use crate::guidance::path::Path;
+        use crate::sim::config::Config;
+        use std::sync::Arc;
+        let mut cfg = Config::default();
+        // a gait still smoothing towards its targets: the case where a skipped set would show
+        cfg.gait.smoothing_tau = 0.5;
+        let path = Arc::new(Path::new(&cfg.path).unwrap());
+        Robot::new(Arc::new(cfg), path, 3, 0).unwrap()
+    }
+
+    /// A section left out by [`prepare`] (its values the robot's own) changes nothing: a robot
+    /// whose every section is set to its own values at every step, another whose unchanged
+    /// sections are skipped, the same bits, while a changed section still applies.
+    #[test]
+    fn unchanged_sections_are_left_out_with_the_same_bits() {
+        let m = ActionMap::new(vec![0, 1, 2, 3, 4, 5, 6, 7], map().ranges).unwrap();
+        let (mut set, mut skipped) = (robot(), robot());
+        let mut values = read_params(&set);
+        // one change first (alpha, inside its range): the gait smooths towards it
+        values[0] = 0.1;
+        for step in 0..400 {
+            let ch = prepare(&skipped, &m, &values).unwrap();
+            if step > 0 {
+                assert!(ch.iter().all(Option::is_none), "step {step}: {ch:?}");
+            } else {
+                assert!(matches!(ch, [Some(ParamChange::Gait(_)), None, None]));
+            }
+            apply(&mut skipped, ch);
+            let (g, s) = set.gait_params();
+            let all = [
+                Some(ParamChange::Gait(GaitParams {
+                    alpha: values[0],
+                    ..g.clone()
+                })),
+                Some(ParamChange::Suppression(s.clone())),
+                Some(ParamChange::Trigger(set.trigger_params().clone())),
+            ];
+            apply(&mut set, all);
+            set.step();
+            skipped.step();
+        }
+        let bits = |r: &Robot| r.state().iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&set), bits(&skipped));
+        assert_eq!(set.torques(), skipped.torques());
+        let m = |r: &Robot| r.metrics().values().map(f64::to_bits);
+        assert_eq!(m(&set), m(&skipped));
+        assert_eq!(read_params(&skipped)[0], 0.1);
     }
 
     #[test]

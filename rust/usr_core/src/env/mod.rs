@@ -118,13 +118,9 @@ pub struct StepSummary {
     pub any_reset: bool,
 }
 
-/// One env's prepared step: index, new parameters, live, the changes to apply.
-type PreparedRow = (
-    usize,
-    [f64; 8],
-    bool,
-    [Option<crate::sim::robot::ParamChange>; 3],
-);
+/// One env's prepared step: new parameters, live, the changes to apply (none where the
+/// parameters stay, [`actions::prepare`]).
+type PreparedRow = ([f64; 8], bool, [Option<crate::sim::robot::ParamChange>; 3]);
 
 /// The environment state over a batch.
 pub struct VecEnv {
@@ -166,7 +162,7 @@ impl VecEnv {
             queue: vec![None; k],
             live: vec![true; k],
             clipped: vec![false; k],
-            changes: Vec::with_capacity(k),
+            changes: vec![([0.0; 8], true, [None, None, None]); k],
             active: vec![true; k],
             all: vec![true; k],
             dt,
@@ -401,8 +397,8 @@ impl VecEnv {
         }
         let next_step = self.spec.autoreset == Autoreset::NextStep;
         let amap = &self.spec.actions;
+        // every active env's row is written before the second pass reads it
         let mut changes = std::mem::take(&mut self.changes);
-        changes.clear();
         for i in 0..k {
             if !active[i] {
                 clipped[i] = false;
@@ -418,17 +414,23 @@ impl VecEnv {
                 }
             }
             match actions::prepare(&batch.robots()[i], amap, &p) {
-                Ok(ch) => changes.push((i, p, live, ch)),
+                Ok(ch) => changes[i] = (p, live, ch),
                 Err(e) => {
                     self.changes = changes;
                     return Err(e);
                 }
             }
         }
-        for (i, p, live, ch) in changes.drain(..) {
-            actions::apply(&mut batch.robots_mut()[i], ch);
-            self.episodes[i].params = p;
-            self.live[i] = live;
+        for (i, (row, r)) in changes.iter_mut().zip(batch.robots_mut()).enumerate() {
+            if !active[i] {
+                continue;
+            }
+            let ch = &mut row.2;
+            if ch.iter().any(Option::is_some) {
+                actions::apply(r, std::mem::take(ch));
+            }
+            self.episodes[i].params = row.0;
+            self.live[i] = row.1;
         }
         self.changes = changes;
         for (r, &m) in batch.robots_mut().iter_mut().zip(active) {
@@ -474,9 +476,8 @@ impl VecEnv {
             let t = r.time();
             let events = r.events_total();
             let er = episode::event_rate(events, e.prev_events, t, e.prev_t, dt);
-            let m = r.interval_metrics().values();
-            let (speed, rmse, head, max_e, torque) =
-                (fin(m[6]), fin(m[1]), fin(m[8]), fin(m[2]), fin(m[11]));
+            let m = r.interval_metrics();
+            let [speed, rmse, head, max_e, torque] = [6, 1, 8, 2, 11].map(|j| fin(m.value(j)));
             if live {
                 e.len += 1;
             }

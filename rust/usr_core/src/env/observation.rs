@@ -31,6 +31,33 @@ pub fn bounds(e: usize, n: usize) -> (f64, f64) {
     }
 }
 
+/// The bounds of the twelve scalar elements ([`bounds`] of elements 0 to 11).
+const SCALAR_BOUNDS: [(f64, f64); 12] = [
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (0.0, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-OBS_LIMIT, OBS_LIMIT),
+    (-1.0, 1.0),
+    (-1.0, 1.0),
+];
+
+/// `finite(v)` clipped to `[lo, hi]` (`-OBS_LIMIT <= lo <= hi <= OBS_LIMIT`, as every bound
+/// is), as f32. Equal to `finite(v).max(lo).min(hi)`: an infinite `v` clips to the same end
+/// whether or not it is first mapped to `+-OBS_LIMIT`, so only NaN needs its own branch (one
+/// compare and select).
+#[inline(always)]
+fn clip(v: f64, lo: f64, hi: f64) -> f32 {
+    let v = if v.is_nan() { 0.0 } else { v };
+    v.max(lo).min(hi) as f32
+}
+
+#[cfg(test)]
 fn finite(x: f64) -> f64 {
     if x.is_nan() {
         0.0
@@ -79,10 +106,8 @@ pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out
         psi.cos(),
     ];
     // np.clip: max then min; each segment with its bounds (those of [`bounds`])
-    let clip = |v: f64, lo: f64, hi: f64| finite(v).max(lo).min(hi) as f32;
-    for (e, v) in scalars.into_iter().enumerate() {
-        let (lo, hi) = bounds(e, n);
-        out[e] = clip(v, lo, hi);
+    for ((o, v), (lo, hi)) in out[..12].iter_mut().zip(scalars).zip(SCALAR_BOUNDS) {
+        *o = clip(v, lo, hi);
     }
     let z = r.estimates();
     let phi = &x[idx.phi()];
@@ -116,5 +141,28 @@ mod tests {
         assert_eq!(bounds(47, n), (0.0, 1.0));
         assert_eq!(finite(f64::NAN), 0.0);
         assert_eq!(finite(f64::NEG_INFINITY), -1e3);
+        for (e, &b) in SCALAR_BOUNDS.iter().enumerate() {
+            assert_eq!(bounds(e, n), b, "element {e}");
+        }
+    }
+
+    proptest::proptest! {
+        /// The one-branch clip equals clipping the finite value (`finite`, then `max`, `min`)
+        /// for every bound of the layout, special values included.
+        #[test]
+        fn clip_equals_clipping_the_finite_value(
+            v in proptest::prop_oneof![
+                proptest::num::f64::ANY,
+                proptest::sample::select(vec![
+                    f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 0.0, -0.0, 1e3, -1e3, 1.0, -1.0,
+                    1e300, -1e300, f64::MIN_POSITIVE,
+                ]),
+            ],
+            e in 0usize..48,
+        ) {
+            let (lo, hi) = bounds(e, 9);
+            let want = finite(v).max(lo).min(hi) as f32;
+            proptest::prop_assert_eq!(clip(v, lo, hi).to_bits(), want.to_bits());
+        }
     }
 }

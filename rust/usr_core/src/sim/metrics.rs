@@ -392,66 +392,65 @@ impl Metrics {
     /// value that overflowed (a diverged robot's astronomically large but finite estimates,
     /// squared) saturates at `f64::MAX`.
     pub fn values(&self) -> [f64; 19] {
+        std::array::from_fn(|i| self.value(i))
+    }
+
+    /// Metric `i` of [`Metrics::values`] (the same bits) without the others; 0 for `i` beyond
+    /// [`METRIC_NAMES`].
+    #[inline]
+    pub fn value(&self, i: usize) -> f64 {
         if self.n == 0 {
-            return [0.0; 19];
+            return 0.0;
         }
         let n = self.n as f64;
         let rms = |s: f64| (s / n).max(0.0).sqrt();
-        let mean_head = self.sum_head / n;
-        let var_head = (self.sum_head2 / n - mean_head * mean_head).max(0.0);
         let settled = !self.exceeded_at_end;
-        let settling = if settled {
-            if self.last_exceed_t > 0.0 {
-                self.last_exceed_t
-            } else {
-                0.0
+        let v = match i {
+            0 => self.t,
+            1 => rms(self.sum_e2),
+            2 => self.max_e,
+            3 => {
+                if !settled {
+                    self.t
+                } else if self.last_exceed_t > 0.0 {
+                    self.last_exceed_t
+                } else {
+                    0.0
+                }
             }
-        } else {
-            self.t
-        };
-        let speed = if self.t > 0.0 {
-            self.progress / self.t
-        } else {
-            0.0
-        };
-        [
-            self.t,
-            rms(self.sum_e2),
-            self.max_e,
-            settling,
-            if settled { 1.0 } else { 0.0 },
-            if settled {
-                self.max_since_exceed
-            } else {
-                self.max_e
-            },
-            speed,
-            self.sum_vt / n,
-            var_head.sqrt(),
-            0.5 * (self.max_head - self.min_head),
-            rms(self.sum_joint_e2),
-            rms(self.sum_u2),
-            self.tv_u,
-            rms(self.sum_obs_phi),
-            rms(self.sum_obs_vphi),
-            rms(self.sum_obs_d),
-            self.invalid_steps as f64 / n,
-            (self.sum_guard / n).clamp(0.0, 1.0),
-            if self.n_osc > 0 {
-                (self.sum_osc2 / self.n_osc as f64).max(0.0).sqrt()
-            } else {
-                0.0
-            },
-        ]
-        .map(|v| {
-            if v.is_finite() {
-                v
-            } else if v < 0.0 {
-                -f64::MAX
-            } else {
-                f64::MAX
+            4 => f64::from(u8::from(settled)),
+            5 => {
+                if settled {
+                    self.max_since_exceed
+                } else {
+                    self.max_e
+                }
             }
-        })
+            6 if self.t > 0.0 => self.progress / self.t,
+            7 => self.sum_vt / n,
+            8 => {
+                let mean_head = self.sum_head / n;
+                (self.sum_head2 / n - mean_head * mean_head).max(0.0).sqrt()
+            }
+            9 => 0.5 * (self.max_head - self.min_head),
+            10 => rms(self.sum_joint_e2),
+            11 => rms(self.sum_u2),
+            12 => self.tv_u,
+            13 => rms(self.sum_obs_phi),
+            14 => rms(self.sum_obs_vphi),
+            15 => rms(self.sum_obs_d),
+            16 => self.invalid_steps as f64 / n,
+            17 => (self.sum_guard / n).clamp(0.0, 1.0),
+            18 if self.n_osc > 0 => (self.sum_osc2 / self.n_osc as f64).max(0.0).sqrt(),
+            _ => 0.0,
+        };
+        if v.is_finite() {
+            v
+        } else if v < 0.0 {
+            -f64::MAX
+        } else {
+            f64::MAX
+        }
     }
 
     /// `(name, value)` pairs.

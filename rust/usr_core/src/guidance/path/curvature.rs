@@ -6,10 +6,18 @@ use super::{Path, BLOCK};
 impl Path {
     /// Max |kappa| over sample indices `a..=b` (using the block index).
     fn max_abs_kappa(&self, a: usize, b: usize) -> f64 {
+        // `a > m ? a : m`, which is `m.max(a)` here (`m` is never NaN, and a NaN `a` keeps
+        // `m` in both) and compiles to vector maxima, where `f64::max`'s NaN rule keeps the
+        // loop scalar
         let scan = |lo: usize, hi: usize| {
-            self.kappa[lo..=hi]
-                .iter()
-                .fold(0.0_f64, |m, k| m.max(k.abs()))
+            self.kappa[lo..=hi].iter().fold(0.0_f64, |m, k| {
+                let a = k.abs();
+                if a > m {
+                    a
+                } else {
+                    m
+                }
+            })
         };
         let (ba, bb) = (a / BLOCK, b / BLOCK);
         if ba == bb {
