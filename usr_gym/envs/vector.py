@@ -485,6 +485,8 @@ class PathFollowingVectorEnv(VectorEnv):
         self._core = _core.VecEnvCore(self.sim._sim, *self._core_args)
         self._buf: dict[str, np.ndarray] = self._core.arrays
         self._autoreset = np.zeros(k, dtype=bool)
+        # the step info's masks of a step with every env live (copied for each info)
+        self._all_true = np.ones((len(_STEP_FIELDS), k), dtype=np.bool_)
         self._needs_reset = True
         # centre-of-mass trail (render mode only): one (K, 2) row per step and reset
         self._trail_buf: list[np.ndarray] = []
@@ -727,13 +729,11 @@ class PathFollowingVectorEnv(VectorEnv):
         keys, values and masks as ``_with_mask(self.step_values(), all True)``, in few numpy
         calls."""
         cols = self._buf["record"].T.copy()
-        rows = list(cols)
-        rows[_FLAG_SLICE] = list(cols[_FLAG_SLICE] != 0.0)
-        masks = np.empty((len(rows), self.num_envs), dtype=np.bool_)
-        masks.fill(True)
+        rows: list[Any] = list(cols)
+        rows[_FLAG_SLICE] = cols[_FLAG_SLICE] != 0.0  # the rows of the flag block
         vals: list[Any] = [None] * (2 * len(rows))
         vals[0::2] = rows
-        vals[1::2] = list(masks)
+        vals[1::2] = self._all_true.copy()  # fresh masks, one row per key
         return dict(zip(_INFO_KEYS, vals, strict=True))
 
     def compute_reward(self, values: Mapping[str, np.ndarray], reward: np.ndarray) -> np.ndarray:
