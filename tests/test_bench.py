@@ -195,3 +195,22 @@ def test_bench_section_subset(tmp_path):
     assert (tmp_path / "bench.md").read_text().count("not measured") >= 5
     with pytest.raises(ValueError, match="unknown sections"):
         run(sections=["nope"], quick=True)
+
+
+@pytest.mark.parametrize("actions", ["constant", "varying"])
+def test_env_step_rows_with_either_action(actions):
+    pytest.importorskip("gymnasium")
+    from usr_gym.bench.env_step import env_step_rows
+
+    rows = env_step_rows(ks=(4,), intervals_ms=(1.0,), robot_steps=80, rounds=1, actions=actions)
+    (r,) = rows
+    assert r["actions"] == actions and r["num_envs"] == 4 and r["inner_steps"] == 1
+    assert _positive(r["env_step_s"]) and _positive(r["physics_step_s"])
+    assert 0.0 <= r["share_outside_physics"] < 1.0
+
+
+def test_env_step_rows_reject_an_unknown_action_kind():
+    from usr_gym.bench.env_step import env_step_rows
+
+    with pytest.raises(ValueError, match="actions must be 'constant' or 'varying'"):
+        env_step_rows(ks=(4,), intervals_ms=(1.0,), actions="random")

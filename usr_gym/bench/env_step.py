@@ -14,13 +14,19 @@ only reports.
 from __future__ import annotations
 
 import argparse
+import itertools
 import time
+from collections.abc import Iterator
 from functools import partial
 from typing import Any
 
 import numpy as np
 
 __all__ = ["env_step_rows", "ppo_rows"]
+
+
+def _step_in_turn(env: Any, actions: Iterator[np.ndarray]) -> None:
+    env.step(next(actions))
 
 
 def _best_per_step(fn: Any, n: int, rounds: int) -> float:
@@ -54,13 +60,21 @@ def env_step_rows(
     intervals_ms: tuple[float, ...] = (1.0, 10.0, 100.0, 500.0),
     robot_steps: int = 20_000,
     rounds: int = 5,
+    actions: str = "constant",
 ) -> list[dict[str, Any]]:
     """One row per (K, interval): seconds per env step and per physics step, and the share.
 
     Each block runs about ``robot_steps`` robot-steps (at least 20 decisions); 1 thread. The
-    physics is a ``BatchSimulator`` of the env's own scenarios and commanded parameters."""
+    physics is a ``BatchSimulator`` of the env's own scenarios and the parameters the zero
+    action commands. ``actions``: ``"constant"`` steps the env with the zero action throughout
+    (the core then sets no parameter again: each equals the robot's own); ``"varying"`` with
+    64 seeded uniform actions in turn, as an agent's change every step (the env's robots then
+    set their parameters each step and their gaits follow the new targets, which the
+    simulator's do not: both count as outside the physics)."""
     from usr_gym.envs import PathFollowingVectorEnv
 
+    if actions not in ("constant", "varying"):
+        raise ValueError(f"actions must be 'constant' or 'varying', got {actions!r}")
     rows = []
     for k in ks:
         for ms in intervals_ms:
@@ -73,9 +87,15 @@ def env_step_rows(
             sim = _same_physics(env)
             n_inner = env.n_inner_steps
             n = max(20, robot_steps // (k * n_inner))
+            step = partial(env.step, act)
+            if actions == "varying":
+                rng = np.random.default_rng(0)
+                cycle = [rng.uniform(-1.0, 1.0, act.shape).astype(np.float32) for _ in range(64)]
+                step = partial(_step_in_turn, env, itertools.cycle(cycle))
+
             t_env = t_sim = float("inf")
             for _ in range(rounds):
-                t_env = min(t_env, _best_per_step(partial(env.step, act), n, 1))
+                t_env = min(t_env, _best_per_step(step, n, 1))
                 t_sim = min(t_sim, _best_per_step(partial(sim.step, n_inner), n, 1))
             rows.append(
                 {
@@ -85,6 +105,7 @@ def env_step_rows(
                     "env_step_s": t_env,
                     "physics_step_s": t_sim,
                     "share_outside_physics": max(0.0, 1.0 - t_sim / t_env),
+                    "actions": actions,
                 }
             )
             env.close()
@@ -142,10 +163,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--robot-steps", type=int, default=20_000)
     p.add_argument("--rounds", type=int, default=5)
     p.add_argument("--ppo-steps", type=int, default=0, help="PPO timesteps per run (0: skip)")
+    p.add_argument(
+        "--actions",
+        choices=("constant", "varying"),
+        default="constant",
+        help="the zero action throughout, or 64 seeded uniform actions in turn",
+    )
     a = p.parse_args(argv)
     print("| K | decision | env step | physics | share outside physics |")
     print("|---|---|---|---|---|")
-    for r in env_step_rows(robot_steps=a.robot_steps, rounds=a.rounds):
+    for r in env_step_rows(robot_steps=a.robot_steps, rounds=a.rounds, actions=a.actions):
         print(
             f"| {r['num_envs']} | {r['decision_ms']:g} ms | {r['env_step_s'] * 1e6:.0f} us "
             f"| {r['physics_step_s'] * 1e6:.0f} us | {100 * r['share_outside_physics']:.0f} % |"
