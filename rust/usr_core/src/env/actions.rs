@@ -193,16 +193,7 @@ pub fn prepare(r: &Robot, amap: &ActionMap, values: &[f64; 8]) -> Result<[Option
         Option<SuppressionParams>,
         Option<TriggerParams>,
     ) = (None, None, None);
-    let current = [
-        g0.alpha,
-        g0.omega,
-        g0.beta,
-        s0.varsigma,
-        s0.kappa,
-        t0.eps,
-        t0.sigma_0,
-        t0.k_1,
-    ];
+    let current = read_params(r);
     let mut checked = true;
     for &c in &amap.columns {
         let v = values[c];

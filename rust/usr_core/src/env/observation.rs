@@ -23,15 +23,16 @@ pub fn obs_dim(n: usize) -> usize {
 pub fn bounds(e: usize, n: usize) -> (f64, f64) {
     let params = 12 + 3 * n;
     match e {
-        10 | 11 => (-1.0, 1.0),
-        7 => (0.0, OBS_LIMIT),
+        _ if e < SCALAR_BOUNDS.len() => SCALAR_BOUNDS[e],
         _ if (params..params + 8).contains(&e) => (-1.0, 1.0),
         _ if e == params + 8 => (0.0, 1.0),
         _ => (-OBS_LIMIT, OBS_LIMIT),
     }
 }
 
-/// The bounds of the twelve scalar elements ([`bounds`] of elements 0 to 11).
+/// The bounds of the twelve scalar elements, elements 0 to 11 of [`bounds`] (the order of the
+/// module docs: `path_curvature_ahead`, element 7, is nonnegative; `sin psi` and `cos psi`,
+/// 10 and 11, lie in [-1, 1]).
 const SCALAR_BOUNDS: [(f64, f64); 12] = [
     (-OBS_LIMIT, OBS_LIMIT),
     (-OBS_LIMIT, OBS_LIMIT),
