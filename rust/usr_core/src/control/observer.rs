@@ -529,7 +529,7 @@ impl Observer {
             channels: self.channels,
             chain,
             lam,
-            inner_fast: psi::inner_fast(self.xi.b, &self.channels, chain, lam),
+            inner_fast: psi::inner_fast(self.xi.a, self.xi.b, &self.channels, chain, lam),
         }
     }
 

@@ -39,12 +39,22 @@ const INNER_HI: f64 = 1.0 - f64::EPSILON / 2.0;
 /// Whether every argument of `exp` in [`psi_fused`] lies in [`fused::exp_in_range`]'s range
 /// when `1e-100 <= |e| < 1` (`ln |e|` in `[-230.3, 0)`): `|b_1| <= 708` for `xi_1`'s
 /// `exp(-b_1 |e|)`, and `|a| <= 3` for every exponent `a` of an `exp(a ln |e|)` (`q_i`; `lam_i`
-/// without a shortcut). Then that shortcut skips the clamps and special values of `exp` and
-/// `ln`, the outer branch of (20) and the zero tests (same bits).
-pub(super) fn inner_fast(xb: f64, channels: &[Channel; 3], chain: bool, lam: LamShortcut) -> bool {
+/// without a shortcut); and `a_1 >= 0`, `l_(1,i), l_(2,i) >= 0` (the validated gains are), so
+/// that `xi_1 > 0` and each channel's bracket is `>= 0`. Then that shortcut skips the clamps
+/// and special values of `exp` and `ln`, the outer branch of (20) and the zero tests, and signs
+/// `xi_1` once instead of each channel (same bits).
+pub(super) fn inner_fast(
+    xa: f64,
+    xb: f64,
+    channels: &[Channel; 3],
+    chain: bool,
+    lam: LamShortcut,
+) -> bool {
     let ok = |a: f64| a.abs() <= 3.0;
     let used = if chain { 1 } else { 3 };
-    xb.abs() <= 708.0
+    xa >= 0.0
+        && channels.iter().all(|c| c.l_1 >= 0.0 && c.l_2 >= 0.0)
+        && xb.abs() <= 708.0
         && channels[..used].iter().all(|c| ok(c.q))
         && (lam != LamShortcut::None || channels.iter().all(|c| ok(c.lam)))
 }
@@ -191,8 +201,17 @@ pub(super) fn psi_fused<V: Real>(e: V, k: &Psi4Consts) -> [V; 3] {
 fn psi_fused_inner<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
     let s = V::splat;
     let lr = fused::ln_normal(r);
-    let ex = fused::exp_in_range(s(-k.xb) * r);
+    let arg = s(-k.xb) * r;
+    // near the estimate (`b_1 |e| <= 0.34` in every lane) `exp` needs no reduction, same bits
+    let ex = if arg.all_within(-fused::EXP_NEAR_ZERO, fused::EXP_NEAR_ZERO) {
+        fused::exp_near_zero(arg)
+    } else {
+        fused::exp_in_range(arg)
+    };
     let xi = ex.mul_add(s(1.0 - k.xa), s(k.xa));
+    // `xi > 0` and each channel's bracket `l_1 t1 + l_2 t2 >= 0` ([`inner_fast`]), so the sign
+    // of `e` on `xi` once is the sign on each product: `(-x) y = -(x y)` exactly
+    let sxi = V::from_fn(|l| xi.lane(l).copysign(e.lane(l)));
     let (rinv, rinv2) = inverses(r, k);
     let mut p = [s(0.0); 3];
     let (mut g, mut prev) = (s(0.0), s(0.0));
@@ -213,8 +232,7 @@ fn psi_fused_inner<V: Real>(e: V, r: V, k: &Psi4Consts) -> [V; 3] {
             LamShortcut::Same => t1,
             LamShortcut::None => fused::exp_in_range(s(c.lam) * lr),
         };
-        let mag = xi * t1.mul_add(s(c.l_1), s(c.l_2) * t2);
-        *pc = V::from_fn(|l| mag.lane(l).copysign(e.lane(l)));
+        *pc = sxi * t1.mul_add(s(c.l_1), s(c.l_2) * t2);
     }
     p
 }
@@ -496,6 +514,13 @@ mod tests {
             let general = bits(psi_fused_general(e, r, &k));
             prop_assert_eq!(bits(psi_fused_inner(e, r, &k)), general);
             prop_assert_eq!(bits(psi_fused(e, &k)), general);
+            // both ways of xi_1's exp: every lane near 0 (no reduction), or one at 0.5
+            for v in [1e-3, 0.5] {
+                let mut e2 = e.0.map(|x| x.clamp(-1e-3, 1e-3));
+                e2[5] = if signs[5] { v } else { -v };
+                let (e2, r2) = (F64x8Fma(e2), F64x8Fma(e2.map(f64::abs)));
+                prop_assert_eq!(bits(psi_fused_inner(e2, r2, &k)), bits(psi_fused_general(e2, r2, &k)));
+            }
             // one lane at |e| >= 1 (or 0): the block takes the general kernel
             for v in [1.0, 2.5, 0.0, 1e-101] {
                 let mut e2 = e;
@@ -518,16 +543,45 @@ mod tests {
             lam,
         };
         let chs = [ch(0.95, 1.0), ch(0.9, 1.0), ch(0.85, 1.0)];
-        assert!(inner_fast(5.0, &chs, true, LamShortcut::FiveQMinusTwo));
-        assert!(!inner_fast(709.0, &chs, true, LamShortcut::FiveQMinusTwo));
+        assert!(inner_fast(1.5, 5.0, &chs, true, LamShortcut::FiveQMinusTwo));
+        assert!(!inner_fast(
+            1.5,
+            709.0,
+            &chs,
+            true,
+            LamShortcut::FiveQMinusTwo
+        ));
         let big_q = [ch(3.5, 1.0), ch(0.9, 1.0), ch(0.85, 1.0)];
-        assert!(!inner_fast(5.0, &big_q, true, LamShortcut::Same));
+        assert!(!inner_fast(1.5, 5.0, &big_q, true, LamShortcut::Same));
         // without the chain every channel's q counts; without a lam shortcut every lam
         let big_q3 = [ch(0.95, 1.0), ch(0.9, 1.0), ch(-3.5, 1.0)];
-        assert!(inner_fast(5.0, &big_q3, true, LamShortcut::Same));
-        assert!(!inner_fast(5.0, &big_q3, false, LamShortcut::Same));
+        assert!(inner_fast(1.5, 5.0, &big_q3, true, LamShortcut::Same));
+        assert!(!inner_fast(1.5, 5.0, &big_q3, false, LamShortcut::Same));
         let big_lam = [ch(0.95, 1.0), ch(0.9, 4.0), ch(0.85, 1.0)];
-        assert!(inner_fast(5.0, &big_lam, true, LamShortcut::Same));
-        assert!(!inner_fast(5.0, &big_lam, true, LamShortcut::None));
+        assert!(inner_fast(1.5, 5.0, &big_lam, true, LamShortcut::Same));
+        assert!(!inner_fast(1.5, 5.0, &big_lam, true, LamShortcut::None));
+        // a negative a_1 or gain could make xi_1 or a bracket negative: no shortcut
+        assert!(!inner_fast(
+            -0.5,
+            5.0,
+            &chs,
+            true,
+            LamShortcut::FiveQMinusTwo
+        ));
+        let neg_l2 = [
+            ch(0.95, 1.0),
+            Channel {
+                l_2: -1.0,
+                ..ch(0.9, 1.0)
+            },
+            ch(0.85, 1.0),
+        ];
+        assert!(!inner_fast(
+            1.5,
+            5.0,
+            &neg_l2,
+            true,
+            LamShortcut::FiveQMinusTwo
+        ));
     }
 }

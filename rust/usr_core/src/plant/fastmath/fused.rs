@@ -79,6 +79,33 @@ fn exp_parts<V: Real>(xc: V) -> (V, V) {
     // (`k (-c)` is `(-k) c` exactly: no negation of `k`)
     let r = k.mul_add(s(-LN2_HI), xc);
     let r = k.mul_add(s(-LN2_LO), r);
+    let p = expm1_reduced(r);
+    #[allow(clippy::cast_possible_wrap, clippy::cast_sign_loss)]
+    let half_scale = map(t, |t| {
+        let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
+        f64::from_bits((ki.wrapping_add(1022) as u64) << 52)
+    });
+    (p, half_scale)
+}
+
+/// The largest `|x|` of [`exp_near_zero`]: `|x| / ln 2 <= 0.4906`, so that [`exp_in_range`]'s
+/// `k = round(x / ln 2)` is 0.
+pub const EXP_NEAR_ZERO: f64 = 0.34;
+
+/// [`exp_in_range`] of lanes with `|x| <= EXP_NEAR_ZERO`, with the same bits: there `k = 0`, so
+/// the reduced argument is `x` itself (`x - 0 ln2_hi - 0 ln2_lo` is exact) and the scale
+/// `2^(k-1) 2` is 1 (exact). Skips the reduction and the scaling: nine vector operations and
+/// their constants.
+#[inline(always)]
+#[must_use]
+pub fn exp_near_zero<V: Real>(x: V) -> V {
+    V::splat(1.0) + expm1_reduced(x)
+}
+
+/// `e^r - 1` of a reduced argument (`|r| <= ln(2) / 2`): the polynomial of [`exp_in_range`].
+#[inline(always)]
+fn expm1_reduced<V: Real>(r: V) -> V {
+    let s = V::splat;
     let r2 = r * r;
     let r4 = r2 * r2;
     // written out, not `[..].map(..)`: a closure that is not inlined loses the target features
@@ -91,13 +118,7 @@ fn exp_parts<V: Real>(xc: V) -> (V, V) {
         r2.mul_add(a[5], a[4]),
     ];
     let q = (r4 * r4).mul_add(b[2], r4.mul_add(b[1], b[0]));
-    let p = r2.mul_add(q, r);
-    #[allow(clippy::cast_possible_wrap, clippy::cast_sign_loss)]
-    let half_scale = map(t, |t| {
-        let ki = (t.to_bits() as i64).wrapping_sub(ROUND_MAGIC.to_bits() as i64);
-        f64::from_bits((ki.wrapping_add(1022) as u64) << 52)
-    });
-    (p, half_scale)
+    r2.mul_add(q, r)
 }
 
 /// `tanh x` per lane for `x >= 0` (NaN kept; a negative lane is not supported): `m / (m + 2)`
@@ -417,6 +438,21 @@ mod tests {
             for (a, b) in ln_normal(F64x8Fma(y)).0.iter().zip(ln(F64x8Fma(y)).0) {
                 prop_assert_eq!(a.to_bits(), b.to_bits());
             }
+        }
+
+        #[test]
+        fn exp_near_zero_has_the_bits_of_exp_in_range(
+            x in prop::array::uniform8(-EXP_NEAR_ZERO..=EXP_NEAR_ZERO),
+        ) {
+            let x8 = F64x8Fma(x);
+            for (a, b) in exp_near_zero(x8).0.iter().zip(exp_in_range(x8).0) {
+                prop_assert_eq!(a.to_bits(), b.to_bits());
+            }
+            // and the ends, zeros and the smallest magnitudes
+            let ends = F64x8Fma([
+                EXP_NEAR_ZERO, -EXP_NEAR_ZERO, 0.0, -0.0, 5e-324, -5e-324, 1e-300, -1e-17,
+            ]);
+            prop_assert_eq!(exp_near_zero(ends).0.map(f64::to_bits), exp_in_range(ends).0.map(f64::to_bits));
         }
 
         #[test]
