@@ -456,8 +456,6 @@ impl<V: PsiLanes> ObserverPack<V> {
         };
         let [k1, k2, k3, k4] = k;
         let half = V::splat(0.5) * dt;
-        // the update's finiteness per lane (`finite_acc`)
-        let zero = V::splat(0.0);
         V::rhs::<M, AVX512>(&lanes, x, k1, adt);
         if obs[0].integrator == ObserverIntegrator::Heun {
             // Heun, as `Observer::rk4_stages`: x + dt/2 (k1 + k2), k2 at x + dt k1
@@ -466,14 +464,11 @@ impl<V: PsiLanes> ObserverPack<V> {
                 *s = dt.mul_add(*d, *x);
             }
             V::rhs::<M, AVX512>(&lanes, stage, k2, adt);
-            let mut nan = zero;
-            for i in 0..3 * n {
+            for ((s, x), (a, b)) in stage.iter_mut().zip(x.iter()).zip(k1.iter().zip(k2.iter())) {
                 pack_loop_barrier();
-                let v = half.mul_add(k1[i] + k2[i], x[i]);
-                nan = finite_acc(nan, v);
-                stage[i] = v;
+                *s = half.mul_add(*a + *b, *x);
             }
-            return finite_lanes(nan);
+            return finite_of(stage);
         }
         // each update `x + h d` as `h.mul_add(d, x)`: one rounding on the fused types, the bits
         // of `x + h d` on the unfused
@@ -494,14 +489,25 @@ impl<V: PsiLanes> ObserverPack<V> {
         V::rhs::<M, AVX512>(&lanes, stage, k4, adt);
         let h6 = dt / V::splat(6.0);
         let two = V::splat(2.0);
-        let mut nan = zero;
-        for i in 0..3 * n {
+        let ks = k1.iter().zip(k2.iter()).zip(k3.iter().zip(k4.iter()));
+        for ((s, x), ((a, b), (c, d))) in stage.iter_mut().zip(x.iter()).zip(ks) {
             pack_loop_barrier();
-            let sum = two.mul_add(k3[i], two.mul_add(k2[i], k1[i])) + k4[i];
-            let v = h6.mul_add(sum, x[i]);
-            nan = finite_acc(nan, v);
-            stage[i] = v;
+            let sum = two.mul_add(*c, two.mul_add(*b, *a)) + *d;
+            *s = h6.mul_add(sum, *x);
         }
-        finite_lanes(nan)
+        finite_of(stage)
     }
+}
+
+/// Per lane, whether every value of `x` is finite ([`finite_acc`]). A loop of its own after an
+/// update's: inside the update's loop the straight-line vectoriser splits the pack's lanes
+/// into misaligned groups, for twice the update's instructions.
+#[inline(always)]
+fn finite_of<V: Real>(x: &[V]) -> [bool; MAX_LANES] {
+    let mut nan = V::splat(0.0);
+    for v in x {
+        pack_loop_barrier();
+        nan = finite_acc(nan, *v);
+    }
+    finite_lanes(nan)
 }
