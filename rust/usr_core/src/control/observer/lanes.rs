@@ -83,9 +83,7 @@ impl PsiLanes for F64x4 {
 }
 
 /// `psi` of two joints' 4-lane errors as one 8-lane kernel call (lane-wise: the bits of two
-/// 4-lane calls). One call shares each constant's broadcast between the two 256-bit halves;
-/// two calls broadcast every constant twice, because the kernel's constants do not fit in the
-/// 16 vector registers beside its values.
+/// 4-lane calls): the kernel of `avx2x8`, its two 256-bit halves independent chains.
 #[inline(always)]
 fn psi2_as_x8(e: [F64x4Fma; 2], k: &Psi4Consts) -> [[F64x4Fma; 3]; 2] {
     let mut wide = F64x8Fma([0.0; 8]);
