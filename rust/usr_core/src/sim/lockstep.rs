@@ -36,11 +36,41 @@ pub fn step_robots(robots: &mut [Robot], n_steps: usize) {
     // robots stepped alone use the same path (`Model::rk4_step` reads it)
     dispatch::with_path(path, || match path {
         SimdPath::Portable => step_robots_with::<F64x4>(path, robots, n_steps),
-        SimdPath::Avx2 => step_robots_with::<F64x4Fma>(path, robots, n_steps),
-        SimdPath::Avx2x8 | SimdPath::Avx512 => step_robots_with::<F64x8Fma>(path, robots, n_steps),
+        SimdPath::Avx2 => step_robots_fma::<F64x4Fma>(path, robots, n_steps),
+        SimdPath::Avx2x8 | SimdPath::Avx512 => step_robots_fma::<F64x8Fma>(path, robots, n_steps),
     });
 }
 
+/// [`step_robots_with`] on an FMA path, with the pack driver ([`step_pack_with`] and what is
+/// inlined into it: the gathers, the divergence and finiteness tests of the pack, the
+/// observer-error sums) compiled for AVX2 and FMA, so that its pack values take 256-bit
+/// registers instead of SSE2's 128-bit ones. The same IEEE operations (Rust does not contract
+/// `a * b + c`, and `mul_add` is exact everywhere), so the same bits.
+fn step_robots_fma<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
+    #[cfg(x86_simd)]
+    {
+        // SAFETY: an FMA path is active only where the CPU runs AVX2 and FMA (`dispatch`).
+        unsafe { step_robots_avx2_fma::<V>(path, robots, n_steps) }
+    }
+    #[cfg(not(x86_simd))]
+    step_robots_with::<V>(path, robots, n_steps);
+}
+
+/// [`step_robots_with`] compiled for AVX2 and FMA.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA.
+#[cfg(x86_simd)]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn step_robots_avx2_fma<V: PsiLanes + 'static>(
+    path: SimdPath,
+    robots: &mut [Robot],
+    n_steps: usize,
+) {
+    step_robots_with::<V>(path, robots, n_steps);
+}
+
+#[inline(always)]
 fn step_robots_with<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let mut groups = robots.chunks_exact_mut(V::LANES);
     for g in &mut groups {
@@ -100,6 +130,7 @@ thread_local! {
 
 /// Run `f` with the calling thread's buffers for packs of `n_links` links (allocated at the
 /// first call of that shape on this thread, kept for the next calls).
+#[inline(always)]
 fn with_buffers<V: PsiLanes + 'static>(
     n_links: usize,
     len: usize,
@@ -217,6 +248,7 @@ fn pack_robots<const N: usize>(robots: &mut [Robot]) -> [&mut Robot; N] {
 }
 
 /// `n_steps` steps of exactly `V::LANES` robots whose models pack together.
+#[inline(always)]
 fn step_pack<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let lanes = V::LANES;
     assert_eq!(robots.len(), lanes);
@@ -236,6 +268,7 @@ fn step_pack<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_step
 /// hold), and every lane's at the end of the call or before a step that does not pack the
 /// observers. The metrics' observer errors are summed in the pack
 /// ([`ObserverPack::error_sums`]), and the divergence test of the estimates is the pack's.
+#[inline(always)]
 fn step_pack_with<V: PsiLanes>(
     path: SimdPath,
     robots: &mut [Robot],
