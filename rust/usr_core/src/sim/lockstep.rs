@@ -90,7 +90,7 @@ fn step_robots_with<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot],
 }
 
 /// The struct-of-arrays buffers of one pack of robots of `n_links` links. Each thread keeps
-/// the buffers of its last packs ([`with_buffers`]), so a step allocates nothing once a thread
+/// the buffers of its last packs ([`take_buffers`]), so a step allocates nothing once a thread
 /// has stepped a pack of that shape; every buffer is written before it is read in a step, and
 /// the observer packs are gathered in full at the first packed step of each call, so reused
 /// buffers give the bits of fresh ones.
@@ -128,24 +128,22 @@ thread_local! {
     static BUFFERS: RefCell<Vec<Box<dyn Any>>> = const { RefCell::new(Vec::new()) };
 }
 
-/// Run `f` with the calling thread's buffers for packs of `n_links` links (allocated at the
-/// first call of that shape on this thread, kept for the next calls).
-#[inline(always)]
-fn with_buffers<V: PsiLanes + 'static>(
-    n_links: usize,
-    len: usize,
-    nj: usize,
-    f: impl FnOnce(&mut PackBuffers<V>),
-) {
+/// The calling thread's buffers for packs of `n_links` links (allocated at the first call of
+/// that shape on this thread); [`keep_buffers`] returns them. Not a function taking the step as
+/// a closure: a closure the inliner leaves out of line loses the target features of the FMA
+/// paths' driver ([`step_robots_fma`]).
+fn take_buffers<V: PsiLanes + 'static>(n_links: usize, len: usize, nj: usize) -> Box<dyn Any> {
     let fits = |b: &Box<dyn Any>| {
         b.downcast_ref::<PackBuffers<V>>()
             .is_some_and(|b| b.n_links == n_links)
     };
     let kept = BUFFERS.with_borrow_mut(|v| v.iter().position(fits).map(|i| v.swap_remove(i)));
-    let mut b: Box<dyn Any> =
-        kept.unwrap_or_else(|| Box::new(PackBuffers::<V>::new(n_links, len, nj)));
-    f(b.downcast_mut::<PackBuffers<V>>()
-        .expect("the shape was checked"));
+    kept.unwrap_or_else(|| Box::new(PackBuffers::<V>::new(n_links, len, nj)))
+}
+
+/// Keep `b` ([`take_buffers`]) for the calling thread's next packs (the last [`KEPT_SHAPES`]
+/// shapes).
+fn keep_buffers(b: Box<dyn Any>) {
     BUFFERS.with_borrow_mut(|v| {
         if v.len() >= KEPT_SHAPES {
             v.remove(0);
@@ -255,9 +253,12 @@ fn step_pack<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_step
     let n_links = robots[0].model.params.n_links;
     let len = robots[0].plant.x.len();
     let nj = robots[0].plant.u.len();
-    with_buffers::<V>(n_links, len, nj, |b| {
-        step_pack_with(path, robots, n_steps, b);
-    });
+    let mut b = take_buffers::<V>(n_links, len, nj);
+    let buffers = b
+        .downcast_mut::<PackBuffers<V>>()
+        .expect("take_buffers gives this shape");
+    step_pack_with(path, robots, n_steps, buffers);
+    keep_buffers(b);
 }
 
 /// [`step_pack`] with the pack's buffers.

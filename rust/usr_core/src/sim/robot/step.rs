@@ -79,7 +79,7 @@ impl Robot {
 
     /// [`Robot::step_begin`]; at an event, `before_control` gets the observer before the
     /// controller reads its estimates (a pack that holds newer ones writes them back there).
-    #[inline]
+    #[inline(always)]
     pub(crate) fn step_begin_with(
         &mut self,
         before_control: impl FnOnce(&mut Observer),
