@@ -485,6 +485,8 @@ class PathFollowingVectorEnv(VectorEnv):
         self._core = _core.VecEnvCore(self.sim._sim, *self._core_args)
         self._buf: dict[str, np.ndarray] = self._core.arrays
         self._autoreset = np.zeros(k, dtype=bool)
+        # whether any entry of `_autoreset` is set (read by every step; kept with it)
+        self._autoreset_any = False
         # the step info's masks of a step with every env live (copied for each info)
         self._all_true = np.ones((len(_STEP_FIELDS), k), dtype=np.bool_)
         self._needs_reset = True
@@ -584,6 +586,7 @@ class PathFollowingVectorEnv(VectorEnv):
         self._started(idx)
         info = self._reset_info(idx)
         self._autoreset[idx] = False
+        self._autoreset_any = bool(self._autoreset.any())
         self._needs_reset = False
         obs = self._buf["obs"].copy()
         if self.render_mode is not None:
@@ -756,7 +759,7 @@ class PathFollowingVectorEnv(VectorEnv):
             and active is None
             and self.render_mode is None
             and type(self).compute_reward is PathFollowingVectorEnv.compute_reward
-            and not (self.autoreset_mode == AutoresetMode.NEXT_STEP and self._autoreset.any())
+            and not self._autoreset_any
         ):
             # no episode ended, none was reset: every env is live, the info is the record
             return (
@@ -831,6 +834,7 @@ class PathFollowingVectorEnv(VectorEnv):
                     self._autoreset = done
                 else:
                     self._autoreset[active] = done[active]
+                self._autoreset_any = bool(self._autoreset.any())
         return obs, reward, terminated, truncated, infos
 
     # ------------------------------------------------------------------ asynchronous steps
