@@ -234,19 +234,26 @@ impl Gait {
             self.smooth_a = [dt, tau, a];
             a
         };
-        let mut max_gap: f64 = 0.0;
-        let mut blend = |eff: &mut f64, target: f64| {
+        // each value one step of the filter, then snapped to its target within 1e-12; `settled`
+        // when every gap was below 1e-12 (a NaN gap is ignored, as `f64::max` ignores it)
+        #[inline(always)]
+        fn blend(a: f64, eff: &mut f64, target: f64, max_gap: &mut f64) {
             *eff += a * (target - *eff);
             let gap = (target - *eff).abs();
             if gap < 1e-12 {
                 *eff = target;
             }
-            max_gap = max_gap.max(gap);
-        };
-        blend(&mut self.alpha_eff, self.params.alpha);
-        blend(&mut self.beta_eff, self.params.beta);
-        for (e, &t) in self.weights_eff.iter_mut().zip(&self.weights) {
-            blend(e, t);
+            if gap > *max_gap {
+                *max_gap = gap;
+            }
+        }
+        let mut max_gap: f64 = 0.0;
+        blend(a, &mut self.alpha_eff, self.params.alpha, &mut max_gap);
+        blend(a, &mut self.beta_eff, self.params.beta, &mut max_gap);
+        let n = self.weights_eff.len();
+        let (eff, target) = (&mut self.weights_eff[..n], &self.weights[..n]);
+        for j in 0..n {
+            blend(a, &mut eff[j], target[j], &mut max_gap);
         }
         self.settled = max_gap < 1e-12;
         self.cache_beta();

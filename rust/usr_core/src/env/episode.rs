@@ -47,6 +47,10 @@ pub struct Episode {
     pub crit_prev: [f64; 4],
     /// The episode ended in the last step (NEXT_STEP: reset on the next one).
     pub pending_reset: bool,
+    /// The observation's normalised parameters and the bits of the `params` they are of
+    /// ([`crate::env::observation::params_normalised`]): recomputed only when `params` change.
+    #[serde(skip)]
+    pub params_obs: std::cell::Cell<Option<([u64; 8], [f32; 8])>>,
 }
 
 impl Episode {

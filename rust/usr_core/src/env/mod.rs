@@ -289,14 +289,13 @@ impl VecEnv {
         let inp = ObsInputs {
             speed: e.speed,
             event_rate: e.event_rate,
-            params: &e.params,
+            params: observation::params_normalised(&self.spec.actions, &e.params, &e.params_obs),
             curvature_horizon: self.spec.curvature_horizon,
         };
         let d = self.obs_dim();
         observation::write(
             &mut batch.robots_mut()[i],
             &inp,
-            &self.spec.actions,
             self.spec.n_max,
             &mut out[i * d..(i + 1) * d],
         );

@@ -72,19 +72,39 @@ fn finite(x: f64) -> f64 {
 }
 
 /// The robot-dependent inputs besides the robot itself.
-pub struct ObsInputs<'a> {
+pub struct ObsInputs {
     /// Speed along the path over the last interval, m/s.
     pub speed: f64,
     /// Events per integration step over the last interval.
     pub event_rate: f64,
-    /// The commanded parameters ([`crate::env::actions::PARAMS`] order).
-    pub params: &'a [f64; 8],
+    /// The commanded parameters normalised to `[-1, 1]` ([`params_normalised`]).
+    pub params: [f32; 8],
     /// Look-ahead of `path_curvature_ahead`, m.
     pub curvature_horizon: f64,
 }
 
+/// The observation's elements of the commanded parameters `params` ([`crate::env::actions::PARAMS`]
+/// order): each normalised by `amap` and clipped to `[-1, 1]`. `cache` holds the last result
+/// with the bits of its `params`, so a step whose parameters did not change (a constant
+/// action) takes no `ln` of the log-scaled ones.
+pub fn params_normalised(
+    amap: &ActionMap,
+    params: &[f64; 8],
+    cache: &std::cell::Cell<Option<([u64; 8], [f32; 8])>>,
+) -> [f32; 8] {
+    let bits = params.map(f64::to_bits);
+    if let Some((b, v)) = cache.get() {
+        if b == bits {
+            return v;
+        }
+    }
+    let v = std::array::from_fn(|j| clip(amap.normalise(j, params[j]), -1.0, 1.0));
+    cache.set(Some((bits, v)));
+    v
+}
+
 /// Write the observation of `r` into `out` (length [`obs_dim`]`(n)`).
-pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out: &mut [f32]) {
+pub fn write(r: &mut Robot, inp: &ObsInputs, n: usize, out: &mut [f32]) {
     debug_assert_eq!(out.len(), obs_dim(n));
     let head_rel = r.head_relative();
     let idx = r.index();
@@ -121,9 +141,7 @@ pub fn write(r: &mut Robot, inp: &ObsInputs<'_>, amap: &ActionMap, n: usize, out
         seg[m..].fill(0.0);
     }
     let base = 12 + 3 * n;
-    for j in 0..8 {
-        out[base + j] = clip(amap.normalise(j, inp.params[j]), -1.0, 1.0);
-    }
+    out[base..base + 8].copy_from_slice(&inp.params);
     out[base + 8] = clip(inp.event_rate, 0.0, 1.0);
 }
 
@@ -145,6 +163,40 @@ mod tests {
         for (e, &b) in SCALAR_BOUNDS.iter().enumerate() {
             assert_eq!(bounds(e, n), b, "element {e}");
         }
+    }
+
+    #[test]
+    fn normalised_parameters_are_recomputed_when_a_bit_changes() {
+        use crate::env::actions::{ActionMap, ParamRange};
+        let lin = |lo, hi| ParamRange { lo, hi, log: false };
+        let log = |lo, hi| ParamRange { lo, hi, log: true };
+        let ranges = [
+            lin(0.02, 0.15),
+            lin(0.5, 3.0),
+            lin(0.6, 1.6),
+            lin(0.1, 5.0),
+            lin(0.0, 6.0),
+            log(0.05, 5.0),
+            log(1e-6, 1e-4),
+            lin(0.0, 30.0),
+        ];
+        let amap = ActionMap::new(vec![0, 5, 6], ranges).unwrap();
+        let fresh = |p: &[f64; 8]| -> [f32; 8] {
+            std::array::from_fn(|j| clip(amap.normalise(j, p[j]), -1.0, 1.0))
+        };
+        let cache = std::cell::Cell::new(None);
+        let mut p = [0.1, 1.0, 1.0, 1.0, 3.0, 0.5, 1e-5, 10.0];
+        assert_eq!(params_normalised(&amap, &p, &cache), fresh(&p));
+        assert_eq!(cache.get().map(|c| c.1), Some(fresh(&p)));
+        // the same bits: the kept values
+        assert_eq!(params_normalised(&amap, &p, &cache), fresh(&p));
+        // one bit of a log-scaled parameter, then a value outside its range (clipped)
+        p[6] = f64::from_bits(p[6].to_bits() + 1);
+        assert_eq!(params_normalised(&amap, &p, &cache), fresh(&p));
+        p[5] = 50.0;
+        let v = params_normalised(&amap, &p, &cache);
+        assert_eq!(v, fresh(&p));
+        assert_eq!(v[5], 1.0);
     }
 
     proptest::proptest! {
