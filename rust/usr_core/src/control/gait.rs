@@ -219,6 +219,19 @@ impl Gait {
     /// Move the effective amplitude, phase shift and weights towards their targets over `dt` s
     /// (see [`GaitParams::smoothing_tau`]). No allocation.
     pub fn advance(&mut self, dt: f64) {
+        // each value one step of the filter, then snapped to its target within 1e-12; `settled`
+        // when every gap was below 1e-12 (a NaN gap is ignored, as `f64::max` ignores it)
+        #[inline(always)]
+        fn blend(a: f64, eff: &mut f64, target: f64, max_gap: &mut f64) {
+            *eff += a * (target - *eff);
+            let gap = (target - *eff).abs();
+            if gap < 1e-12 {
+                *eff = target;
+            }
+            if gap > *max_gap {
+                *max_gap = gap;
+            }
+        }
         if self.settled {
             return;
         }
@@ -234,19 +247,6 @@ impl Gait {
             self.smooth_a = [dt, tau, a];
             a
         };
-        // each value one step of the filter, then snapped to its target within 1e-12; `settled`
-        // when every gap was below 1e-12 (a NaN gap is ignored, as `f64::max` ignores it)
-        #[inline(always)]
-        fn blend(a: f64, eff: &mut f64, target: f64, max_gap: &mut f64) {
-            *eff += a * (target - *eff);
-            let gap = (target - *eff).abs();
-            if gap < 1e-12 {
-                *eff = target;
-            }
-            if gap > *max_gap {
-                *max_gap = gap;
-            }
-        }
         let mut max_gap: f64 = 0.0;
         blend(a, &mut self.alpha_eff, self.params.alpha, &mut max_gap);
         blend(a, &mut self.beta_eff, self.params.beta, &mut max_gap);
