@@ -254,27 +254,30 @@ pub fn apply(r: &mut Robot, changes: [Option<ParamChange>; 3]) {
     }
 }
 
+/// The ranges of the eight parameters the env tests use (those of the default env; 5 and 6
+/// log-scaled).
+#[cfg(test)]
+pub(crate) fn test_ranges() -> [ParamRange; 8] {
+    let lin = |lo, hi| ParamRange { lo, hi, log: false };
+    let log = |lo, hi| ParamRange { lo, hi, log: true };
+    [
+        lin(0.02, 0.15),
+        lin(0.5, 3.0),
+        lin(0.6, 1.6),
+        lin(0.1, 5.0),
+        lin(0.0, 6.0),
+        log(0.05, 5.0),
+        log(1e-6, 1e-4),
+        lin(0.0, 30.0),
+    ]
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn map() -> ActionMap {
-        let lin = |lo, hi| ParamRange { lo, hi, log: false };
-        let log = |lo, hi| ParamRange { lo, hi, log: true };
-        ActionMap::new(
-            vec![0, 5],
-            [
-                lin(0.02, 0.15),
-                lin(0.5, 3.0),
-                lin(0.6, 1.6),
-                lin(0.1, 5.0),
-                lin(0.0, 6.0),
-                log(0.05, 5.0),
-                log(1e-6, 1e-4),
-                lin(0.0, 30.0),
-            ],
-        )
-        .unwrap()
+        ActionMap::new(vec![0, 5], test_ranges()).unwrap()
     }
 
     #[test]

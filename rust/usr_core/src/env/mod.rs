@@ -665,26 +665,10 @@ impl VecEnv {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use actions::ParamRange;
 
     fn spec(autoreset: Autoreset, max_steps: u64) -> EnvSpec {
-        let lin = |lo, hi| ParamRange { lo, hi, log: false };
-        let log = |lo, hi| ParamRange { lo, hi, log: true };
         EnvSpec {
-            actions: ActionMap::new(
-                vec![0, 1, 2, 3, 4],
-                [
-                    lin(0.02, 0.15),
-                    lin(0.5, 3.0),
-                    lin(0.6, 1.6),
-                    lin(0.1, 5.0),
-                    lin(0.0, 6.0),
-                    log(0.05, 5.0),
-                    log(1e-6, 1e-4),
-                    lin(0.0, 30.0),
-                ],
-            )
-            .unwrap(),
+            actions: ActionMap::new(vec![0, 1, 2, 3, 4], actions::test_ranges()).unwrap(),
             reward: RewardSpec::Weighted {
                 weights: [10.0, 1.0, 1.0, 0.1, 0.01],
             },

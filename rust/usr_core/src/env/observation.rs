@@ -167,20 +167,8 @@ mod tests {
 
     #[test]
     fn normalised_parameters_are_recomputed_when_a_bit_changes() {
-        use crate::env::actions::{ActionMap, ParamRange};
-        let lin = |lo, hi| ParamRange { lo, hi, log: false };
-        let log = |lo, hi| ParamRange { lo, hi, log: true };
-        let ranges = [
-            lin(0.02, 0.15),
-            lin(0.5, 3.0),
-            lin(0.6, 1.6),
-            lin(0.1, 5.0),
-            lin(0.0, 6.0),
-            log(0.05, 5.0),
-            log(1e-6, 1e-4),
-            lin(0.0, 30.0),
-        ];
-        let amap = ActionMap::new(vec![0, 5, 6], ranges).unwrap();
+        use crate::env::actions::{test_ranges, ActionMap};
+        let amap = ActionMap::new(vec![0, 5, 6], test_ranges()).unwrap();
         let fresh = |p: &[f64; 8]| -> [f32; 8] {
             std::array::from_fn(|j| clip(amap.normalise(j, p[j]), -1.0, 1.0))
         };
