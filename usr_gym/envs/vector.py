@@ -56,8 +56,6 @@ _SCALARS = (
 _STEP_FIELDS: tuple[str, ...] = tuple(_core.VecEnvCore.step_fields())
 _FLAG_NAMES = ("diverged", "off_track", "success", "action_clipped")
 _FLAG_ROWS = [_STEP_FIELDS.index(n) for n in _FLAG_NAMES]
-# the step info's keys: each record field, then its mask
-_INFO_KEYS = tuple(k for f in _STEP_FIELDS for k in (f, f"_{f}"))
 # the flag rows are consecutive in the record: one slice selects them
 _FLAG_SLICE = slice(_FLAG_ROWS[0], _FLAG_ROWS[-1] + 1)
 assert _FLAG_ROWS == list(range(_FLAG_SLICE.start, _FLAG_SLICE.stop))
@@ -487,8 +485,6 @@ class PathFollowingVectorEnv(VectorEnv):
         self._autoreset = np.zeros(k, dtype=bool)
         # whether any entry of `_autoreset` is set (read by every step; kept with it)
         self._autoreset_any = False
-        # the step info's masks of a step with every env live (copied for each info)
-        self._all_true = np.ones((len(_STEP_FIELDS), k), dtype=np.bool_)
         self._needs_reset = True
         # centre-of-mass trail (render mode only): one (K, 2) row per step and reset
         self._trail_buf: list[np.ndarray] = []
@@ -727,18 +723,6 @@ class PathFollowingVectorEnv(VectorEnv):
         out.update(zip(_FLAG_NAMES, cols[_FLAG_SLICE] != 0.0, strict=True))
         return out
 
-    def _record_info(self) -> dict[str, Any]:
-        """:meth:`step_values` as a masked info with every env set (fresh arrays): the same
-        keys, values and masks as ``_with_mask(self.step_values(), all True)``, in few numpy
-        calls."""
-        cols = self._buf["record"].T.copy()
-        rows: list[Any] = list(cols)
-        rows[_FLAG_SLICE] = cols[_FLAG_SLICE] != 0.0  # the rows of the flag block
-        vals: list[Any] = [None] * (2 * len(rows))
-        vals[0::2] = rows
-        vals[1::2] = self._all_true.copy()  # fresh masks, one row per key
-        return dict(zip(_INFO_KEYS, vals, strict=True))
-
     def compute_reward(self, values: Mapping[str, np.ndarray], reward: np.ndarray) -> np.ndarray:
         """The reward returned by :meth:`step`: ``reward`` (the built-in one) by default.
 
@@ -762,13 +746,9 @@ class PathFollowingVectorEnv(VectorEnv):
             and not self._autoreset_any
         ):
             # no episode ended, none was reset: every env is live, the info is the record
-            return (
-                b["obs"].copy(),
-                b["reward"].copy(),
-                b["terminated"].copy(),
-                b["truncated"].copy(),
-                self._record_info(),
-            )
+            # (the same keys, values and masks as `_with_mask(self.step_values(), all true)`,
+            # built in the core)
+            return self._core.live_results()
         resetting = self._resetting()
         if active is not None:
             resetting &= active

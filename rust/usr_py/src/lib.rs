@@ -11,13 +11,14 @@ use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBytes, PyDict};
+use pyo3::types::{PyBytes, PyDict, PyTuple};
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use usr_core::sim::batch::Batch;
 use usr_core::sim::config::Config;
 use usr_core::Error;
 
+mod live;
 mod params;
 
 /// A pair of `(K, N)` arrays.
@@ -712,6 +713,7 @@ struct PyVecEnvCore {
     >,
     k: usize,
     a: usize,
+    info_keys: live::InfoKeys,
 }
 
 fn summary_tuple(s: StepSummary) -> (bool, bool) {
@@ -862,6 +864,7 @@ impl PyVecEnvCore {
             pending: None,
             k,
             a,
+            info_keys: live::InfoKeys::new(py),
         })
     }
 
@@ -935,6 +938,27 @@ impl PyVecEnvCore {
     /// The last part of a step (after the robots were advanced one decision interval).
     fn step_finish(&mut self, py: Python<'_>) -> PyResult<(bool, bool)> {
         self.run(py, Part::Finish, None)
+    }
+
+    /// The last step's result when every env was live (the step returned `(False, False)`
+    /// and no autoreset is pending): `(obs, reward, terminated, truncated, info)`, fresh arrays;
+    /// the info has each record field (`step_fields()`, float64, the flags bool) and its mask
+    /// `_<field>` (all true).
+    fn live_results<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        self.idle()?;
+        let c = lock(&self.core);
+        // SAFETY: see `Raw`; no step is outstanding (checked above), and the slices are only read.
+        let out = unsafe { c.raw.out() };
+        let b = live::LiveBuffers {
+            obs: out.obs,
+            reward: out.reward,
+            terminated: out.terminated,
+            truncated: out.truncated,
+            record: out.record,
+            k: self.k,
+            d: c.raw.d,
+        };
+        live::results(py, &b, &self.info_keys)
     }
 
     /// Start a step on the worker thread and return at once; `recv` waits for it. One send may

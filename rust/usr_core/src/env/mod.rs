@@ -44,6 +44,10 @@ pub const STEP_FIELDS: [&str; 15] = [
     "t",
 ];
 
+/// The columns of [`STEP_FIELDS`] that hold flags (1.0 or 0.0): `diverged`, `off_track`,
+/// `success` and `action_clipped`.
+pub const STEP_FLAGS: std::ops::Range<usize> = 10..14;
+
 /// Counters appended to the episode metrics ([`METRIC_NAMES`]) in the episode record.
 pub const EPISODE_COUNTS: [&str; 4] = ["events", "evaluations", "steps", "min_interval_steps"];
 
@@ -750,6 +754,14 @@ mod tests {
         (0..k * 5)
             .map(|j| ((j * 7 + t * 3) % 11) as f64 / 4.0 - 1.2)
             .collect()
+    }
+
+    #[test]
+    fn the_flag_columns_hold_the_flags() {
+        assert_eq!(
+            STEP_FIELDS[STEP_FLAGS],
+            ["diverged", "off_track", "success", "action_clipped"]
+        );
     }
 
     #[test]

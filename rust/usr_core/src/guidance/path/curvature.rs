@@ -1,7 +1,7 @@
 //! Curvature queries: the largest |curvature| over an arc-length window ahead, from a sparse
 //! table of block maxima.
 
-use super::{Path, BLOCK};
+use super::{ceil_index, floor_index, Path, BLOCK};
 
 impl Path {
     /// Max |kappa| over sample indices `a..=b` (using the block index).
@@ -45,8 +45,8 @@ impl Path {
     fn max_abs_kappa_range(&self, s0: f64, s1: f64) -> f64 {
         // |kappa| is piecewise linear: its max is at an end or at a sample inside.
         let mut m = self.kappa_at(s0).abs().max(self.kappa_at(s1).abs());
-        let a = (s0 / self.ds).floor() as usize + 1;
-        let b = ((s1 / self.ds).ceil() as usize)
+        let a = floor_index(s0 / self.ds) + 1;
+        let b = ceil_index(s1 / self.ds)
             .saturating_sub(1)
             .min(self.intervals());
         if a <= b {

@@ -323,7 +323,7 @@ impl Path {
     /// Interval index `k` and fraction `t` in [0, 1] of a normalised `s`.
     fn locate(&self, s: f64) -> (usize, f64) {
         let n = self.intervals();
-        let k = ((s / self.ds).floor() as usize).min(n - 1);
+        let k = floor_index(s / self.ds).min(n - 1);
         let t = ((s - k as f64 * self.ds) / self.ds).clamp(0.0, 1.0);
         (k, t)
     }
@@ -374,6 +374,28 @@ pub(crate) fn rem_euclid_fast(x: f64, m: f64) -> f64 {
     }
 }
 
+/// `q.floor() as usize` for every `q` without libm's `floor` (a call on the baseline x86-64
+/// target, which has no rounding instruction): the cast truncates towards zero and saturates,
+/// which is the floor for `q >= 0` and 0 (the saturated floor) for every negative `q`, NaN
+/// included.
+#[inline]
+pub(super) fn floor_index(q: f64) -> usize {
+    q as usize
+}
+
+/// `q.ceil() as usize` for every `q` without libm's `ceil`: the truncation `t`, plus one where
+/// `t` lies below `q` (`t as f64` is exact wherever it can lie below `q`: below 2^53 every
+/// integer is a double, and above it `q` is an integer itself; saturating at `usize::MAX`).
+#[inline]
+pub(super) fn ceil_index(q: f64) -> usize {
+    let t = q as usize;
+    if (t as f64) < q {
+        t.saturating_add(1)
+    } else {
+        t
+    }
+}
+
 /// Wrap an angle (rad) to (-pi, pi]. NaN and infinities give NaN.
 #[inline]
 pub fn wrap_angle(a: f64) -> f64 {
@@ -398,6 +420,36 @@ mod rem_tests {
             }
             prop_assert!(rem_euclid_fast(f64::NAN, m).is_nan());
             prop_assert!(rem_euclid_fast(f64::INFINITY, m).is_nan());
+        }
+
+        #[test]
+        fn floor_and_ceil_index_are_floor_and_ceil(
+            q in prop_oneof![proptest::num::f64::ANY, -1e7f64..1e7, -2.0f64..2.0],
+            k in 0u64..100_000,
+        ) {
+            let int = k as f64;
+            for v in [q, int, int.next_down(), int.next_up(), -int, 9.007_199_254_740_993e15] {
+                prop_assert_eq!(floor_index(v), v.floor() as usize, "{}", v);
+                prop_assert_eq!(ceil_index(v), v.ceil() as usize, "{}", v);
+            }
+        }
+    }
+
+    #[test]
+    fn floor_and_ceil_index_at_the_special_values() {
+        for v in [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            0.0,
+            -0.0,
+            -0.5,
+            f64::MIN_POSITIVE,
+            1.8446744073709552e19,
+            1e300,
+        ] {
+            assert_eq!(floor_index(v), v.floor() as usize, "{v}");
+            assert_eq!(ceil_index(v), v.ceil() as usize, "{v}");
         }
     }
 }
