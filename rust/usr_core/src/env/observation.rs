@@ -107,10 +107,10 @@ pub fn params_normalised(
 pub fn write(r: &mut Robot, inp: &ObsInputs, n: usize, out: &mut [f32]) {
     debug_assert_eq!(out.len(), obs_dim(n));
     let head_rel = r.head_relative();
+    let path_curvature_ahead = r.curvature_ahead(inp.curvature_horizon);
     let idx = r.index();
     let x = r.state();
     let g = r.guidance_output();
-    let path_curvature_ahead = r.path().curvature_ahead(g.s, inp.curvature_horizon);
     let psi = r.gait_phase();
     let scalars = [
         g.e_s,

@@ -28,7 +28,7 @@ use crate::control::gait::Gait;
 use crate::control::observer::Observer;
 use crate::control::trigger::Trigger;
 use crate::guidance::los::{Guidance, GuidanceOutput, HeadingParams};
-use crate::guidance::path::{wrap_angle, Path};
+use crate::guidance::path::{wrap_angle, AheadKept, Path};
 use crate::plant::model::{Model, ModelScratch, StateIndex};
 use crate::sim::config::Config;
 use crate::sim::metrics::{HeadOscillation, Metrics};
@@ -167,6 +167,9 @@ pub struct Robot {
     pub(crate) reference: Reference,
     pub(crate) windows: MetricWindows,
     pub(crate) book: Bookkeeping,
+    /// The sample maxima of the last [`Robot::curvature_ahead`] (of this robot's path, which
+    /// never changes: a new path is a new robot).
+    ahead: AheadKept,
 }
 
 impl Robot {
@@ -193,6 +196,14 @@ impl Robot {
     /// The path this robot follows.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// 1/m, the largest |curvature| of the path over `horizon` m ahead of the virtual particle
+    /// of the last step ([`Path::curvature_ahead`] at the guidance output's `s`; the same value,
+    /// with the sample maxima of the previous call kept).
+    pub fn curvature_ahead(&mut self, horizon: f64) -> f64 {
+        self.path
+            .curvature_ahead_kept(self.reference.guid.s, horizon, &mut self.ahead)
     }
 
     /// The shared handle of the path.

@@ -41,8 +41,10 @@ impl Path {
         self.kappa[k] + t * (self.kappa[k + 1] - self.kappa[k])
     }
 
-    /// Max |kappa| of the interpolated curvature over normalised `[s0, s1]`, `s0 <= s1`.
-    fn max_abs_kappa_range(&self, s0: f64, s1: f64) -> f64 {
+    /// Max |kappa| of the interpolated curvature over normalised `[s0, s1]`, `s0 <= s1`. The
+    /// max over the samples inside is taken from `kept` where it holds the same sample range
+    /// (a max over the same samples is the same value), and kept there otherwise.
+    fn max_abs_kappa_range(&self, s0: f64, s1: f64, kept: &mut Option<SampleMax>) -> f64 {
         // |kappa| is piecewise linear: its max is at an end or at a sample inside.
         let mut m = self.kappa_at(s0).abs().max(self.kappa_at(s1).abs());
         let a = floor_index(s0 / self.ds) + 1;
@@ -50,7 +52,15 @@ impl Path {
             .saturating_sub(1)
             .min(self.intervals());
         if a <= b {
-            m = m.max(self.max_abs_kappa(a, b));
+            let inside = match *kept {
+                Some(k) if (k.a, k.b) == (a, b) => k.max,
+                _ => {
+                    let max = self.max_abs_kappa(a, b);
+                    *kept = Some(SampleMax { a, b, max });
+                    max
+                }
+            };
+            m = m.max(inside);
         }
         m
     }
@@ -59,29 +69,50 @@ impl Path {
     /// at the end of open paths, wrapping on closed ones). Cost: O(1) table lookups plus at most
     /// `2 * BLOCK` samples scanned.
     pub fn curvature_ahead(&self, s: f64, horizon: f64) -> f64 {
+        self.curvature_ahead_kept(s, horizon, &mut AheadKept::default())
+    }
+
+    /// [`Path::curvature_ahead`] (the same value) with the sample maxima of the caller's
+    /// previous query kept in `kept`, which must only ever be used with this path: a window
+    /// that moved less than a sample spacing at both ends scans nothing.
+    pub fn curvature_ahead_kept(&self, s: f64, horizon: f64, kept: &mut AheadKept) -> f64 {
         let h = if horizon.is_nan() {
             0.0
         } else {
             horizon.max(0.0)
         };
         let s0 = self.normalise(s);
+        let [k0, k1] = &mut kept.0;
         if self.closed {
             if h >= self.length {
                 return self.max_abs_kappa(0, self.intervals());
             }
             let s1 = s0 + h;
             if s1 <= self.length {
-                self.max_abs_kappa_range(s0, s1)
+                self.max_abs_kappa_range(s0, s1, k0)
             } else {
-                self.max_abs_kappa_range(s0, self.length)
-                    .max(self.max_abs_kappa_range(0.0, s1 - self.length))
+                self.max_abs_kappa_range(s0, self.length, k0)
+                    .max(self.max_abs_kappa_range(0.0, s1 - self.length, k1))
             }
         } else {
             let s1 = (s0 + h).min(self.length);
-            self.max_abs_kappa_range(s0, s1)
+            self.max_abs_kappa_range(s0, s1, k0)
         }
     }
 }
+
+/// The max |kappa| over table samples `a..=b` of one path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(super) struct SampleMax {
+    a: usize,
+    b: usize,
+    max: f64,
+}
+
+/// What [`Path::curvature_ahead_kept`] keeps between the queries of one caller on one path:
+/// the sample maxima of its last query (two ranges where a closed path's window wraps).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct AheadKept([Option<SampleMax>; 2]);
 
 /// Sparse table over the |kappa| maxima of blocks of [`BLOCK`] samples.
 pub(super) fn build_block_max(kappa: &[f64]) -> Vec<Vec<f64>> {

@@ -25,6 +25,7 @@ mod nearest;
 mod tests;
 
 use curvature::build_block_max;
+pub use curvature::AheadKept;
 use kinds::{waypoint_segments, Seg, Table};
 pub use nearest::cross_track;
 

@@ -388,6 +388,41 @@ fn curvature_ahead_matches_scan() {
     }
 }
 
+proptest! {
+    /// The kept query equals the plain one, bit for bit, along a walk of windows that creep
+    /// (within a sample spacing), jump, wrap on a closed path and change their horizon, with
+    /// one `AheadKept` throughout.
+    #[test]
+    fn curvature_ahead_kept_is_curvature_ahead(
+        seed in 0u64..50,
+        closed in any::<bool>(),
+        s0 in -5.0f64..60.0,
+        moves in proptest::collection::vec((-0.02f64..0.05, 0.0f64..1.0, 0.0f64..12.0), 1..60),
+    ) {
+        let path = if closed {
+            let mut c = params(PathKind::Circle);
+            c.radius = 3.0;
+            Path::new(&c).unwrap()
+        } else {
+            let mut p = params(PathKind::Random);
+            p.length = 50.0;
+            p.seed = seed;
+            Path::new(&p).unwrap()
+        };
+        let mut kept = AheadKept::default();
+        let mut s = s0;
+        for (ds, jump, h) in moves {
+            s += if jump < 0.1 { 40.0 * jump - 2.0 } else { ds };
+            let h = if jump > 0.8 { 30.0 } else { h };
+            prop_assert_eq!(
+                path.curvature_ahead_kept(s, h, &mut kept).to_bits(),
+                path.curvature_ahead(s, h).to_bits(),
+                "s {} h {}", s, h
+            );
+        }
+    }
+}
+
 #[test]
 fn path_is_send_sync() {
     fn is<T: Send + Sync>() {}

@@ -7,7 +7,7 @@ use crate::control::observer::{self, Observer};
 use crate::control::trigger::Trigger;
 use crate::error::Result;
 use crate::guidance::los::{Guidance, GuidanceOutput};
-use crate::guidance::path::Path;
+use crate::guidance::path::{AheadKept, Path};
 use crate::plant::model::{Model, ModelScratch};
 use crate::sim::config::{Config, InitialState};
 use crate::sim::metrics::{HeadOscillation, Metrics};
@@ -90,6 +90,7 @@ impl Robot {
                 last_event: false,
             },
             book: Bookkeeping::default(),
+            ahead: AheadKept::default(),
             model,
             idx,
             path,
