@@ -661,15 +661,15 @@ class PathFollowingVectorEnv(VectorEnv):
 
     # ------------------------------------------------------------------ step
     def _actions(self, actions: Any) -> np.ndarray:
-        """Checked actions as a float64 ``(K, A)`` array, not yet clipped (the core clips them
-        and flags the clipped rows; it rejects NaN and inf with ``ValueError``)."""
+        """Checked actions as a float64 or float32 ``(K, A)`` array, not yet clipped (the core
+        widens float32 exactly, clips the actions and flags the clipped rows; it rejects NaN
+        and inf with ``ValueError``)."""
         k, dim = self.num_envs, self._amap.dim
-        if (
-            isinstance(actions, np.ndarray)
-            and actions.dtype.kind == "f"
-            and actions.shape == (k, dim)
-        ):
-            return np.ascontiguousarray(actions, dtype=np.float64)
+        if isinstance(actions, np.ndarray) and actions.shape == (k, dim):
+            if actions.dtype.char in "fd":  # float32, float64: as they are
+                return actions
+            if actions.dtype.kind == "f":
+                return np.ascontiguousarray(actions, dtype=np.float64)
         check_actions(actions, k, dim)  # raises for every bad input
         return np.ascontiguousarray(np.asarray(actions), dtype=np.float64).reshape(k, dim)
 

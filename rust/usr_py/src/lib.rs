@@ -646,6 +646,14 @@ impl Raw {
     }
 }
 
+/// A step's actions, `(K, A)`: float64, or float32 (widened exactly), so that an agent's
+/// float32 actions need no conversion in Python.
+#[derive(FromPyObject)]
+enum Actions<'py> {
+    F64(PyReadonlyArray2<'py, f64>),
+    F32(PyReadonlyArray2<'py, f32>),
+}
+
 /// The environment state and the batch it drives, one step at a time.
 struct Core {
     env: VecEnv,
@@ -915,18 +923,14 @@ impl PyVecEnvCore {
         .map_err(to_py_err)
     }
 
-    /// One decision for every env (GIL released): actions `(K, A)` float64. Returns
+    /// One decision for every env (GIL released): actions `(K, A)` float64 or float32. Returns
     /// `(any_done, any_reset)`; the results are in `arrays`.
-    fn step(
-        &mut self,
-        py: Python<'_>,
-        actions: PyReadonlyArray2<'_, f64>,
-    ) -> PyResult<(bool, bool)> {
+    fn step(&mut self, py: Python<'_>, actions: Actions<'_>) -> PyResult<(bool, bool)> {
         self.run(py, Part::Whole, Some(actions))
     }
 
     /// The first part of a step (actions applied, interval started).
-    fn step_begin(&mut self, py: Python<'_>, actions: PyReadonlyArray2<'_, f64>) -> PyResult<()> {
+    fn step_begin(&mut self, py: Python<'_>, actions: Actions<'_>) -> PyResult<()> {
         self.run(py, Part::Begin, Some(actions)).map(|_| ())
     }
 
@@ -967,7 +971,7 @@ impl PyVecEnvCore {
     #[pyo3(signature = (actions, mask = None))]
     fn send(
         &mut self,
-        actions: PyReadonlyArray2<'_, f64>,
+        actions: Actions<'_>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
     ) -> PyResult<()> {
         self.idle()?;
@@ -1075,25 +1079,37 @@ impl PyVecEnvCore {
         Ok(())
     }
 
-    fn stage(&self, actions: &PyReadonlyArray2<'_, f64>) -> PyResult<()> {
-        if actions.shape() != [self.k, self.a] {
+    fn stage(&self, actions: &Actions<'_>) -> PyResult<()> {
+        let shape = match actions {
+            Actions::F64(a) => a.shape(),
+            Actions::F32(a) => a.shape(),
+        };
+        if shape != [self.k, self.a] {
             return Err(PyValueError::new_err(format!(
                 "actions must have shape ({}, {}), got {:?}",
-                self.k,
-                self.a,
-                actions.shape()
+                self.k, self.a, shape
             )));
         }
         let c = lock(&self.core);
         // SAFETY: see `Raw`; no step is outstanding.
         let dst = unsafe { std::slice::from_raw_parts_mut(c.raw.actions, self.k * self.a) };
-        match actions.as_slice() {
-            Ok(s) => dst.copy_from_slice(s),
-            Err(_) => {
-                for (d, v) in dst.iter_mut().zip(actions.as_array().iter()) {
-                    *d = *v;
+        // in row-major order: a slice only of a C-ordered array (`as_slice` also takes
+        // Fortran-ordered ones, in their memory order), else element by element
+        match actions {
+            Actions::F64(a) => match a.as_slice() {
+                Ok(s) if a.is_c_contiguous() => dst.copy_from_slice(s),
+                _ => dst.iter_mut().zip(a.as_array()).for_each(|(d, v)| *d = *v),
+            },
+            // exact: every float32 is a float64
+            Actions::F32(a) => match a.as_slice() {
+                Ok(s) if a.is_c_contiguous() => {
+                    dst.iter_mut().zip(s).for_each(|(d, v)| *d = f64::from(*v));
                 }
-            }
+                _ => dst
+                    .iter_mut()
+                    .zip(a.as_array())
+                    .for_each(|(d, v)| *d = f64::from(*v)),
+            },
         }
         Ok(())
     }
@@ -1102,7 +1118,7 @@ impl PyVecEnvCore {
         &mut self,
         py: Python<'_>,
         part: Part,
-        actions: Option<PyReadonlyArray2<'_, f64>>,
+        actions: Option<Actions<'_>>,
     ) -> PyResult<(bool, bool)> {
         self.idle()?;
         if let Some(a) = &actions {
