@@ -343,3 +343,20 @@ def test_float32_and_float64_actions_give_the_same_bits():
     assert any(c.any() for _, _, c, _ in runs[0])
     # float16 rounds the values: it steps (converted), and differs
     assert not np.array_equal(runs[4][0][3], runs[0][0][3])
+
+
+def test_core_step_rejects_other_action_arrays_and_changes_nothing():
+    venv = PathFollowingVectorEnv(2, **FAST)
+    venv.reset(seed=0)
+    before = venv.sim.state()
+    for bad, what in (
+        (np.zeros((2, venv._amap.dim), dtype=np.int64), "2-D array of dtype int64"),
+        (np.zeros(venv._amap.dim), "1-D array of dtype float64"),
+        ([[0.0] * venv._amap.dim] * 2, "list"),
+    ):
+        with pytest.raises(TypeError, match=f"actions must be a 2-D float64 or float32.*{what}"):
+            venv._core.step(bad)
+    after = venv.sim.state()
+    for key, v in before.items():
+        np.testing.assert_array_equal(np.asarray(after[key]), np.asarray(v), err_msg=key)
+    venv.step(np.zeros(venv.action_space.shape, dtype=np.float32))  # still steps

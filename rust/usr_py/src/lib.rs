@@ -648,10 +648,29 @@ impl Raw {
 
 /// A step's actions, `(K, A)`: float64, or float32 (widened exactly), so that an agent's
 /// float32 actions need no conversion in Python.
-#[derive(FromPyObject)]
 enum Actions<'py> {
     F64(PyReadonlyArray2<'py, f64>),
     F32(PyReadonlyArray2<'py, f32>),
+}
+
+impl<'py> Actions<'py> {
+    /// The actions in `ob` (a type test per dtype: no Python exception is made for the one
+    /// that does not match).
+    fn of(ob: &Bound<'py, PyAny>) -> PyResult<Self> {
+        if let Ok(a) = ob.cast::<PyArray2<f64>>() {
+            return Ok(Actions::F64(a.try_readonly()?));
+        }
+        if let Ok(a) = ob.cast::<PyArray2<f32>>() {
+            return Ok(Actions::F32(a.try_readonly()?));
+        }
+        let got = match ob.cast::<numpy::PyUntypedArray>() {
+            Ok(a) => format!("a {}-D array of dtype {}", a.ndim(), a.dtype()),
+            Err(_) => ob.get_type().name()?.to_string(),
+        };
+        Err(PyTypeError::new_err(format!(
+            "actions must be a 2-D float64 or float32 numpy array, got {got}"
+        )))
+    }
 }
 
 /// The environment state and the batch it drives, one step at a time.
@@ -925,12 +944,12 @@ impl PyVecEnvCore {
 
     /// One decision for every env (GIL released): actions `(K, A)` float64 or float32. Returns
     /// `(any_done, any_reset)`; the results are in `arrays`.
-    fn step(&mut self, py: Python<'_>, actions: Actions<'_>) -> PyResult<(bool, bool)> {
+    fn step(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<(bool, bool)> {
         self.run(py, Part::Whole, Some(actions))
     }
 
     /// The first part of a step (actions applied, interval started).
-    fn step_begin(&mut self, py: Python<'_>, actions: Actions<'_>) -> PyResult<()> {
+    fn step_begin(&mut self, py: Python<'_>, actions: &Bound<'_, PyAny>) -> PyResult<()> {
         self.run(py, Part::Begin, Some(actions)).map(|_| ())
     }
 
@@ -971,11 +990,11 @@ impl PyVecEnvCore {
     #[pyo3(signature = (actions, mask = None))]
     fn send(
         &mut self,
-        actions: Actions<'_>,
+        actions: &Bound<'_, PyAny>,
         mask: Option<PyReadonlyArray1<'_, bool>>,
     ) -> PyResult<()> {
         self.idle()?;
-        self.stage(&actions)?;
+        self.stage(&Actions::of(actions)?)?;
         let part = match &mask {
             None => Part::Whole,
             Some(m) => {
@@ -1118,11 +1137,11 @@ impl PyVecEnvCore {
         &mut self,
         py: Python<'_>,
         part: Part,
-        actions: Option<Actions<'_>>,
+        actions: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<(bool, bool)> {
         self.idle()?;
         if let Some(a) = &actions {
-            self.stage(a)?;
+            self.stage(&Actions::of(a)?)?;
         }
         let core = self.core.clone();
         py.detach(|| guarded("VecEnvCore.step", || lock(&core).step(part)))?
