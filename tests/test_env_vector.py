@@ -317,9 +317,9 @@ def test_step_info_is_the_record_with_fresh_distinct_masks(mode):
 
 def test_float32_and_float64_actions_give_the_same_bits():
     """float32 actions go to the core as they are (widened exactly there): the same steps as
-    the same values in float64, C- and Fortran-ordered, clipped rows included."""
+    the same values in float64, C- and Fortran-ordered or big-endian, clipped rows included."""
     runs = []
-    for kind in ("f64", "f32", "f32_fortran", "f64_fortran", "f16"):
+    for kind in ("f64", "f32", "f32_fortran", "f64_fortran", "f64_big_endian", "f16"):
         venv = PathFollowingVectorEnv(3, **FAST)
         venv.reset(seed=2)
         out = []
@@ -329,12 +329,14 @@ def test_float32_and_float64_actions_give_the_same_bits():
             elif kind.endswith("fortran"):
                 a = np.asfortranarray(a.astype(np.float64 if kind == "f64_fortran" else a.dtype))
                 assert not a.flags.c_contiguous
+            elif kind == "f64_big_endian":
+                a = a.astype(">f8")
             elif kind == "f16":
                 a = a.astype(np.float16).astype(np.float32).astype(np.float16)
             obs, r, _, _, info = venv.step(a)
             out.append((obs, r, info["action_clipped"], venv._params.copy()))
         runs.append(out)
-    for other in runs[1:4]:
+    for other in runs[1:5]:
         for (o1, r1, c1, p1), (o2, r2, c2, p2) in zip(runs[0], other, strict=True):
             np.testing.assert_array_equal(o1, o2)
             np.testing.assert_array_equal(r1, r2)
@@ -342,7 +344,7 @@ def test_float32_and_float64_actions_give_the_same_bits():
             np.testing.assert_array_equal(p1, p2)
     assert any(c.any() for _, _, c, _ in runs[0])
     # float16 rounds the values: it steps (converted), and differs
-    assert not np.array_equal(runs[4][0][3], runs[0][0][3])
+    assert not np.array_equal(runs[5][0][3], runs[0][0][3])
 
 
 def test_core_step_rejects_other_action_arrays_and_changes_nothing():

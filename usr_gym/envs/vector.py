@@ -666,7 +666,7 @@ class PathFollowingVectorEnv(VectorEnv):
         and inf with ``ValueError``)."""
         k, dim = self.num_envs, self._amap.dim
         if isinstance(actions, np.ndarray) and actions.shape == (k, dim):
-            if actions.dtype.char in "fd":  # float32, float64: as they are
+            if actions.dtype.char in "fd" and actions.dtype.isnative:  # float32, float64
                 return actions
             if actions.dtype.kind == "f":
                 return np.ascontiguousarray(actions, dtype=np.float64)
