@@ -972,16 +972,7 @@ impl PyVecEnvCore {
         let c = lock(&self.core);
         // SAFETY: see `Raw`; no step is outstanding (checked above), and the slices are only read.
         let out = unsafe { c.raw.out() };
-        let b = live::LiveBuffers {
-            obs: out.obs,
-            reward: out.reward,
-            terminated: out.terminated,
-            truncated: out.truncated,
-            record: out.record,
-            k: self.k,
-            d: c.raw.d,
-        };
-        live::results(py, &b, &self.info_keys)
+        live::results(py, &out, (self.k, c.raw.d), &self.info_keys)
     }
 
     /// Start a step on the worker thread and return at once; `recv` waits for it. One send may

@@ -7,7 +7,7 @@ use numpy::ndarray::ArrayView1;
 use numpy::{Element, PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
-use usr_core::env::{STEP_FIELDS, STEP_FLAGS};
+use usr_core::env::{StepOut, STEP_FIELDS, STEP_FLAGS};
 
 /// The info's keys, interned once: `(field, _field)` in `STEP_FIELDS` order.
 pub(crate) struct InfoKeys(Vec<(Py<PyString>, Py<PyString>)>);
@@ -26,17 +26,6 @@ impl InfoKeys {
                 .collect(),
         )
     }
-}
-
-/// The buffers a live step's result is read from (row-major, as the core writes them).
-pub(crate) struct LiveBuffers<'a> {
-    pub obs: &'a [f32],
-    pub reward: &'a [f64],
-    pub terminated: &'a [bool],
-    pub truncated: &'a [bool],
-    pub record: &'a [f64],
-    pub k: usize,
-    pub d: usize,
 }
 
 /// A new `(rows, n)` array with element `(r, i)` set to `f(r, i)`.
@@ -70,15 +59,17 @@ fn row<'py, T: Element>(t: &Bound<'py, PyArray2<T>>, r: usize) -> PyResult<Bound
     Ok(unsafe { PyArray1::borrow_from_array(&v, t.clone().into_any()) }.into_any())
 }
 
-/// The result tuple of a live step. `obs`, `reward`, `terminated` and `truncated` are new
+/// The result tuple of a live step from the step's buffers `b` (`k` envs, observations of
+/// `d` elements; only read). `obs`, `reward`, `terminated` and `truncated` are new
 /// arrays; the info's values are the rows of two new arrays (float64, and bool for the flags
 /// and the masks), each key its own row.
 pub(crate) fn results<'py>(
     py: Python<'py>,
-    b: &LiveBuffers<'_>,
+    b: &StepOut<'_>,
+    (k, d): (usize, usize),
     keys: &InfoKeys,
 ) -> PyResult<Bound<'py, PyTuple>> {
-    let (k, d, nf) = (b.k, b.d, STEP_FIELDS.len());
+    let nf = STEP_FIELDS.len();
     if b.obs.len() != k * d || b.record.len() != k * nf {
         return Err(pyo3::exceptions::PyRuntimeError::new_err(
             "internal error in VecEnvCore.live_results: buffer sizes (please report)",
