@@ -54,11 +54,9 @@ _SCALARS = (
 
 
 _STEP_FIELDS: tuple[str, ...] = tuple(_core.VecEnvCore.step_fields())
-_FLAG_NAMES = ("diverged", "off_track", "success", "action_clipped")
-_FLAG_ROWS = [_STEP_FIELDS.index(n) for n in _FLAG_NAMES]
-# the flag rows are consecutive in the record: one slice selects them
-_FLAG_SLICE = slice(_FLAG_ROWS[0], _FLAG_ROWS[-1] + 1)
-assert _FLAG_ROWS == list(range(_FLAG_SLICE.start, _FLAG_SLICE.stop))
+# the record's flag columns (diverged, off_track, success, action_clipped), consecutive
+_FLAG_SLICE = slice(*_core.VecEnvCore.step_flags())
+_FLAG_NAMES = _STEP_FIELDS[_FLAG_SLICE]
 _METRIC_NAMES: tuple[str, ...] = tuple(_core.metric_names())
 _EPISODE_COUNTS = ("events", "evaluations", "steps", "min_interval_steps")
 _REFERENCE_ORDER = ("speed_along_path", "rmse_e_s", "head_swing_rms", "event_rate", "torque_rms")

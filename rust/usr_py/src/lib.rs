@@ -583,7 +583,7 @@ use usr_core::env::{
     actions::{ActionMap, ParamRange},
     episode::{Autoreset, Limits},
     reward::{CriteriaHead, RewardSpec},
-    EnvSpec, StepOut, StepSummary, VecEnv, EPISODE_WIDTH, RESET_FIELDS, STEP_FIELDS,
+    EnvSpec, StepOut, StepSummary, VecEnv, EPISODE_WIDTH, RESET_FIELDS, STEP_FIELDS, STEP_FLAGS,
 };
 
 /// Raw views of the numpy buffers a step writes (owned by `PyVecEnvCore::arrays`, which
@@ -906,6 +906,12 @@ impl PyVecEnvCore {
     #[staticmethod]
     fn step_fields() -> Vec<&'static str> {
         STEP_FIELDS.to_vec()
+    }
+
+    /// `(start, stop)`: the record's columns that hold flags (1.0 or 0.0), consecutive.
+    #[staticmethod]
+    fn step_flags() -> (usize, usize) {
+        (STEP_FLAGS.start, STEP_FLAGS.end)
     }
 
     /// Queue env `index`'s next episode: its config (validated and its path built now) and the

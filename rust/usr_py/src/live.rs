@@ -9,22 +9,51 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyString, PyTuple};
 use usr_core::env::{StepOut, STEP_FIELDS, STEP_FLAGS};
 
-/// The info's keys, interned once: `(field, _field)` in `STEP_FIELDS` order.
-pub(crate) struct InfoKeys(Vec<(Py<PyString>, Py<PyString>)>);
+/// Where a record field's info entry comes from: a row of the float64 table, or (a flag) of
+/// the bool table.
+#[derive(Clone, Copy)]
+enum Source {
+    Value(usize),
+    Flag(usize),
+}
+
+/// The info's layout, made once: the record columns of the two tables' rows, and per record
+/// field (in `STEP_FIELDS` order) its interned key, its mask's key `_<field>` and its row.
+pub(crate) struct InfoKeys {
+    value_cols: Vec<usize>,
+    flag_cols: Vec<usize>,
+    keys: Vec<(Py<PyString>, Py<PyString>, Source)>,
+}
 
 impl InfoKeys {
     pub(crate) fn new(py: Python<'_>) -> Self {
-        Self(
-            STEP_FIELDS
-                .iter()
-                .map(|f| {
-                    (
-                        PyString::intern(py, f).unbind(),
-                        PyString::intern(py, &format!("_{f}")).unbind(),
-                    )
-                })
-                .collect(),
-        )
+        let (value_cols, flag_cols): (Vec<usize>, Vec<usize>) =
+            (0..STEP_FIELDS.len()).partition(|j| !STEP_FLAGS.contains(j));
+        // each field's row in its table, in the order of `value_cols` / `flag_cols`
+        let (mut next_value, mut next_flag) = (0, 0);
+        let keys = STEP_FIELDS
+            .iter()
+            .enumerate()
+            .map(|(j, f)| {
+                let source = if STEP_FLAGS.contains(&j) {
+                    next_flag += 1;
+                    Source::Flag(next_flag - 1)
+                } else {
+                    next_value += 1;
+                    Source::Value(next_value - 1)
+                };
+                (
+                    PyString::intern(py, f).unbind(),
+                    PyString::intern(py, &format!("_{f}")).unbind(),
+                    source,
+                )
+            })
+            .collect();
+        Self {
+            value_cols,
+            flag_cols,
+            keys,
+        }
     }
 }
 
@@ -82,8 +111,7 @@ pub(crate) fn results<'py>(
         std::ptr::copy_nonoverlapping(b.obs.as_ptr(), a.data(), k * d);
         a
     };
-    let (value_cols, flag_cols): (Vec<usize>, Vec<usize>) =
-        (0..nf).partition(|j| !STEP_FLAGS.contains(j));
+    let (value_cols, flag_cols) = (&keys.value_cols, &keys.flag_cols);
     let values = table(py, value_cols.len(), k, |r, i| {
         b.record[i * nf + value_cols[r]]
     });
@@ -93,14 +121,10 @@ pub(crate) fn results<'py>(
         r >= nflags || b.record[i * nf + flag_cols[r]] != 0.0
     });
     let info = PyDict::new(py);
-    let (mut next_value, mut next_flag) = (0, 0);
-    for (j, (key, mask)) in keys.0.iter().enumerate() {
-        let value = if STEP_FLAGS.contains(&j) {
-            next_flag += 1;
-            row(&bools, next_flag - 1)?
-        } else {
-            next_value += 1;
-            row(&values, next_value - 1)?
+    for (j, (key, mask, source)) in keys.keys.iter().enumerate() {
+        let value = match *source {
+            Source::Value(r) => row(&values, r)?,
+            Source::Flag(r) => row(&bools, r)?,
         };
         info.set_item(key.bind(py), value)?;
         info.set_item(mask.bind(py), row(&bools, nflags + j)?)?;
