@@ -31,6 +31,7 @@ use crate::control::fixed_time::{sign, FtGains, LamInRule};
 use crate::error::{check_nonneg, check_positive, config_err, Error, Result};
 use crate::plant::fastmath::Scalar;
 use crate::plant::linalg::{adt_mul, ddt_mul};
+use crate::plant::simd::all_finite;
 #[cfg(x86_simd)]
 use crate::plant::{
     dispatch,
@@ -342,6 +343,8 @@ struct Held<'a> {
     bu: &'a [f64],
     v_t: f64,
     correct: bool,
+    /// The `psi` constants ([`Observer::psi_consts`]), made once for the step's stages.
+    consts: Psi4Consts,
 }
 
 /// The buffers of one step of [`Observer::rk4_stages`]: the stage slopes, the stage point (then
@@ -546,30 +549,44 @@ impl Observer {
         let (o2, o3) = rest.split_at_mut(n);
         let fast = self.fast_math && self.k_1 == 1.0;
         if h.correct && self.kind == ObserverKind::FixedTime && fast {
-            // blocks of 4 joints through the 4-lane kernel `M` (padding lanes carry e = 0 and
-            // are not stored)
+            // blocks of 4 joints through the 4-lane kernel `M`; padding lanes carry the block's
+            // first error and are not stored (the kernels are lane-wise, so a padding lane
+            // changes no other lane's bits, and a copy of a real error keeps the block on the
+            // fused kernel's inner shortcut wherever the real errors are, where an error of 0
+            // would send the whole block through the general branch)
             let y = &h.y[..n];
-            let consts = self.psi_consts();
-            // two blocks per kernel call where there are two (independent chains overlap)
+            let consts = &h.consts;
+            // the psi values into the outputs first, two blocks per kernel call where there
+            // are two (independent chains overlap); then one loop over the joints, which the
+            // compiler vectorises
             let mut base = 0;
             while base < n {
-                let mut e = [[0.0; 4]; 2];
-                for (l, ej) in (base..n.min(base + 8)).enumerate() {
+                let end = n.min(base + 8);
+                let mut e = [[z1[base] - y[base]; 4]; 2];
+                for (l, ej) in (base..end).enumerate() {
                     e[l / 4][l % 4] = z1[ej] - y[ej];
                 }
                 let ps = if n - base > 4 {
-                    M::psi4x2(e[0], e[1], &consts)
+                    M::psi4x2(e[0], e[1], consts)
                 } else {
-                    [M::psi4(e[0], &consts), [[0.0; 4]; 3]]
+                    [M::psi4(e[0], consts), [[0.0; 4]; 3]]
                 };
-                for (l, j) in (base..n.min(base + 8)).enumerate() {
-                    let (p, el) = (&ps[l / 4], e[l / 4][l % 4]);
-                    let model = -m.c_n_over_m * z2[j] + cp_vt * adt[j] + h.bu[j];
-                    o1[j] = z2[j] - p[0][l % 4];
-                    o2[j] = z3[j] + model - p[1][l % 4];
-                    o3[j] = -(p[2][l % 4] + self.eta * sign(el));
+                for (l, j) in (base..end).enumerate() {
+                    let p = &ps[l / 4];
+                    o1[j] = p[0][l % 4];
+                    o2[j] = p[1][l % 4];
+                    o3[j] = p[2][l % 4];
                 }
-                base += 8;
+                base = end;
+            }
+            let (z1, z2, z3, bu, adt) = (&z1[..n], &z2[..n], &z3[..n], &h.bu[..n], &adt[..n]);
+            let (o1, o2, o3) = (&mut o1[..n], &mut o2[..n], &mut o3[..n]);
+            let neg_cn = -m.c_n_over_m;
+            for j in 0..n {
+                let model = neg_cn * z2[j] + cp_vt * adt[j] + bu[j];
+                o1[j] = z2[j] - o1[j];
+                o2[j] = z3[j] + model - o2[j];
+                o3[j] = -(o3[j] + self.eta * sign(z1[j] - y[j]));
             }
             return;
         }
@@ -621,6 +638,7 @@ impl Observer {
             bu: &bu,
             v_t,
             correct,
+            consts: self.psi_consts(),
         };
         let bufs = StageBufs {
             k: k.each_mut().map(|v| &mut v[..]),
@@ -725,13 +743,13 @@ impl Observer {
                 *s = ma(dt, *d, *x);
             }
             self.rhs::<M>(stage, held, k2, adt);
-            let mut finite = true;
-            for i in 0..3 * n {
-                let v = ma(half, k1[i] + k2[i], self.x[i]);
-                finite &= v.is_finite();
-                stage[i] = v;
+            for (s, (x, (a, b))) in stage
+                .iter_mut()
+                .zip(self.x.iter().zip(k1.iter().zip(k2.iter())))
+            {
+                *s = ma(half, *a + *b, *x);
             }
-            return finite;
+            return all_finite(&stage[..3 * n]);
         }
         for (s, (x, d)) in stage.iter_mut().zip(self.x.iter().zip(k1.iter())) {
             *s = ma(half, *d, *x);
@@ -746,16 +764,14 @@ impl Observer {
         }
         self.rhs::<M>(stage, held, k4, adt);
         // commit only a finite update: an overflow leaves the last finite estimates in place
-        let mut finite = true;
         let h6 = dt / 6.0;
-        for i in 0..3 * n {
+        let ks = k1.iter().zip(k2.iter()).zip(k3.iter().zip(k4.iter()));
+        for ((s, x), ((a, b), (c, d))) in stage.iter_mut().zip(self.x.iter()).zip(ks) {
             // (k1 + 2 k2 + 2 k3 + k4) left to right, each doubled term a multiply-add
-            let sum = ma(2.0, k3[i], ma(2.0, k2[i], k1[i])) + k4[i];
-            let v = ma(h6, sum, self.x[i]);
-            finite &= v.is_finite();
-            stage[i] = v;
+            let sum = ma(2.0, *c, ma(2.0, *b, *a)) + *d;
+            *s = ma(h6, sum, *x);
         }
-        finite
+        all_finite(&stage[..3 * n])
     }
 }
 

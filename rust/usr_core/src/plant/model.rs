@@ -406,7 +406,7 @@ fn rhs_generic<V: Real>(
     // `phi' = v_phi` value by value: a `copy_from_slice` of nine pack values is a call of
     // `memcpy` that runs twice the instructions of the inline loads and stores
     for (d, &v) in dx[ix.phi()].iter_mut().zip(vphi) {
-        simd::pack_loop_barrier();
+        simd::lanes_loop_barrier::<V>();
         *d = v;
     }
     dx[ix.theta()] = vth;
@@ -423,7 +423,7 @@ fn rhs_generic<V: Real>(
     // equal lengths, so that the loop has no bounds checks
     let (acc, d, w, du, sa) = (&mut acc[..n], &mut d[..n], &w[..n], &du[..n], &s.a[..n]);
     for j in 0..n {
-        simd::pack_loop_barrier();
+        simd::lanes_loop_barrier::<V>();
         // f = -(c_n/m) v_phi + (c_p/m) v_t (A D^T) phi + (1/m) (D D^T) u, left to right
         let f = c
             .inv_m

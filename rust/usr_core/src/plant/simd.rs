@@ -278,6 +278,16 @@ pub fn pack_loop_barrier() {
     std::hint::black_box(());
 }
 
+/// [`pack_loop_barrier`] for packs of `V` of more than one lane. A loop over single-lane
+/// values (one robot's joints) is left to the loop vectoriser, which widens it across the
+/// joints: the same lane-wise operations on each value, so the same bits.
+#[inline(always)]
+pub fn lanes_loop_barrier<V: Real>() {
+    if V::LANES > 1 {
+        std::hint::black_box(());
+    }
+}
+
 /// `-0.0 + x_0 + x_1 + ...` left to right: the same bits as `Iterator::sum` of `f64`.
 #[inline(always)]
 pub fn sum<V: Real>(x: &[V]) -> V {

@@ -10,7 +10,7 @@ use super::Channel;
 #[cfg(x86_simd)]
 use crate::plant::fastmath;
 use crate::plant::fastmath::{fused, Avx2, Lanes4, Scalar};
-use crate::plant::simd::{F64x4Fma, Real};
+use crate::plant::simd::{F64x4Fma, F64x8Fma, Real};
 
 /// Constants of `psi` (20) for the 4-lane kernel.
 #[derive(Clone, Copy, Debug)]
@@ -329,6 +329,21 @@ impl PsiKernel for Fma4 {
     #[inline(always)]
     fn psi4(e: [f64; 4], k: &Psi4Consts) -> [[f64; 4]; 3] {
         psi_fused(F64x4Fma(e), k).map(|v| v.0)
+    }
+    /// The two blocks as one 8-lane kernel call: lane-wise, so the bits of two 4-lane calls
+    /// (whichever branch each block would have taken: the inner and the general branch agree
+    /// on inner lanes), with the two 256-bit halves as independent chains.
+    #[inline(always)]
+    fn psi4x2(a: [f64; 4], b: [f64; 4], k: &Psi4Consts) -> [[[f64; 4]; 3]; 2] {
+        let mut wide = F64x8Fma([0.0; 8]);
+        wide.0[..4].copy_from_slice(&a);
+        wide.0[4..].copy_from_slice(&b);
+        let p = psi_fused(wide, k);
+        let half = |v: &F64x8Fma, h: usize| -> [f64; 4] { std::array::from_fn(|l| v.0[4 * h + l]) };
+        [
+            [half(&p[0], 0), half(&p[1], 0), half(&p[2], 0)],
+            [half(&p[0], 1), half(&p[1], 1), half(&p[2], 1)],
+        ]
     }
 }
 
