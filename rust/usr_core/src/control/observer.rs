@@ -334,6 +334,8 @@ pub struct Observer {
     /// Evaluate `psi` (20) with the vectorised [`crate::plant::fastmath`] functions (true) or with
     /// libm `powf`/`exp` (false, the straightforward reference path).
     fast_math: bool,
+    /// The constants of the `psi` kernels, made from `xi` and `channels` at construction.
+    consts: Psi4Consts,
 }
 
 /// Inputs held over one step.
@@ -389,11 +391,13 @@ impl Observer {
             }
         });
         let w = params.omega_o;
+        let xi = params.channel(0);
         Ok(Observer {
+            consts: Self::make_psi_consts(&xi, &channels),
             kind: params.kind,
             n,
             model,
-            xi: params.channel(0),
+            xi,
             k_1: params.k_1,
             channels,
             eta: params.eta,
@@ -518,21 +522,26 @@ impl Observer {
     /// The constants of the 4-lane `psi` kernel (fast path, `k_1 = 1`).
     #[inline(always)]
     fn psi_consts(&self) -> Psi4Consts {
-        let chain = homogeneous(&self.channels);
-        let lam = match self.xi.lam_in_rule {
+        self.consts
+    }
+
+    /// [`Observer::psi_consts`] of the `xi_1` shape `xi` and the channels `ch`.
+    fn make_psi_consts(xi: &FtGains, ch: &[Channel; 3]) -> Psi4Consts {
+        let chain = homogeneous(ch);
+        let lam = match xi.lam_in_rule {
             LamInRule::FiveQMinusTwoOverK => LamShortcut::FiveQMinusTwo,
             LamInRule::Q => LamShortcut::Same,
             _ => LamShortcut::None,
         };
         Psi4Consts {
-            xi_c1: self.xi.c == 1.0,
-            xa: self.xi.a,
-            xb: self.xi.b,
-            xc: self.xi.c,
-            channels: self.channels,
+            xi_c1: xi.c == 1.0,
+            xa: xi.a,
+            xb: xi.b,
+            xc: xi.c,
+            channels: *ch,
             chain,
             lam,
-            inner_fast: psi::inner_fast(self.xi.a, self.xi.b, &self.channels, chain, lam),
+            inner_fast: psi::inner_fast(xi.a, xi.b, ch, chain, lam),
         }
     }
 
