@@ -11,7 +11,8 @@
 //! robot's observer, divergence check and metrics (`Robot::step_end`). The fixed-time observers
 //! of the pack's robots step as one observer pack of the same width ([`ObserverPack`]) where they
 //! allow it.
-//! Robots left over (fewer than `L`, or of another shape) step alone on the same path. Lane `l`
+//! Robots left over (fewer than `L`, or of another shape) step alone on the same path, but
+//! that on the 8-lane paths four or more left over step as one 4-lane pack first. Lane `l`
 //! performs the same IEEE operations as the one-robot step of robot `l` on the same path
 //! ([`crate::plant::simd`]), so a robot's trajectory is bit-identical whether it is packed or
 //! not (tested for every path this CPU runs), which keeps results independent of batch size and
@@ -74,18 +75,33 @@ unsafe fn step_robots_avx2_fma<V: PsiLanes + 'static>(
 fn step_robots_with<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], n_steps: usize) {
     let mut groups = robots.chunks_exact_mut(V::LANES);
     for g in &mut groups {
-        let packable = g.iter().all(|r| r.diverged().is_none())
-            && g.iter().all(|r| g[0].model.packs_with(&r.model));
-        if packable {
-            step_pack::<V>(path, g, n_steps);
-        } else {
-            for r in g.iter_mut() {
-                r.step_n(n_steps);
-            }
-        }
+        step_group::<V>(path, g, n_steps);
     }
-    for r in groups.into_remainder() {
+    let mut rest = groups.into_remainder();
+    // on the 8-lane paths four or more robots left over step as one 4-lane pack: a lane of the
+    // FMA paths has the same bits in a pack of four, in a pack of eight and alone
+    if V::LANES == 8 && rest.len() >= 4 {
+        let (four, tail) = rest.split_at_mut(4);
+        step_group::<F64x4Fma>(path, four, n_steps);
+        rest = tail;
+    }
+    for r in rest {
         r.step_n(n_steps);
+    }
+}
+
+/// `n_steps` steps of `V::LANES` robots: as one pack where their models pack together and
+/// none has diverged, else each alone.
+#[inline(always)]
+fn step_group<V: PsiLanes + 'static>(path: SimdPath, g: &mut [Robot], n_steps: usize) {
+    let packable = g.iter().all(|r| r.diverged().is_none())
+        && g.iter().all(|r| g[0].model.packs_with(&r.model));
+    if packable {
+        step_pack::<V>(path, g, n_steps);
+    } else {
+        for r in g.iter_mut() {
+            r.step_n(n_steps);
+        }
     }
 }
 
@@ -594,6 +610,29 @@ mod tests {
                     assert_eq!(a.estimates(), b.estimates());
                 }
             });
+        }
+    }
+
+    /// Robots left over from the packs of the 8-lane paths (here 4 to 7 after none or one
+    /// full pack) step as a 4-lane pack, observers included, with the bits of each alone.
+    #[test]
+    fn leftover_robots_in_a_four_lane_pack_match_alone() {
+        for k in [4, 5, 7, 12, 15] {
+            for cfg in [observer_variant, |i| variant(i, true)] {
+                let cfgs: Vec<Config> = (0..k).map(cfg).collect();
+                each_path(|_| {
+                    let mut alone = robots(&cfgs, 11);
+                    let mut packed = robots(&cfgs, 11);
+                    for r in &mut alone {
+                        r.step_n(300);
+                    }
+                    step_robots(&mut packed, 300);
+                    assert_same(&alone, &packed);
+                    for (a, b) in alone.iter().zip(&packed) {
+                        assert_eq!(a.estimates(), b.estimates());
+                    }
+                });
+            }
         }
     }
 
