@@ -63,6 +63,7 @@ fn step_robots_fma<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot], 
 /// The CPU must support AVX2 and FMA.
 #[cfg(x86_simd)]
 #[target_feature(enable = "avx2,fma")]
+#[inline(never)]
 unsafe fn step_robots_avx2_fma<V: PsiLanes + 'static>(
     path: SimdPath,
     robots: &mut [Robot],
@@ -80,9 +81,10 @@ fn step_robots_with<V: PsiLanes + 'static>(path: SimdPath, robots: &mut [Robot],
     let mut rest = groups.into_remainder();
     // on the 8-lane paths four or more robots left over step as one 4-lane pack: a lane of the
     // FMA paths has the same bits in a pack of four, in a pack of eight and alone
+    // (through the 4-lane driver, so that its pack step has one caller and stays inlined there)
     if V::LANES == 8 && rest.len() >= 4 {
         let (four, tail) = rest.split_at_mut(4);
-        step_group::<F64x4Fma>(path, four, n_steps);
+        step_robots_fma::<F64x4Fma>(path, four, n_steps);
         rest = tail;
     }
     for r in rest {
