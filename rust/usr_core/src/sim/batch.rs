@@ -30,6 +30,13 @@ use std::sync::Arc;
 /// takes milliseconds).
 const CHUNK: usize = 2 * MAX_LANES;
 
+/// Fewest steps per call for which a batch of at most one 8-lane pack is split into packs of
+/// four across the threads. Waking the pool costs about 10 us per call: on the 2-core Zen 2
+/// machine of docs/bench.md, 8 robots of the full stack on 2 threads ran at 0.44 M robot-steps/s
+/// split against 0.96 M on one thread at 1 step per call, 1.19 M against 1.13 M at 16 steps and
+/// 1.48 M against 1.15 M at 500.
+const SPLIT_MIN_STEPS: usize = 32;
+
 /// The saved state of a whole batch (see [`Batch::save_state`]).
 #[derive(Serialize, Deserialize)]
 struct BatchSnapshot {
@@ -187,14 +194,21 @@ impl Batch {
         // the calling thread's SIMD path, also in the worker threads
         let path = dispatch::active();
         let lanes = path.lanes();
-        if self.num_threads <= 1 || k <= lanes {
+        // the 8-lane paths step packs of four too (`lockstep`): a batch of one 8-lane pack or
+        // less goes to the threads in packs of four where the call repays waking them
+        let grain = if lanes == 8 && k <= lanes && n_steps >= SPLIT_MIN_STEPS {
+            4
+        } else {
+            lanes
+        };
+        if self.num_threads <= 1 || k <= grain {
             lockstep::step_robots(&mut self.robots, n_steps);
             return;
         }
         // small batches still use every thread: at most CHUNK robots per task, whole packs
         let chunk = k
             .div_ceil(self.num_threads)
-            .next_multiple_of(lanes)
+            .next_multiple_of(grain)
             .min(CHUNK);
         let mut robots = std::mem::take(&mut self.robots);
         self.pool().install(|| {
@@ -382,6 +396,7 @@ impl Batch {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::plant::dispatch::SimdPath;
 
     fn short_cfg() -> Config {
         Config {
@@ -416,6 +431,27 @@ mod tests {
         assert_eq!(&s1[..3], &s3[..]);
         // the noise streams differ between robots, so the states do too
         assert_ne!(s1[0], s1[1]);
+    }
+
+    /// Batches of one 8-lane pack or less, split into packs of four across threads on long
+    /// calls and not on short ones, give the bits of one thread on every path.
+    #[test]
+    fn small_batches_split_across_threads_keep_their_bits() {
+        let mut cfg = short_cfg();
+        cfg.disturbance.kind = crate::world::disturbance::DisturbanceKind::External;
+        for p in SimdPath::ALL.into_iter().filter(|p| p.runnable()) {
+            dispatch::with_path(p, || {
+                for k in [5, 8] {
+                    let mut one = Batch::new(cfg.clone(), k, 3, Some(1)).unwrap();
+                    let mut two = Batch::new(cfg.clone(), k, 3, Some(2)).unwrap();
+                    for n in [SPLIT_MIN_STEPS, 1, SPLIT_MIN_STEPS + 7] {
+                        one.step(n);
+                        two.step(n);
+                    }
+                    assert_eq!(snapshot(&one), snapshot(&two), "{} K={k}", p.name());
+                }
+            });
+        }
     }
 
     #[test]
