@@ -3,10 +3,13 @@
 //! Each robot owns its closed loop ([`Robot`]) with its state contiguous in memory, and the
 //! robots are independent between calls, so one [`Batch::step`] call runs every robot through all
 //! `n_steps` on one worker thread (one chunk of robots per task): no synchronisation inside the
-//! loop, and cache-resident state. Within a chunk, robots go four at a time through
-//! [`crate::sim::lockstep`]: the plant of Eq. 1 of the four is integrated in struct-of-arrays layout with
-//! one vectorised RK4 step (same bits as alone). Results are bit-identical for any thread count and batch size:
-//! robot `i`'s random stream depends only on `(seed, i)`, and no reduction crosses robots.
+//! loop, and cache-resident state. Within a chunk, robots go in packs of the SIMD path's width
+//! (4 or 8 lanes; on the 8-lane paths also packs of four) through [`crate::sim::lockstep`]: the
+//! plant of Eq. 1 of a pack is integrated in struct-of-arrays layout with one vectorised RK4
+//! step (same bits as alone). A batch of at most one 8-lane pack is split into packs of four
+//! across the threads on calls of at least `SPLIT_MIN_STEPS` steps. Results are
+//! bit-identical for any thread count and batch size: robot `i`'s random stream depends only
+//! on `(seed, i)`, and no reduction crosses robots.
 //!
 //! The worker pool is the batch's own (not rayon's global pool), with `num_threads` threads.
 //! A process forked after the pool was built (SB3's `SubprocVecEnv`, Ray) has no worker threads;
