@@ -503,6 +503,21 @@ mod tests {
         }
     }
 
+    /// `cfgs`' robots stepped `steps` steps each alone and through [`step_robots`] on the
+    /// calling thread's path: the same bits, the observers' estimates included.
+    fn assert_packed_matches_alone(cfgs: &[Config], seed: u64, steps: usize) {
+        let mut alone = robots(cfgs, seed);
+        let mut packed = robots(cfgs, seed);
+        for r in &mut alone {
+            r.step_n(steps);
+        }
+        step_robots(&mut packed, steps);
+        assert_same(&alone, &packed);
+        for (a, b) in alone.iter().zip(&packed) {
+            assert_eq!(a.estimates(), b.estimates());
+        }
+    }
+
     fn variant(i: usize, fast: bool) -> Config {
         let mut c = Config {
             fast_math: fast,
@@ -600,18 +615,7 @@ mod tests {
         fn packed_observers_match_scalar_observers(k in 4usize..18, rot in 0usize..4,
                                                    seed in 0u64..1000) {
             let cfgs: Vec<Config> = (0..k).map(|i| observer_variant(i + rot)).collect();
-            each_path(|_| {
-                let mut alone = robots(&cfgs, seed);
-                let mut packed = robots(&cfgs, seed);
-                for r in &mut alone {
-                    r.step_n(400);
-                }
-                step_robots(&mut packed, 400);
-                assert_same(&alone, &packed);
-                for (a, b) in alone.iter().zip(&packed) {
-                    assert_eq!(a.estimates(), b.estimates());
-                }
-            });
+            each_path(|_| assert_packed_matches_alone(&cfgs, seed, 400));
         }
     }
 
@@ -622,18 +626,7 @@ mod tests {
         for k in [4, 5, 7, 12, 15] {
             for cfg in [observer_variant, |i| variant(i, true)] {
                 let cfgs: Vec<Config> = (0..k).map(cfg).collect();
-                each_path(|_| {
-                    let mut alone = robots(&cfgs, 11);
-                    let mut packed = robots(&cfgs, 11);
-                    for r in &mut alone {
-                        r.step_n(300);
-                    }
-                    step_robots(&mut packed, 300);
-                    assert_same(&alone, &packed);
-                    for (a, b) in alone.iter().zip(&packed) {
-                        assert_eq!(a.estimates(), b.estimates());
-                    }
-                });
+                each_path(|_| assert_packed_matches_alone(&cfgs, 11, 300));
             }
         }
     }
@@ -649,18 +642,7 @@ mod tests {
                 c
             })
             .collect();
-        each_path(|_| {
-            let mut alone = robots(&cfgs, 9);
-            let mut packed = robots(&cfgs, 9);
-            for r in &mut alone {
-                r.step_n(400);
-            }
-            step_robots(&mut packed, 400);
-            assert_same(&alone, &packed);
-            for (a, b) in alone.iter().zip(&packed) {
-                assert_eq!(a.estimates(), b.estimates());
-            }
-        });
+        each_path(|_| assert_packed_matches_alone(&cfgs, 9, 400));
     }
 
     /// One robot switched to the output predictor and back at run time: the four pack while
