@@ -345,8 +345,6 @@ struct Held<'a> {
     bu: &'a [f64],
     v_t: f64,
     correct: bool,
-    /// The `psi` constants ([`Observer::psi_consts`]), made once for the step's stages.
-    consts: Psi4Consts,
 }
 
 /// The buffers of one step of [`Observer::rk4_stages`]: the stage slopes, the stage point (then
@@ -564,7 +562,7 @@ impl Observer {
             // fused kernel's inner shortcut wherever the real errors are, where an error of 0
             // would send the whole block through the general branch)
             let y = &h.y[..n];
-            let consts = &h.consts;
+            let consts = &self.consts;
             // the psi values into the outputs first, two blocks per kernel call where there
             // are two (independent chains overlap); then one loop over the joints, which the
             // compiler vectorises
@@ -647,7 +645,6 @@ impl Observer {
             bu: &bu,
             v_t,
             correct,
-            consts: self.psi_consts(),
         };
         let bufs = StageBufs {
             k: k.each_mut().map(|v| &mut v[..]),

@@ -11,8 +11,8 @@
 //! robot's observer, divergence check and metrics (`Robot::step_end`). The fixed-time observers
 //! of the pack's robots step as one observer pack of the same width ([`ObserverPack`]) where they
 //! allow it.
-//! Robots left over (fewer than `L`, or of another shape) step alone on the same path, but
-//! that on the 8-lane paths four or more left over step as one 4-lane pack first. Lane `l`
+//! Robots left over (fewer than `L`, or of another shape) step alone on the same path; on the
+//! 8-lane paths four or more left over first step as one 4-lane pack. Lane `l`
 //! performs the same IEEE operations as the one-robot step of robot `l` on the same path
 //! ([`crate::plant::simd`]), so a robot's trajectory is bit-identical whether it is packed or
 //! not (tested for every path this CPU runs), which keeps results independent of batch size and
