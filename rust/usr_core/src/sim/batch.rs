@@ -59,6 +59,9 @@ pub struct Batch {
     num_threads: usize,
     pool: Option<rayon::ThreadPool>,
     pool_pid: u32,
+    /// The stepped and the held robots of [`Batch::step_masked`], empty between its calls
+    /// (kept for their capacity, so that a masked step allocates nothing after the first).
+    masked: (Vec<Robot>, Vec<Robot>),
 }
 
 impl Batch {
@@ -93,6 +96,7 @@ impl Batch {
             num_threads,
             pool: None,
             pool_pid: 0,
+            masked: (Vec::new(), Vec::new()),
         })
     }
 
@@ -230,24 +234,31 @@ impl Batch {
             self.step(n_steps);
             return;
         }
-        let all = std::mem::take(&mut self.robots);
-        let mut rest = Vec::with_capacity(all.len());
-        for (r, &m) in all.into_iter().zip(mask) {
+        let (mut sel, mut held) = std::mem::take(&mut self.masked);
+        let k = self.robots.len();
+        sel.reserve(k);
+        held.reserve(k);
+        for (r, &m) in self.robots.drain(..).zip(mask) {
             if m {
-                self.robots.push(r);
+                sel.push(r);
             } else {
-                rest.push(r);
+                held.push(r);
             }
         }
-        if !self.robots.is_empty() {
+        if !sel.is_empty() {
+            // `self.robots` (empty, its capacity kept) and `sel` trade places for the step
+            std::mem::swap(&mut self.robots, &mut sel);
             self.step(n_steps);
+            std::mem::swap(&mut self.robots, &mut sel);
         }
-        let mut sel = std::mem::take(&mut self.robots).into_iter();
-        let mut rest = rest.into_iter();
-        self.robots = mask
-            .iter()
-            .map(|&m| if m { sel.next() } else { rest.next() }.expect("counts match"))
-            .collect();
+        {
+            let (mut s, mut h) = (sel.drain(..), held.drain(..));
+            for &m in mask {
+                let r = if m { s.next() } else { h.next() };
+                self.robots.push(r.expect("counts match"));
+            }
+        }
+        self.masked = (sel, held);
     }
 
     /// Reset the robots where `mask` is true (all when `None`). With `seed`, those robots'
