@@ -13,13 +13,14 @@ use std::cell::Cell;
 use usr_core::control::controller::ControllerKind;
 use usr_core::control::observer::{ObserverIntegrator, ObserverKind};
 use usr_core::control::trigger::TriggerKind;
-use usr_core::env::actions::{ActionMap, ParamRange};
+use usr_core::env::actions::{self, ActionMap, ParamRange};
 use usr_core::env::episode::{Autoreset, Limits};
 use usr_core::env::reward::RewardSpec;
 use usr_core::env::{EnvSpec, StepOut, VecEnv, EPISODE_WIDTH, RESET_FIELDS, STEP_FIELDS};
 use usr_core::plant::dispatch;
 use usr_core::sim::batch::Batch;
 use usr_core::sim::config::Config;
+use usr_core::sim::params;
 use usr_core::world::disturbance::DisturbanceKind;
 
 struct Counting;
@@ -153,19 +154,22 @@ fn batch_steps_allocate_nothing_after_the_first() {
     }
 }
 
+/// The default env's action ranges: those of the core's parameter table (`PARAMS`), in the
+/// action map's order.
+fn default_ranges() -> [ParamRange; 8] {
+    actions::PARAMS.map(|key| {
+        let spec = params::PARAMS.iter().find(|s| s.key == key).unwrap();
+        let a = spec.action.unwrap();
+        ParamRange {
+            lo: a.lo,
+            hi: a.hi,
+            log: a.scale == params::Scale::Log,
+        }
+    })
+}
+
 fn env_spec(n_inner_steps: usize) -> EnvSpec {
-    let lin = |lo, hi| ParamRange { lo, hi, log: false };
-    let log = |lo, hi| ParamRange { lo, hi, log: true };
-    let ranges = [
-        lin(0.02, 0.15),
-        lin(0.5, 3.0),
-        lin(0.6, 1.6),
-        lin(0.1, 5.0),
-        lin(0.0, 6.0),
-        log(0.05, 5.0),
-        log(1e-6, 1e-4),
-        lin(0.0, 30.0),
-    ];
+    let ranges = default_ranges();
     EnvSpec {
         actions: ActionMap::new(vec![0, 1, 2, 5], ranges).unwrap(),
         reward: RewardSpec::Weighted {
