@@ -5,11 +5,11 @@
 //! integrator, the other controllers and triggers, libm arithmetic, the disturbance kinds).
 //!
 //! The counting allocator below counts every allocation and reallocation of the thread that
-//! runs a step. The batches step on one thread: a worker thread of a multi-thread batch runs the
-//! same code, and makes its pack buffers at its first step of a pack shape (docs/model.md,
-//! "Packs and SIMD paths").
+//! runs a step, and, for a batch on two threads, those of its worker threads.
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 use usr_core::control::controller::ControllerKind;
 use usr_core::control::observer::{ObserverIntegrator, ObserverKind};
 use usr_core::control::trigger::TriggerKind;
@@ -29,6 +29,19 @@ thread_local! {
     /// Allocations of this thread while [`THIS_THREAD`] counts.
     static MINE: Cell<u64> = const { Cell::new(0) };
     static THIS_THREAD: Cell<bool> = const { Cell::new(false) };
+    /// This thread is left out of [`OTHERS`].
+    static EXCLUDED: Cell<bool> = const { Cell::new(false) };
+}
+
+/// Whether [`OTHERS`] counts, and the allocations of every thread not excluded while it does.
+static OTHERS_ON: AtomicBool = AtomicBool::new(false);
+static OTHERS: AtomicU64 = AtomicU64::new(0);
+
+/// The tests of this file run one at a time: the multi-thread test counts every thread.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn serial() -> MutexGuard<'static, ()> {
+    SERIAL.lock().unwrap_or_else(PoisonError::into_inner)
 }
 
 fn count() {
@@ -38,6 +51,9 @@ fn count() {
             MINE.with(|m| m.set(m.get() + 1));
         }
     });
+    if OTHERS_ON.load(Ordering::Relaxed) && !EXCLUDED.try_with(Cell::get).unwrap_or(true) {
+        OTHERS.fetch_add(1, Ordering::Relaxed);
+    }
 }
 
 // SAFETY: every call is forwarded to `System` unchanged; counting touches no allocation.
@@ -123,6 +139,7 @@ const SIZES: [usize; 7] = [1, 3, 4, 5, 8, 13, 20];
 
 #[test]
 fn batch_steps_allocate_nothing_after_the_first() {
+    let _serial = serial();
     for path in dispatch::runnable() {
         dispatch::with_path(path, || {
             for (name, cfg) in scenarios() {
@@ -152,6 +169,48 @@ fn batch_steps_allocate_nothing_after_the_first() {
             }
         });
     }
+}
+
+/// Allocations the worker threads may make in one window of the test below that are rayon's,
+/// not the step's: crossbeam-epoch (under rayon's work-stealing deques) moves a thread's full
+/// bag of deferred frees to the heap now and then (2072 bytes each time). It measured 1 to 4
+/// in about one window in six (20 runs of the test, 1080 windows). A step that allocated would make
+/// at least one per step (194 per window), and a worker that made its pack buffers in a step
+/// about 25.
+const POOL_ALLOCATIONS_MAX: u64 = 8;
+
+/// A batch on two threads: its worker threads make no allocation of their own after the pool's
+/// first step (each worker makes the buffers of the batch's pack shapes then, whichever packs
+/// it steps later), for batch sizes that split into packs of four and eight and robots alone,
+/// on every path. The calling thread hands each call to the pool through rayon's queue, which
+/// allocates a block of slots now and then: the pool's, not counted here (the test above
+/// counts the code the workers run, on the calling thread).
+#[test]
+fn worker_threads_make_no_allocation_of_their_own_after_the_first_step() {
+    let _serial = serial();
+    EXCLUDED.with(|e| e.set(true));
+    for path in dispatch::runnable() {
+        dispatch::with_path(path, || {
+            for (name, cfg) in scenarios().into_iter().take(3) {
+                for k in [5, 8, 12, 16, 40, 100] {
+                    let mut b = Batch::new(cfg.clone(), k, 3, Some(2)).unwrap();
+                    b.step(40);
+                    OTHERS.store(0, Ordering::SeqCst);
+                    OTHERS_ON.store(true, Ordering::SeqCst);
+                    for n in [40, 1, 33, 40, 40, 40] {
+                        b.step(n);
+                    }
+                    OTHERS_ON.store(false, Ordering::SeqCst);
+                    let n = OTHERS.load(Ordering::SeqCst);
+                    assert!(
+                        n <= POOL_ALLOCATIONS_MAX,
+                        "{path:?}, {name}, K = {k}: {n} allocations"
+                    );
+                }
+            }
+        });
+    }
+    EXCLUDED.with(|e| e.set(false));
 }
 
 /// The default env's action ranges: those of the core's parameter table (`PARAMS`), in the
@@ -189,6 +248,7 @@ fn env_spec(n_inner_steps: usize) -> EnvSpec {
 
 #[test]
 fn env_steps_without_resets_allocate_nothing() {
+    let _serial = serial();
     for path in dispatch::runnable() {
         dispatch::with_path(path, || {
             for k in [1, 5, 16] {
@@ -254,6 +314,7 @@ fn env_steps_without_resets_allocate_nothing() {
 /// The counter counts: a `Vec` made inside `allocations_of` is seen.
 #[test]
 fn the_counter_sees_an_allocation() {
+    let _serial = serial();
     let n = allocations_of(|| {
         let v: Vec<u64> = std::hint::black_box(vec![1, 2, 3]);
         assert_eq!(v.len(), 3);

@@ -59,6 +59,11 @@ pub struct Batch {
     num_threads: usize,
     pool: Option<rayon::ThreadPool>,
     pool_pid: u32,
+    /// The SIMD path for which every worker thread has made the buffers of the robots' pack
+    /// shapes at the pool's first multi-thread step ([`lockstep::prepare_buffers`]); `None`
+    /// before it. Robots of another shape later (a reset to another scenario) make theirs at
+    /// their first step on each thread.
+    prepared: Option<dispatch::SimdPath>,
     /// The stepped and the held robots of [`Batch::step_masked`], empty between its calls
     /// (kept for their capacity, so that a masked step allocates nothing after the first).
     masked: (Vec<Robot>, Vec<Robot>),
@@ -96,6 +101,7 @@ impl Batch {
             num_threads,
             pool: None,
             pool_pid: 0,
+            prepared: None,
             masked: (Vec::new(), Vec::new()),
         })
     }
@@ -184,6 +190,7 @@ impl Batch {
                     std::mem::forget(old); // its threads do not exist in this process
                 }
             }
+            self.prepared = None;
             self.pool = Some(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(self.num_threads)
@@ -217,6 +224,15 @@ impl Batch {
             .div_ceil(self.num_threads)
             .next_multiple_of(grain)
             .min(CHUNK);
+        // every worker makes the buffers of the robots' pack shapes before the first step, so
+        // that no later step allocates, whichever packs the work stealing gives each worker
+        self.pool();
+        if self.prepared != Some(path) {
+            let shapes = lockstep::PackShapes::of(&self.robots);
+            self.pool()
+                .broadcast(|_| lockstep::prepare_buffers(path, &shapes));
+            self.prepared = Some(path);
+        }
         let mut robots = std::mem::take(&mut self.robots);
         self.pool().install(|| {
             robots.par_chunks_mut(chunk).for_each(|chunk| {

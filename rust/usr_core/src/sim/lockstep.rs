@@ -170,6 +170,65 @@ fn keep_buffers(b: Box<dyn Any>) {
     });
 }
 
+/// The pack shapes of a batch's robots, for [`prepare_buffers`]: the distinct link counts
+/// (at most [`KEPT_SHAPES`], the first ones in robot order) with their state and joint
+/// counts, and whether any robot's observer takes the observer pack.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct PackShapes {
+    /// `(n_links, state length, joints)` of each shape.
+    shapes: [(usize, usize, usize); KEPT_SHAPES],
+    count: usize,
+    observers: bool,
+}
+
+impl PackShapes {
+    /// The shapes of `robots`.
+    pub(crate) fn of(robots: &[Robot]) -> PackShapes {
+        let mut s = PackShapes {
+            shapes: [(0, 0, 0); KEPT_SHAPES],
+            count: 0,
+            observers: false,
+        };
+        for r in robots {
+            let n = r.model.params.n_links;
+            if s.count < KEPT_SHAPES && s.shapes[..s.count].iter().all(|sh| sh.0 != n) {
+                s.shapes[s.count] = (n, r.plant.x.len(), r.plant.u.len());
+                s.count += 1;
+            }
+            s.observers |= r.observer.packable();
+        }
+        s
+    }
+}
+
+/// Make the calling thread's pack buffers for `shapes` on the SIMD path `path`, as its first
+/// packed step of each shape would: the packs of the path's width and, on the 8-lane paths,
+/// the 4-lane packs of leftover robots, each with its observer pack where `shapes.observers`.
+/// A batch runs this on every worker thread before its pool's first step, so that no worker
+/// allocates in a later step, whichever packs the pool's scheduling gives it.
+pub(crate) fn prepare_buffers(path: SimdPath, shapes: &PackShapes) {
+    fn prepare<V: PsiLanes + 'static>(shapes: &PackShapes) {
+        for &(n_links, len, nj) in &shapes.shapes[..shapes.count] {
+            let mut b = take_buffers::<V>(n_links, len, nj);
+            if shapes.observers {
+                let buffers = b
+                    .downcast_mut::<PackBuffers<V>>()
+                    .expect("take_buffers gives this shape");
+                buffers.obs.get_or_insert_with(|| ObserverPack::new(nj));
+            }
+            keep_buffers(b);
+        }
+    }
+    match path {
+        SimdPath::Portable => prepare::<F64x4>(shapes),
+        SimdPath::Avx2 => prepare::<F64x4Fma>(shapes),
+        SimdPath::Avx2x8 | SimdPath::Avx512 => {
+            prepare::<F64x4Fma>(shapes);
+            prepare::<F64x8Fma>(shapes);
+        }
+    }
+}
+
 /// Per lane, whether the plant state `x` (struct of arrays in the layout `ix`) passes
 /// [`Model::check_divergence`] with lane `l`'s limits `lims[l]`: the same comparisons on the
 /// same values (the joint and rate tests as maxima of `|.|`, equal to the tests of each
