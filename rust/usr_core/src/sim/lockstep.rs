@@ -173,7 +173,7 @@ fn keep_buffers(b: Box<dyn Any>) {
 /// The pack shapes of a batch's robots, for [`prepare_buffers`]: the distinct link counts
 /// (at most [`KEPT_SHAPES`], the first ones in robot order) with their state and joint
 /// counts, and whether any robot's observer takes the observer pack.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug)]
 pub(crate) struct PackShapes {
     /// `(n_links, state length, joints)` of each shape.
     shapes: [(usize, usize, usize); KEPT_SHAPES],
@@ -203,12 +203,14 @@ impl PackShapes {
 
 /// Make the calling thread's pack buffers for `shapes` on the SIMD path `path`, as its first
 /// packed step of each shape would: the packs of the path's width and, on the 8-lane paths,
-/// the 4-lane packs of leftover robots, each with its observer pack where `shapes.observers`.
+/// the 4-lane packs of leftover robots, each with its observer pack where `shapes.observers`
+/// (as many shapes as the thread keeps: [`KEPT_SHAPES`], half of them on the 8-lane paths).
 /// A batch runs this on every worker thread before its pool's first step, so that no worker
 /// allocates in a later step, whichever packs the pool's scheduling gives it.
 pub(crate) fn prepare_buffers(path: SimdPath, shapes: &PackShapes) {
-    fn prepare<V: PsiLanes + 'static>(shapes: &PackShapes) {
-        for &(n_links, len, nj) in &shapes.shapes[..shapes.count] {
+    // the shapes the thread keeps: on the 8-lane paths two lane types per link count
+    fn prepare<V: PsiLanes + 'static>(shapes: &PackShapes, kept: usize) {
+        for &(n_links, len, nj) in &shapes.shapes[..shapes.count.min(kept)] {
             let mut b = take_buffers::<V>(n_links, len, nj);
             if shapes.observers {
                 let buffers = b
@@ -220,11 +222,11 @@ pub(crate) fn prepare_buffers(path: SimdPath, shapes: &PackShapes) {
         }
     }
     match path {
-        SimdPath::Portable => prepare::<F64x4>(shapes),
-        SimdPath::Avx2 => prepare::<F64x4Fma>(shapes),
+        SimdPath::Portable => prepare::<F64x4>(shapes, KEPT_SHAPES),
+        SimdPath::Avx2 => prepare::<F64x4Fma>(shapes, KEPT_SHAPES),
         SimdPath::Avx2x8 | SimdPath::Avx512 => {
-            prepare::<F64x4Fma>(shapes);
-            prepare::<F64x8Fma>(shapes);
+            prepare::<F64x4Fma>(shapes, KEPT_SHAPES / 2);
+            prepare::<F64x8Fma>(shapes, KEPT_SHAPES / 2);
         }
     }
 }
