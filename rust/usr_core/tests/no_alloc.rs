@@ -1,8 +1,9 @@
 //! A step allocates nothing once the batch has stepped: `Batch::step`, `Batch::step_masked`,
-//! `VecEnv::step` and `VecEnv::step_masked` (without episode ends or resets), on every SIMD path this CPU runs, for batch sizes that
-//! exercise full packs, the 4-lane leftover pack and robots stepped alone, and for the
-//! scenarios that take other code paths (the ideal and the linear observer, the observer's Heun
-//! integrator, the other controllers and triggers, libm arithmetic, the disturbance kinds).
+//! `VecEnv::step` and `VecEnv::step_masked` (without episode ends or resets), on every SIMD
+//! path this CPU runs, for batch sizes that exercise full packs, the 4-lane leftover pack and
+//! robots stepped alone, and for scenarios that take other code paths (the ideal and the
+//! linear observer, the observer's Heun integrator, the other controllers and triggers, libm
+//! arithmetic, the disturbance kinds).
 //!
 //! The counting allocator below counts every allocation and reallocation of the thread that
 //! runs a step, and, for a batch on two threads, those of its worker threads.
