@@ -175,9 +175,9 @@ fn batch_steps_allocate_nothing_after_the_first() {
 /// Allocations the worker threads may make in one window of the test below that are rayon's,
 /// not the step's: crossbeam-epoch (under rayon's work-stealing deques) moves a thread's full
 /// bag of deferred frees to the heap now and then (2072 bytes each time). It measured 1 to 4
-/// in about one window in six (20 runs of the test, 1080 windows). A step that allocated would make
-/// at least one per step (194 per window), and a worker that made its pack buffers in a step
-/// about 25.
+/// in about one window in six (20 runs of the test, 1080 windows). A step that allocated
+/// would make at least one per step (194 per window), and a worker that made its pack buffers
+/// in a step about 25.
 const POOL_ALLOCATIONS_MAX: u64 = 8;
 
 /// A batch on two threads: its worker threads make no allocation of their own after the pool's
