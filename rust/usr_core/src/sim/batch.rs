@@ -181,7 +181,12 @@ impl Batch {
         &mut self.robots
     }
 
-    fn pool(&mut self) -> &rayon::ThreadPool {
+    /// The worker pool, built at the first call (and again in a forked child), whose workers
+    /// have made the buffers of the pack shapes of `robots` (the batch's) on the SIMD path
+    /// `path`: each makes them at the pool's first step on that path
+    /// ([`lockstep::prepare_buffers`]), so that no later step allocates, whichever packs the
+    /// work stealing gives each worker.
+    fn pool(&mut self, path: dispatch::SimdPath, robots: &[Robot]) -> &rayon::ThreadPool {
         let pid = std::process::id();
         if self.pool.is_none() || self.pool_pid != pid {
             // a forked child inherits the struct but not the worker threads: rebuild
@@ -199,7 +204,13 @@ impl Batch {
             );
             self.pool_pid = pid;
         }
-        self.pool.as_ref().expect("pool built")
+        let pool = self.pool.as_ref().expect("pool built");
+        if self.prepared != Some(path) {
+            let shapes = lockstep::PackShapes::of(robots);
+            pool.broadcast(|_| lockstep::prepare_buffers(path, &shapes));
+            self.prepared = Some(path);
+        }
+        pool
     }
 
     /// Advance every robot by `n_steps` steps of `dt` (diverged robots stay where they are).
@@ -224,17 +235,8 @@ impl Batch {
             .div_ceil(self.num_threads)
             .next_multiple_of(grain)
             .min(CHUNK);
-        // every worker makes the buffers of the robots' pack shapes before the first step, so
-        // that no later step allocates, whichever packs the work stealing gives each worker
-        self.pool();
-        if self.prepared != Some(path) {
-            let shapes = lockstep::PackShapes::of(&self.robots);
-            self.pool()
-                .broadcast(|_| lockstep::prepare_buffers(path, &shapes));
-            self.prepared = Some(path);
-        }
         let mut robots = std::mem::take(&mut self.robots);
-        self.pool().install(|| {
+        self.pool(path, &robots).install(|| {
             robots.par_chunks_mut(chunk).for_each(|chunk| {
                 dispatch::with_path(path, || lockstep::step_robots(chunk, n_steps));
             });
